@@ -1,0 +1,292 @@
+"""The DTU point-cloud protocol (accuracy, completeness, overall), computed as the official scripts do.
+
+Steps for one scan (``BaseEvalMain_web`` / ``PointCompareMain`` / ``MaxDistCP`` / ``ComputeStat_web``):
+
+1. Reduce the cloud greedily to ``min_dist`` = 0.2 mm spacing (:mod:`dmvsnet.evaluation.downsample`).
+2. Nearest-neighbour distances, data to STL and STL to data. The scripts search in 60 mm blocks tiled
+   from ``BB`` min: a point outside ``[BB_min, BB_min + (floor((BB_max - BB_min) / 60) + 1) * 60)`` on
+   any axis keeps the initial distance 60, and any distance beyond 60 is at least 60. Both are
+   reproduced (distances are capped at 60; only distances below 20 are ever used).
+3. Data points in the observation mask: voxel ``round((p - BB_min) / Res) + 1`` (MATLAB rounding, half
+   away from zero; 1-based) inside the mask array and set.
+4. STL points above the ground plane: ``P . [x y z 1] > 0``.
+5. Accuracy = mean data-to-STL distance over masked data points with distance < 20 mm; completeness =
+   mean STL-to-data distance over STL points above the plane with distance < 20 mm; overall = their
+   mean. Over several scans the means of the per-scan values are reported (overall = mean of the two).
+"""
+from __future__ import annotations
+
+import logging
+import re
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Dict, List, Optional, Sequence
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from dmvsnet.errors import DMVSNetError, FormatError, PathLike
+from dmvsnet.evaluation.downsample import reduce_points, visiting_order
+from dmvsnet.evaluation.dtu_assets import DTUAssets, dtu_asset_files, load_dtu_assets
+from dmvsnet.io.ply import read_ply, write_ply
+
+logger = logging.getLogger(__name__)
+
+
+@dataclass
+class DTUEvalOptions:
+    """Settings of the DTU protocol; :meth:`dtu` is the official one (the defaults)."""
+
+    min_dist: float = 0.2     # reduction spacing (mm)
+    patch: float = 60.0       # block size and distance cap of the NN search (mm)
+    max_dist: float = 20.0    # outlier threshold: distances >= this are ignored (mm)
+    margin: int = 10          # the mask file ObsMask{scan}_{margin}.mat
+    seed: Optional[int] = 0   # visiting order of the reduction (seeded permutation); None = file order
+
+    @classmethod
+    def dtu(cls) -> "DTUEvalOptions":
+        return cls()
+
+
+@dataclass
+class DTUDistances:
+    """Per-point results of one scan (for error clouds): reduced data points and both distance sets."""
+
+    data: np.ndarray          # (N, 3) reduced data points
+    data_dist: np.ndarray     # (N,) distance to the STL (capped at ``patch``)
+    data_in_mask: np.ndarray  # (N,) bool
+    stl: np.ndarray           # (M, 3)
+    stl_dist: np.ndarray      # (M,) distance to the reduced data (capped at ``patch``)
+    stl_above: np.ndarray     # (M,) bool
+
+
+@dataclass
+class DTUScanResult:
+    """Accuracy, completeness and overall (mm) of one scan, with the point counts behind them."""
+
+    scan: int
+    accuracy: float
+    completeness: float
+    overall: float
+    accuracy_median: float
+    completeness_median: float
+    num_points: int        # input points
+    num_reduced: int       # after the 0.2 mm reduction
+    num_accuracy: int      # reduced points in the mask and within max_dist of the STL
+    num_completeness: int  # STL points above the plane and within max_dist of the data
+    ply: str = ""
+    details: Optional[DTUDistances] = field(default=None, repr=False)
+
+    def row(self) -> dict:
+        """Scalar fields only (for tables, CSV and JSON)."""
+        d = asdict(self)
+        d.pop("details")
+        return d
+
+
+def matlab_round(x: np.ndarray) -> np.ndarray:
+    """MATLAB ``round``: to the nearest integer, halves away from zero (NumPy rounds halves to even)."""
+    x = np.asarray(x, dtype=np.float64)
+    lower = np.floor(x)
+    frac = x - lower  # exact in binary floating point
+    return lower + ((frac > 0.5) | ((frac == 0.5) & (x > 0)))
+
+
+def patch_cover(points: np.ndarray, bb: np.ndarray, patch: float) -> np.ndarray:
+    """(N,) bool: points inside the union of the ``patch``-sized search blocks tiled from ``bb[0]``.
+
+    Per axis the blocks are ``[lo_k, lo_k + patch)`` with ``lo_k = bb_min + k * patch`` for
+    ``k = 0 .. floor((bb_max - bb_min) / patch)``, computed in the same floating-point steps as the
+    official script so that points on block borders fall the same way.
+    """
+    inside = np.ones(len(points), dtype=bool)
+    for axis in range(3):
+        count = int(np.floor((bb[1, axis] - bb[0, axis]) / patch)) + 1
+        lows = bb[0, axis] + np.arange(count) * patch
+        highs = lows + patch
+        coord = points[:, axis]
+        k = np.searchsorted(lows, coord, side="right") - 1  # last block starting at or below coord
+        ok = k >= 0
+        inside &= ok & (coord < highs[np.clip(k, 0, None)])
+    return inside
+
+
+def nearest_distances(query: np.ndarray, reference: np.ndarray, bb: np.ndarray, patch: float) -> np.ndarray:
+    """Distance of each ``query`` point (N, 3) to its nearest ``reference`` point (M, 3), as the
+    official block search returns it for values below ``patch``: ``patch`` outside the block cover
+    (:func:`patch_cover`) and for distances beyond ``patch``. Returns (N,) float64."""
+    dist = np.full(len(query), patch, dtype=np.float64)
+    if len(reference) == 0:
+        return dist
+    cover = patch_cover(query, bb, patch)
+    d, _ = cKDTree(reference).query(query[cover], k=1, distance_upper_bound=patch, workers=-1)
+    dist[cover] = np.minimum(d, patch)
+    return dist
+
+
+def in_obs_mask(points: np.ndarray, obs_mask: np.ndarray, bb: np.ndarray, res: float) -> np.ndarray:
+    """(N,) bool: the observation-mask voxel of each point exists and is set (1-based voxel
+    ``round((p - bb_min) / res) + 1`` along each MATLAB array dimension x, y, z)."""
+    voxel = matlab_round((points - bb[0]) / res + 1).astype(np.int64)
+    shape = np.asarray(obs_mask.shape)
+    valid = ((voxel >= 1) & (voxel <= shape)).all(axis=1)
+    out = np.zeros(len(points), dtype=bool)
+    v = voxel[valid] - 1
+    out[valid] = obs_mask[v[:, 0], v[:, 1], v[:, 2]]
+    return out
+
+
+def above_plane(points: np.ndarray, plane: np.ndarray) -> np.ndarray:
+    """(N,) bool: ``plane . [x y z 1] > 0``."""
+    return points @ plane[:3] + plane[3] > 0
+
+
+def _mean_below(dist: np.ndarray, selected: np.ndarray, max_dist: float):
+    used = dist[selected & (dist < max_dist)]
+    if used.size == 0:
+        return float("nan"), float("nan"), 0
+    return float(used.mean()), float(np.median(used)), int(used.size)
+
+
+def evaluate_dtu_points(points: np.ndarray, assets: DTUAssets, options: Optional[DTUEvalOptions] = None,
+                        source: PathLike = "<points>", keep_details: bool = False) -> DTUScanResult:
+    """Run the protocol on a cloud ``points`` (N, 3) in DTU coordinates (mm) against ``assets``.
+
+    Raises:
+        FormatError (naming ``source``): empty cloud, no point inside the observation mask, no masked
+            point within ``max_dist`` of the STL, or no STL point above the plane within ``max_dist``.
+    """
+    options = options or DTUEvalOptions.dtu()
+    points = np.asarray(points, dtype=np.float64)
+    if len(points) == 0:
+        raise FormatError(source, "point cloud has no points")
+    kept = reduce_points(points, options.min_dist, visiting_order(len(points), options.seed))
+    data = points[kept]
+    logger.info("scan %d: %d points reduced to %d (factor %.2f)", assets.scan, len(points), len(data),
+                len(points) / len(data))
+    in_mask = in_obs_mask(data, assets.obs_mask, assets.bb, assets.res)
+    if not in_mask.any():
+        raise FormatError(source, f"none of the {len(data)} reduced points lies inside the observation "
+                                  f"mask {assets.files['obs_mask']} (BB {assets.bb.tolist()}); is the cloud "
+                                  f"scan {assets.scan} in DTU coordinates (mm)?")
+    data_dist = nearest_distances(data, assets.stl, assets.bb, options.patch)
+    stl_dist = nearest_distances(assets.stl, data, assets.bb, options.patch)
+    stl_above = above_plane(assets.stl, assets.plane)
+    acc, acc_med, n_acc = _mean_below(data_dist, in_mask, options.max_dist)
+    comp, comp_med, n_comp = _mean_below(stl_dist, stl_above, options.max_dist)
+    if n_acc == 0:
+        raise FormatError(source, f"no point inside the observation mask lies within {options.max_dist} mm "
+                                  f"of the reference {assets.files['stl']}: accuracy is undefined")
+    if n_comp == 0:
+        raise FormatError(source, f"no reference point above the plane {assets.files['plane']} lies within "
+                                  f"{options.max_dist} mm of the cloud: completeness is undefined")
+    details = DTUDistances(data, data_dist, in_mask, assets.stl, stl_dist, stl_above) if keep_details else None
+    return DTUScanResult(assets.scan, acc, comp, (acc + comp) / 2, acc_med, comp_med, len(points), len(data),
+                         n_acc, n_comp, str(source), details)
+
+
+def mean_result(results: Sequence[DTUScanResult]) -> dict:
+    """The summary row over scans: means of per-scan accuracy and completeness, overall their mean."""
+    if not results:
+        raise DMVSNetError("no scans were evaluated")
+    acc = float(np.mean([r.accuracy for r in results]))
+    comp = float(np.mean([r.completeness for r in results]))
+    return {"scan": "mean", "accuracy": acc, "completeness": comp, "overall": (acc + comp) / 2,
+            "num_points": int(sum(r.num_points for r in results)),
+            "num_reduced": int(sum(r.num_reduced for r in results))}
+
+
+def error_colors(dist: np.ndarray, used: np.ndarray, threshold: float = 10.0) -> np.ndarray:
+    """The official error colouring, (N, 3) uint8: used points white (0 mm) to red (>= ``threshold``),
+    ignored points (outside mask / below plane) blue to green."""
+    alpha = (np.minimum(dist, threshold) / threshold)[:, None]
+    red_white = np.array([1.0, 0.0, 0.0]) * alpha + np.array([1.0, 1.0, 1.0]) * (1 - alpha)
+    green_blue = np.array([0.0, 1.0, 0.0]) * alpha + np.array([0.0, 0.0, 1.0]) * (1 - alpha)
+    rgb = np.where(used[:, None], red_white, green_blue)
+    return np.round(rgb * 255).astype(np.uint8)
+
+
+def write_error_clouds(result: DTUScanResult, out_dir: PathLike, threshold: float = 10.0) -> List[Path]:
+    """Write ``scan{N}_data2stl.ply`` and ``scan{N}_stl2data.ply`` coloured by :func:`error_colors`."""
+    if result.details is None:
+        raise ValueError("evaluate with keep_details=True to write error clouds")
+    d = result.details
+    out_dir = Path(out_dir)
+    paths = [out_dir / f"scan{result.scan}_data2stl.ply", out_dir / f"scan{result.scan}_stl2data.ply"]
+    write_ply(paths[0], d.data, error_colors(d.data_dist, d.data_in_mask, threshold))
+    write_ply(paths[1], d.stl, error_colors(d.stl_dist, d.stl_above, threshold))
+    return paths
+
+
+# ``mvsnet001_l3.ply`` (the field's naming), ``scan1.ply`` (ours), ``anything12.ply``.
+_SCAN_NAME = re.compile(r"^[A-Za-z_]*?(\d+)(?:_l\d+)?$")
+
+
+def scan_id_from_name(path: PathLike) -> Optional[int]:
+    """The scan number in a cloud's file name (``mvsnet001_l3.ply`` -> 1, ``scan1.ply`` -> 1), or None."""
+    match = _SCAN_NAME.match(Path(path).stem)
+    return int(match.group(1)) if match else None
+
+
+def find_dtu_clouds(ply: PathLike, scans: Optional[Sequence[int]] = None) -> Dict[int, Path]:
+    """Map scan numbers to cloud files: ``ply`` is one file or a folder of ``*.ply``.
+
+    Scan numbers come from ``scans`` or, when not given, from the file names. A file given with
+    ``scans`` must come with exactly one scan.
+    """
+    ply = Path(ply)
+    if ply.is_file():
+        if scans:
+            if len(scans) != 1:
+                raise DMVSNetError(f"{ply}: one cloud file but {len(scans)} scans given")
+            return {int(scans[0]): ply}
+        scan = scan_id_from_name(ply)
+        if scan is None:
+            raise DMVSNetError(f"{ply}: cannot tell the scan number from the file name; pass --scans")
+        return {scan: ply}
+    if not ply.is_dir():
+        raise DMVSNetError(f"{ply}: no such file or folder")
+    found: Dict[int, Path] = {}
+    for path in sorted(ply.glob("*.ply")):
+        scan = scan_id_from_name(path)
+        if scan is None or (scans and scan not in scans):
+            continue
+        if scan in found:
+            raise DMVSNetError(f"{ply}: two clouds for scan {scan}: {found[scan].name} and {path.name}")
+        found[scan] = path
+    wanted = list(scans) if scans else sorted(found)
+    missing = [s for s in wanted if s not in found]
+    if missing:
+        raise DMVSNetError(f"{ply}: no cloud for scan(s) {', '.join(map(str, missing))} "
+                           f"(expected e.g. mvsnet{missing[0]:03d}_l3.ply or scan{missing[0]}.ply)")
+    if not wanted:
+        raise DMVSNetError(f"{ply}: no cloud named like mvsnetNNN_l3.ply or scanN.ply")
+    return {s: found[s] for s in wanted}
+
+
+def evaluate_dtu(clouds: Dict[int, Path], gt_root: PathLike, options: Optional[DTUEvalOptions] = None,
+                 error_cloud_dir: Optional[PathLike] = None) -> List[DTUScanResult]:
+    """Evaluate each scan's cloud file with the DTU protocol (optionally writing error clouds).
+
+    All evaluation files are checked to exist before the first scan is evaluated.
+    """
+    options = options or DTUEvalOptions.dtu()
+    for scan in clouds:
+        dtu_asset_files(gt_root, scan, options.margin)
+    results = []
+    for scan, path in clouds.items():
+        assets = load_dtu_assets(gt_root, scan, options.margin)
+        keep = error_cloud_dir is not None
+        result = evaluate_dtu_points(read_ply(path).points, assets, options, source=path, keep_details=keep)
+        if keep:
+            write_error_clouds(result, error_cloud_dir)
+            result.details = None
+        logger.info("scan %d: accuracy %.4f, completeness %.4f, overall %.4f", scan, result.accuracy,
+                    result.completeness, result.overall)
+        results.append(result)
+    return results
+
+
+__all__ = ["DTUEvalOptions", "DTUDistances", "DTUScanResult", "matlab_round", "patch_cover",
+           "nearest_distances", "in_obs_mask", "above_plane", "evaluate_dtu_points", "mean_result",
+           "error_colors", "write_error_clouds", "scan_id_from_name", "find_dtu_clouds", "evaluate_dtu"]

@@ -1,0 +1,46 @@
+import numpy as np
+import pytest
+from scipy.spatial import cKDTree
+
+from dmvsnet.evaluation.downsample import reduce_points, reduce_points_loop, visiting_order
+
+
+def _clouds():
+    rng = np.random.default_rng(7)
+    uniform = rng.random((3000, 3)) * 2.0
+    # Clusters with exact duplicates and points on a 0.1 mm lattice (many ties at the radius).
+    lattice = np.stack(np.meshgrid(*[np.arange(12) * 0.1] * 3, indexing="ij"), -1).reshape(-1, 3)
+    clustered = np.concatenate([rng.normal(0, 0.15, (1500, 3)), uniform[:300], uniform[:300]])
+    surface = np.c_[rng.random((4000, 2)) * 6, np.zeros(4000)]
+    surface[:, 2] = np.sin(surface[:, 0]) * 0.3 + rng.normal(0, 0.02, 4000)
+    return {"uniform": uniform, "lattice": lattice, "clustered": clustered, "surface": surface}
+
+
+@pytest.mark.parametrize("name", ["uniform", "lattice", "clustered", "surface"])
+@pytest.mark.parametrize("seed", [0, 5, None])
+def test_identical_to_per_point_loop(name, seed):
+    points = _clouds()[name]
+    order = visiting_order(len(points), seed)
+    fast = reduce_points(points, 0.2, order)
+    assert np.array_equal(fast, reduce_points_loop(points, 0.2, order))
+    # The result is a maximal set with pairwise distances above 0.2.
+    kept = points[fast]
+    assert not cKDTree(kept).query_pairs(0.2)
+    d, _ = cKDTree(kept).query(points[~fast])
+    assert (d <= 0.2).all()
+
+
+def test_order_matters_and_default_is_seeded():
+    points = _clouds()["uniform"]
+    a = reduce_points(points, 0.2)
+    assert np.array_equal(a, reduce_points(points, 0.2, visiting_order(len(points), 0)))
+    assert not np.array_equal(a, reduce_points(points, 0.2, visiting_order(len(points), 1)))
+
+
+def test_edge_cases():
+    assert reduce_points(np.zeros((0, 3)), 0.2).shape == (0,)
+    assert reduce_points(np.zeros((5, 3)), 0.2).sum() == 1  # duplicates collapse to one point
+    two = np.array([[0, 0, 0], [0.25, 0, 0]], float)
+    assert reduce_points(two, 0.2).all()
+    with pytest.raises(ValueError):
+        reduce_points(two, 0.2, np.array([0, 0]))

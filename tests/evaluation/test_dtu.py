@@ -1,0 +1,128 @@
+import numpy as np
+import pytest
+
+from dmvsnet.errors import DMVSNetError, FormatError
+from dmvsnet.evaluation.dtu import (evaluate_dtu, evaluate_dtu_points, find_dtu_clouds, in_obs_mask,
+                                    matlab_round, mean_result, nearest_distances, patch_cover,
+                                    scan_id_from_name)
+from dmvsnet.evaluation.dtu_assets import load_dtu_assets, write_dtu_assets
+from dmvsnet.evaluation.mat import write_mat
+from dmvsnet.io.ply import read_ply, write_ply
+
+STEP = 0.25  # grid spacing above the 0.2 mm reduction distance: nothing is removed
+BB = np.array([[-5.0, -5.0, -5.0], [55.0, 55.0, 30.0]])
+
+
+def plane_grid(x_max=50.0, y_min=0.0, z=0.0):
+    x, y = np.meshgrid(np.arange(0, x_max, STEP), np.arange(y_min, 50.0, STEP), indexing="ij")
+    return np.c_[x.ravel(), y.ravel(), np.full(x.size, z)]
+
+
+def make_root(tmp_path, scan=1, mask_x_max=None, plane=(0, 0, 1, 1), version="5"):
+    """STL: the plane z = 0 on [0, 50)^2. Mask: 1 mm voxels over BB, optionally only x < mask_x_max."""
+    shape = tuple(int(v) for v in (BB[1] - BB[0]) + 1)
+    mask = np.ones(shape, bool)
+    if mask_x_max is not None:
+        mask[int(mask_x_max - BB[0, 0]):] = False
+    write_dtu_assets(tmp_path, scan, plane_grid(), mask, BB, 1.0, np.array(plane, float), mat_version=version)
+    return load_dtu_assets(tmp_path, scan)
+
+
+def test_shifted_copy_gives_the_shift(tmp_path):
+    assets = make_root(tmp_path)
+    r = evaluate_dtu_points(plane_grid(z=1.5), assets)
+    assert r.num_reduced == r.num_points == len(assets.stl)
+    assert r.accuracy == pytest.approx(1.5, abs=1e-9)
+    assert r.completeness == pytest.approx(1.5, abs=1e-9)
+    assert r.overall == pytest.approx(1.5, abs=1e-9)
+
+
+def test_mask_and_outlier_cap(tmp_path):
+    assets = make_root(tmp_path, mask_x_max=40)
+    base = plane_grid(z=1.5)
+    g = np.stack(np.meshgrid(np.arange(0.5, 50, 1.0), np.arange(0.5, 50, 1.0), indexing="ij"), -1).reshape(-1, 2)
+    outside = np.c_[g[g[:, 0] > 45], np.full((g[:, 0] > 45).sum(), 10.0)]   # not in the mask
+    mid = np.c_[g[g[:, 0] < 30], np.full((g[:, 0] < 30).sum(), 12.0)]       # in the mask, counted
+    far = np.c_[g[g[:, 0] < 30], np.full((g[:, 0] < 30).sum(), 25.0)]       # in the mask, beyond 20 mm
+    r = evaluate_dtu_points(np.concatenate([base, outside, mid, far]), assets)
+    base_in = (base[:, 0] < 39.5).sum()  # voxel round(x + 5) + 1 <= 45  <=>  x < 39.5
+    expected = (base_in * 1.5 + len(mid) * 12.0) / (base_in + len(mid))
+    assert r.num_accuracy == base_in + len(mid)
+    assert r.accuracy == pytest.approx(expected, rel=1e-12)
+    assert r.completeness == pytest.approx(1.5, abs=1e-9)
+
+
+def test_plane_filters_completeness(tmp_path):
+    half = plane_grid(y_min=25.0, z=1.5)  # the cloud only covers y >= 25
+    above = make_root(tmp_path / "a", plane=(0, 1, 0, -25.1))
+    assert evaluate_dtu_points(half, above).completeness == pytest.approx(1.5, abs=1e-9)
+    everything = make_root(tmp_path / "b", plane=(0, 0, 1, 1))
+    r = evaluate_dtu_points(half, everything)
+    y = everything.stl[:, 1]
+    d = np.where(y >= 25, 1.5, np.sqrt(1.5 ** 2 + (25 - y) ** 2))
+    assert r.completeness == pytest.approx(d[d < 20].mean(), rel=1e-9)
+    assert r.num_completeness == (d < 20).sum()
+
+
+def test_block_cover_of_the_search():
+    bb = np.array([[0.0, 0.0, 0.0], [100.0, 30.0, 59.0]])
+    pts = np.array([[110, 10, 10], [119.99, 10, 10], [120, 10, 10], [-1e-9, 10, 10], [10, 59.9, 10],
+                    [10, 60, 10], [10, 10, 59.99], [10, 10, 60]], float)
+    np.testing.assert_array_equal(patch_cover(pts, bb, 60.0), [1, 1, 0, 0, 1, 0, 1, 0])
+    ref = pts + np.array([0, 0, 0.5])
+    np.testing.assert_allclose(nearest_distances(pts, ref, bb, 60.0), [.5, .5, 60, 60, .5, 60, .5, 60])
+    # Distances beyond the 60 mm block reach are capped.
+    assert nearest_distances(pts[:1], pts[:1] + 70, bb, 60.0)[0] == 60.0
+
+
+def test_matlab_rounding_and_mask_voxels():
+    np.testing.assert_array_equal(matlab_round(np.array([0.5, 1.5, 2.5, -0.5, -1.5, 0.49999999999999994, 2.4])),
+                                  [1, 2, 3, -1, -2, 0, 2])
+    mask = np.zeros((5, 6, 7), bool)
+    mask[2, 3, 4] = True  # centre at bb_min + res * (2, 3, 4)
+    bb = np.array([[10.0, 20.0, 30.0], [14.0, 25.0, 36.0]])
+    pts = np.array([[12.4, 23, 34], [12.6, 23, 34], [11.5, 23, 34], [11.4999, 23, 34], [12, 23.5, 33.5],
+                    [-100, 23, 34]])
+    np.testing.assert_array_equal(in_obs_mask(pts, mask, bb, 1.0), [1, 0, 1, 0, 0, 0])
+
+
+@pytest.mark.parametrize("version", ["5", "7.3"])
+def test_files_end_to_end_and_bad_input(tmp_path, version):
+    make_root(tmp_path / "gt", scan=3, version=version)
+    make_root(tmp_path / "gt", scan=4, version=version)
+    write_ply(tmp_path / "plys" / "mvsnet003_l3.ply", plane_grid(z=1.0))
+    write_ply(tmp_path / "plys" / "scan4.ply", plane_grid(z=2.0))
+    clouds = find_dtu_clouds(tmp_path / "plys")
+    assert sorted(clouds) == [3, 4]
+    results = evaluate_dtu(clouds, tmp_path / "gt", error_cloud_dir=tmp_path / "err")
+    assert [round(r.overall, 6) for r in results] == [1.0, 2.0]
+    assert mean_result(results)["overall"] == pytest.approx(1.5)
+    colored = read_ply(tmp_path / "err" / "scan3_data2stl.ply")
+    assert len(colored) == results[0].num_reduced
+    np.testing.assert_array_equal(colored.colors[0], [255, 230, 230])  # 1 mm of 10: near white
+    # A cloud far from the scan: error names the cloud.
+    far = tmp_path / "plys" / "scan9.ply"
+    write_ply(far, plane_grid() + 500)
+    make_root(tmp_path / "gt", scan=9, version=version)
+    with pytest.raises(FormatError, match="observation mask") as e:
+        evaluate_dtu({9: far}, tmp_path / "gt")
+    assert str(far) in str(e.value)
+    # A mask file without the expected fields: error names the mask file.
+    bad = tmp_path / "gt" / "ObsMask" / "ObsMask4_10.mat"
+    write_mat(bad, {"ObsMask": np.ones((2, 2, 2), bool)}, version=version)
+    with pytest.raises(FormatError, match="ObsMask4_10.mat"):
+        evaluate_dtu(clouds, tmp_path / "gt")
+
+
+def test_cloud_names():
+    assert scan_id_from_name("x/mvsnet001_l3.ply") == 1
+    assert scan_id_from_name("scan12.ply") == 12
+    assert scan_id_from_name("fused.ply") is None
+
+
+def test_missing_assets_and_clouds(tmp_path):
+    write_ply(tmp_path / "scan1.ply", plane_grid())
+    with pytest.raises(FormatError, match="stl001_total.ply"):
+        evaluate_dtu(find_dtu_clouds(tmp_path), tmp_path / "gt")
+    with pytest.raises(DMVSNetError, match="scan\\(s\\) 2"):
+        find_dtu_clouds(tmp_path, [1, 2])
