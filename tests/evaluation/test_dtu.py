@@ -126,3 +126,19 @@ def test_missing_assets_and_clouds(tmp_path):
         evaluate_dtu(find_dtu_clouds(tmp_path), tmp_path / "gt")
     with pytest.raises(DMVSNetError, match="scan\\(s\\) 2"):
         find_dtu_clouds(tmp_path, [1, 2])
+
+
+def test_cli_dtu(tmp_path, capsys):
+    import json
+
+    from dmvsnet.cli.main import main
+    make_root(tmp_path / "gt", scan=1)
+    write_ply(tmp_path / "plys" / "scan1.ply", plane_grid(z=0.5))
+    args = ["evaluate", "dtu", "--ply", str(tmp_path / "plys"), "--gt-root", str(tmp_path / "gt"),
+            "--json", str(tmp_path / "r.json"), "--csv", str(tmp_path / "r.csv")]
+    assert main(args) == 0
+    assert "completeness" in capsys.readouterr().out
+    row = json.loads((tmp_path / "r.json").read_text())["rows"][0]
+    assert row["scan"] == 1 and row["overall"] == pytest.approx(0.5)
+    assert (tmp_path / "r.csv").read_text().startswith("scan,accuracy,completeness,overall")
+    assert main(args[:4] + ["--gt-root", str(tmp_path / "nowhere")]) == 2
