@@ -1,0 +1,10 @@
+"""The DMVSNet network and its parts."""
+from dmvsnet.model.checkpoint import load_weights, save_checkpoint
+from dmvsnet.model.dual_depth import (checkerboard_mask, checkerboard_select, depth_regression,
+                                      dual_checkerboard_select, interval_confidence, min_select)
+from dmvsnet.model.network import DMVSNet, DMVSNetOutput, StageOutput, count_parameters
+from dmvsnet.model.options import PRESETS, ModelOptions
+
+__all__ = ["DMVSNet", "DMVSNetOutput", "StageOutput", "ModelOptions", "PRESETS", "count_parameters",
+           "load_weights", "save_checkpoint", "checkerboard_mask", "checkerboard_select", "depth_regression",
+           "dual_checkerboard_select", "interval_confidence", "min_select"]

@@ -1,0 +1,133 @@
+"""Scenes in the MVSNet test layout: ``SCENE/images/0000000N.jpg``, ``SCENE/cams/0000000N_cam.txt``,
+``SCENE/pair.txt`` (DTU test, Tanks and Temples, imported COLMAP models, synthetic scenes)."""
+from __future__ import annotations
+
+import logging
+import re
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Dict, List, Optional
+
+import numpy as np
+
+from dmvsnet.errors import DMVSNetError, FormatError
+from dmvsnet.io import CamFile, ViewPair, image_size, read_cam, read_image, read_pair
+from dmvsnet.data.preprocess import inference_size, resize_view
+from dmvsnet.model.hypotheses import plane_sweep_depths
+
+logger = logging.getLogger(__name__)
+_VIEW_RE = re.compile(r"^(\d{8})\.(jpg|jpeg|png)$", re.IGNORECASE)
+
+
+@dataclass
+class ViewSample:
+    """One reference view with its source views, preprocessed for the network.
+
+    images: ``(V, 3, H, W)`` float32; intrinsics ``(V, 3, 3)`` at (H, W); extrinsics ``(V, 4, 4)``;
+    planes ``(N,)`` plane-sweep depths of the reference view; ``cam``: the reference cam file.
+    """
+
+    ref: int
+    view_ids: List[int]
+    images: np.ndarray
+    intrinsics: np.ndarray
+    extrinsics: np.ndarray
+    planes: np.ndarray
+    cam: CamFile
+
+
+class MVSFolderScene:
+    """One scene folder; validates the pair file, cams and image sizes up front."""
+
+    def __init__(self, scene_dir, num_views: int = 5, max_h: int = 864, max_w: int = 1152,
+                 num_depth: int = 192, interval_scale: float = 1.06, inverse_depth: bool = True):
+        self.dir = Path(scene_dir)
+        self.name = self.dir.name
+        self.num_views, self.max_h, self.max_w = num_views, max_h, max_w
+        self.num_depth, self.interval_scale, self.inverse_depth = num_depth, interval_scale, inverse_depth
+        if not self.dir.is_dir():
+            raise DMVSNetError(f"{self.dir}: scene folder not found")
+        self.image_paths = self._find_images()
+        pair_path = self.dir / "pair.txt"
+        if not pair_path.exists():
+            raise FormatError(pair_path, "scene has no pair file (pair.txt): create one, e.g. with "
+                                         "`dmvsnet import-colmap`")
+        pairs = read_pair(pair_path, existing_views=self.image_paths.keys())
+        self.pairs: List[ViewPair] = [p for p in pairs if p.srcs]
+        if not self.pairs:
+            raise FormatError(pair_path, "no reference view has a source view")
+        self._check_sizes()
+
+    def _find_images(self) -> Dict[int, Path]:
+        folder = self.dir / "images_post" if (self.dir / "images_post").is_dir() else self.dir / "images"
+        if not folder.is_dir():
+            raise DMVSNetError(f"{self.dir}: no images/ folder")
+        found = {}
+        for p in sorted(folder.iterdir()):
+            m = _VIEW_RE.match(p.name)
+            if m:
+                found.setdefault(int(m.group(1)), p)
+        if not found:
+            raise DMVSNetError(f"{folder}: no images named like 00000000.jpg")
+        return found
+
+    def _check_sizes(self) -> None:
+        used = sorted({v for p in self.pairs for v in [p.ref] + p.srcs})
+        sizes = {v: image_size(self.image_paths[v]) for v in used}
+        first = sizes[used[0]]
+        for v, s in sizes.items():
+            if s != first:
+                raise FormatError(self.image_paths[v], f"image is {s[1]}x{s[0]} but "
+                                  f"{self.image_paths[used[0]].name} is {first[1]}x{first[0]}; all views "
+                                  "of a scene must have the same size")
+        self.original_size = first
+        self.size = inference_size(first[0], first[1], self.max_h, self.max_w)
+        if self.size[0] < 32 or self.size[1] < 32:
+            raise DMVSNetError(f"{self.dir}: images of {first[1]}x{first[0]} are too small for the network "
+                               "(at least 32x32 after fitting into the maximum size)")
+
+    def cam_path(self, view: int) -> Path:
+        return self.dir / "cams" / f"{view:08d}_cam.txt"
+
+    def view_ids(self, pair: ViewPair) -> List[int]:
+        srcs = list(pair.srcs)
+        if len(srcs) < self.num_views - 1:  # too few sources: repeat the best one, as released
+            srcs += [srcs[0]] * (self.num_views - 1 - len(srcs))
+        return [pair.ref] + srcs[: self.num_views - 1]
+
+    def plane_interval(self, cam: CamFile) -> float:
+        """The cam file's interval, re-spread over ``num_depth`` planes when it states its own count."""
+        interval = cam.depth_interval
+        if cam.num_depth is not None:
+            depth_max = cam.depth_min + int(cam.num_depth) * interval
+            interval = (depth_max - cam.depth_min) / self.num_depth
+        return interval * self.interval_scale
+
+    def load(self, pair: ViewPair) -> ViewSample:
+        ids = self.view_ids(pair)
+        new_h, new_w = self.size
+        images, ks, es = [], [], []
+        ref_cam: Optional[CamFile] = None
+        for i, vid in enumerate(ids):
+            cam = read_cam(self.cam_path(vid), require_depth_range=(i == 0))
+            image = read_image(self.image_paths[vid])
+            # intrinsics are handled at 1/4 scale like the release, so float32 rounding matches it
+            k = cam.intrinsic.copy()
+            k[:2, :] /= 4.0
+            image, k = resize_view(image, k, new_h, new_w)
+            k[:2, :] *= 4.0
+            images.append(image.transpose(2, 0, 1))
+            ks.append(k)
+            es.append(cam.extrinsic)
+            if i == 0:
+                ref_cam = cam
+        interval = self.plane_interval(ref_cam)
+        planes = plane_sweep_depths(ref_cam.depth_min, interval, self.num_depth, self.inverse_depth)
+        if not np.isfinite(planes).all() or (planes <= 0).any():
+            raise FormatError(self.cam_path(pair.ref), f"depth range {ref_cam.depth_min} + {self.num_depth} x "
+                                                       f"{interval} gives non-positive planes")
+        return ViewSample(pair.ref, ids, np.stack(images).astype(np.float32), np.stack(ks), np.stack(es),
+                          planes, ref_cam)
+
+
+__all__ = ["MVSFolderScene", "ViewSample"]

@@ -1,0 +1,72 @@
+"""Differentiable homography warping (paper eq. 1-2): source features sampled at the pixels where the
+reference pixels land at each depth hypothesis.
+"""
+from __future__ import annotations
+
+import torch
+import torch.nn.functional as F
+
+
+def projection_matrix(intrinsic: torch.Tensor, extrinsic: torch.Tensor) -> torch.Tensor:
+    """4x4 projection ``[K [R|t]; 0 0 0 1]``.
+
+    Args:
+        intrinsic: ``(B, 3, 3)``.  extrinsic: ``(B, 4, 4)`` world-to-camera.
+    Returns:
+        ``(B, 4, 4)``.
+    """
+    proj = extrinsic.clone()
+    proj[:, :3, :4] = torch.matmul(intrinsic, extrinsic[:, :3, :4])
+    return proj
+
+
+def relative_projection(src_proj: torch.Tensor, ref_proj: torch.Tensor):
+    """Rotation ``(B, 3, 3)`` and translation ``(B, 3, 1)`` of ``src_proj @ ref_proj^-1``: they map
+    ``depth * (x, y, 1)`` in the reference image to homogeneous source-image coordinates."""
+    proj = torch.matmul(src_proj, torch.inverse(ref_proj))
+    return proj[:, :3, :3], proj[:, :3, 3:4]
+
+
+def warping_grid(rot: torch.Tensor, trans: torch.Tensor, depth: torch.Tensor, height: int, width: int
+                 ) -> torch.Tensor:
+    """Normalised sampling grid (``align_corners=True`` convention) of the source view.
+
+    Args:
+        rot, trans: from :func:`relative_projection`.
+        depth: ``(B, D, H, W)`` hypotheses per reference pixel.
+    Returns:
+        ``(B, D * H, W, 2)``.
+    """
+    batch, num_depth = depth.shape[:2]
+    y, x = torch.meshgrid(torch.arange(height, dtype=torch.float32, device=depth.device),
+                          torch.arange(width, dtype=torch.float32, device=depth.device), indexing="ij")
+    xyz = torch.stack((x.reshape(-1), y.reshape(-1), torch.ones(height * width, device=depth.device)))
+    rot_xyz = torch.matmul(rot, xyz.unsqueeze(0).expand(batch, 3, -1))  # (B, 3, HW)
+    proj = rot_xyz.unsqueeze(2) * depth.reshape(batch, 1, num_depth, -1) + trans.view(batch, 3, 1, 1)
+    z = proj[:, 2:3]
+    z = torch.where(z == 0, z + 1e-5, z)  # a point exactly on the source camera plane
+    xy = proj[:, :2] / z
+    gx = xy[:, 0] / ((width - 1) / 2) - 1
+    gy = xy[:, 1] / ((height - 1) / 2) - 1
+    return torch.stack((gx, gy), dim=3).view(batch, num_depth * height, width, 2)
+
+
+def warp_features(src_feature: torch.Tensor, src_proj: torch.Tensor, ref_proj: torch.Tensor,
+                  depth: torch.Tensor) -> torch.Tensor:
+    """Warp source features into the reference frustum.
+
+    Args:
+        src_feature: ``(B, C, H, W)``; src_proj, ref_proj: ``(B, 4, 4)`` from :func:`projection_matrix`;
+        depth: ``(B, D, H, W)``.
+    Returns:
+        ``(B, C, D, H, W)``; zeros where the source pixel falls outside the image.
+    """
+    batch, channels, height, width = src_feature.shape
+    with torch.no_grad():
+        rot, trans = relative_projection(src_proj, ref_proj)
+        grid = warping_grid(rot, trans, depth, height, width)
+    warped = F.grid_sample(src_feature, grid, mode="bilinear", padding_mode="zeros", align_corners=True)
+    return warped.view(batch, channels, depth.shape[1], height, width)
+
+
+__all__ = ["projection_matrix", "relative_projection", "warping_grid", "warp_features"]

@@ -1,0 +1,113 @@
+"""Loading and saving checkpoints in the released layout ``{"epoch", "model", "optimizer", "lr_scheduler"}``."""
+from __future__ import annotations
+
+import logging
+import pickle
+from collections import OrderedDict
+from typing import Any, Dict, Mapping, Optional, Tuple
+
+import torch
+
+from dmvsnet.errors import FormatError, PathLike
+from dmvsnet.io.atomic import atomic_path
+
+logger = logging.getLogger(__name__)
+
+
+def read_checkpoint(path: PathLike) -> Dict[str, Any]:
+    """Read a checkpoint file (tensors only; no code is executed). Always a dict."""
+    try:
+        ckpt = torch.load(path, map_location="cpu", weights_only=True)
+    except FileNotFoundError:
+        raise FormatError(path, "checkpoint not found") from None
+    except (pickle.UnpicklingError, RuntimeError, EOFError, ValueError) as e:
+        raise FormatError(path, f"not a readable PyTorch checkpoint: {str(e).splitlines()[0]}") from None
+    if not isinstance(ckpt, Mapping):
+        raise FormatError(path, f"checkpoint holds a {type(ckpt).__name__}, expected a dict")
+    return dict(ckpt)
+
+
+def extract_state_dict(ckpt: Mapping[str, Any], path: PathLike = "<checkpoint>") -> "OrderedDict[str, torch.Tensor]":
+    """The model weights of a checkpoint: its ``model`` (or ``state_dict``) entry, or the dict itself;
+    a DataParallel/DDP ``module.`` prefix is removed."""
+    sd = ckpt
+    for key in ("model", "state_dict"):
+        if key in ckpt and isinstance(ckpt[key], Mapping):
+            sd = ckpt[key]
+            break
+    out = OrderedDict()
+    for k, v in sd.items():
+        if not isinstance(v, torch.Tensor):
+            raise FormatError(path, f"entry {k!r} is not a tensor: is this a model checkpoint?")
+        if "attn_mask" in k:  # buffers some released variants store; not weights
+            continue
+        out[k[len("module."):] if k.startswith("module.") else k] = v
+    if not out:
+        raise FormatError(path, "checkpoint holds no weights")
+    return out
+
+
+def check_compatible(model: torch.nn.Module, state_dict: Mapping[str, torch.Tensor], path: PathLike,
+                     limit: int = 8) -> None:
+    """Raise a FormatError listing the keys that differ (missing, unexpected, or of another shape)."""
+    expected = model.state_dict()
+    missing = [k for k in expected if k not in state_dict]
+    unexpected = [k for k in state_dict if k not in expected]
+    shapes = [f"{k} {tuple(state_dict[k].shape)} vs {tuple(v.shape)}" for k, v in expected.items()
+              if k in state_dict and tuple(state_dict[k].shape) != tuple(v.shape)]
+    if not (missing or unexpected or shapes):
+        return
+    parts = []
+    for title, items in (("missing", missing), ("unexpected", unexpected), ("wrong shape", shapes)):
+        if items:
+            more = f" (+{len(items) - limit} more)" if len(items) > limit else ""
+            parts.append(f"{len(items)} {title}: {', '.join(items[:limit])}{more}")
+    raise FormatError(path, "checkpoint does not match this network architecture: " + "; ".join(parts))
+
+
+def load_weights(model: torch.nn.Module, path: PathLike) -> Dict[str, Any]:
+    """Load a checkpoint into ``model`` with strict key and shape checking; returns the checkpoint."""
+    ckpt = read_checkpoint(path)
+    sd = extract_state_dict(ckpt, path)
+    check_compatible(model, sd, path)
+    model.load_state_dict(sd, strict=True)
+    return ckpt
+
+
+def save_checkpoint(path: PathLike, model: torch.nn.Module, epoch: int, optimizer=None, lr_scheduler=None,
+                    extra: Optional[Dict[str, Any]] = None) -> None:
+    """Write a checkpoint in the released layout atomically."""
+    state = {"epoch": epoch, "model": model.state_dict()}
+    if optimizer is not None:
+        state["optimizer"] = optimizer.state_dict()
+    if lr_scheduler is not None:
+        state["lr_scheduler"] = lr_scheduler.state_dict()
+    if extra:
+        state.update(extra)
+    with atomic_path(path) as tmp:
+        torch.save(state, tmp)
+
+
+def describe_state_dict(sd: Mapping[str, torch.Tensor]) -> Tuple[int, Dict[str, Any]]:
+    """Parameter count (excluding BN running statistics) and the settings the weights imply."""
+    params = sum(v.numel() for k, v in sd.items()
+                 if not k.endswith(("running_mean", "running_var", "num_batches_tracked")))
+    stages = sorted({int(k.split(".")[1]) for k in sd if k.startswith("cost_regularization.")})
+    info: Dict[str, Any] = {"stages": len(stages)}
+    w = sd.get("feature.conv0.0.conv.weight")
+    if w is not None:
+        info["base_channels"] = int(w.shape[0])
+    info["dual_branch"] = any(".cosR_huge." in k for k in sd)
+    info["cascade_dual_depth"] = any(k.startswith("cost_regularization_refine.") for k in sd)
+    prob = sd.get("cost_regularization.0.cosR_small.prob.weight")
+    if prob is not None:
+        info["depths_per_branch"] = int(prob.shape[0])
+        info["groups"] = int(sd["cost_regularization.0.cosR_small.conv0.conv.weight"].shape[1])
+    out1 = sd.get("feature.out1.weight")
+    if out1 is not None and w is not None:
+        info["doubled_features"] = int(out1.shape[0]) == 8 * int(w.shape[0])
+    return params, info
+
+
+__all__ = ["read_checkpoint", "extract_state_dict", "check_compatible", "load_weights", "save_checkpoint",
+           "describe_state_dict"]

@@ -1,0 +1,53 @@
+"""Group-correlation cost volume summed over source views."""
+from __future__ import annotations
+
+from typing import Sequence
+
+import torch
+
+from dmvsnet.geometry.homography import warp_features
+
+
+def group_correlation(ref: torch.Tensor, warped: torch.Tensor, groups: int = 2) -> torch.Tensor:
+    """Mean inner product per channel group.
+
+    Channel ``c`` belongs to group ``c % groups`` (the released layout), so group g averages
+    channels ``g, g + groups, ...``.
+
+    Args:
+        ref: ``(B, C, H, W)``; warped: ``(B, C, D, H, W)``.
+    Returns:
+        ``(B, groups, D, H, W)``.
+    """
+    b, c, d, h, w = warped.shape
+    prod = warped.view(b, c // groups, groups, d, h, w) * ref.view(b, c // groups, groups, 1, h, w)
+    return prod.mean(1)
+
+
+def correlation_volume(ref_feature: torch.Tensor, src_features: Sequence[torch.Tensor],
+                       ref_proj: torch.Tensor, src_projs: Sequence[torch.Tensor], depth: torch.Tensor,
+                       groups: int = 2, depth_chunk: int = 0) -> torch.Tensor:
+    """Sum over source views of the group correlation between the reference and warped source features.
+
+    Args:
+        ref_feature: ``(B, C, H, W)``; src_features: each ``(B, C, H, W)``; projections ``(B, 4, 4)``;
+        depth: ``(B, D, H, W)`` hypotheses.
+        depth_chunk: if > 0, warp this many hypotheses at a time (bounds memory; same result).
+    Returns:
+        ``(B, groups, D, H, W)``.
+    """
+    num_depth = depth.shape[1]
+    step = depth_chunk if depth_chunk > 0 else num_depth
+    total = None
+    for src, src_proj in zip(src_features, src_projs):
+        parts = []
+        for d0 in range(0, num_depth, step):
+            warped = warp_features(src, src_proj, ref_proj, depth[:, d0:d0 + step])
+            parts.append(group_correlation(ref_feature, warped, groups))
+            del warped
+        sim = parts[0] if len(parts) == 1 else torch.cat(parts, dim=2)
+        total = sim if total is None else total + sim
+    return total
+
+
+__all__ = ["group_correlation", "correlation_volume"]

@@ -1,0 +1,59 @@
+"""Feature pyramid with doubled output channels.
+
+Each stage's output is split in two halves: the first feeds the dual-depth pass, the second (the
+``_c`` half of the release) feeds the cascade dual-depth (refinement) pass of the same stage.
+"""
+from __future__ import annotations
+
+from typing import List, Tuple
+
+import torch
+import torch.nn as nn
+import torch.nn.functional as F
+
+from dmvsnet.model.layers import ConvBNReLU2d
+
+
+class FeaturePyramid(nn.Module):
+    """FPN over 3 scales (1/4, 1/2, 1) with ``2 * [4c, 2c, c]`` output channels (c = base_channels).
+
+    Input ``(B, 3, H, W)``; output per stage (coarse first) a pair ``(match, refine)`` with shapes
+    ``(B, 4c, H/4, W/4)``, ``(B, 2c, H/2, W/2)``, ``(B, c, H, W)``.
+    """
+
+    def __init__(self, base_channels: int = 8, doubled: bool = True):
+        super().__init__()
+        c = base_channels
+        k = 2 if doubled else 1
+        self.doubled = doubled
+        self.conv0 = nn.Sequential(ConvBNReLU2d(3, c, 3, 1, 1), ConvBNReLU2d(c, c, 3, 1, 1))
+        self.conv1 = nn.Sequential(ConvBNReLU2d(c, 2 * c, 5, 2, 2), ConvBNReLU2d(2 * c, 2 * c, 3, 1, 1),
+                                   ConvBNReLU2d(2 * c, 2 * c, 3, 1, 1))
+        self.conv2 = nn.Sequential(ConvBNReLU2d(2 * c, 4 * c, 5, 2, 2), ConvBNReLU2d(4 * c, 4 * c, 3, 1, 1),
+                                   ConvBNReLU2d(4 * c, 4 * c, 3, 1, 1))
+        self.out1 = nn.Conv2d(4 * c, 4 * c * k, 1, bias=False)
+        self.inner1 = nn.Conv2d(2 * c, 4 * c, 1, bias=True)
+        self.inner2 = nn.Conv2d(c, 4 * c, 1, bias=True)
+        self.out2 = nn.Conv2d(4 * c, 2 * c * k, 3, padding=1, bias=False)
+        self.out3 = nn.Conv2d(4 * c, c * k, 3, padding=1, bias=False)
+        self.out_channels = [4 * c, 2 * c, c]
+
+    def _split(self, x: torch.Tensor) -> Tuple[torch.Tensor, torch.Tensor]:
+        if not self.doubled:
+            return x, x
+        half = x.shape[1] // 2
+        return x[:, :half], x[:, half:]
+
+    def forward(self, image: torch.Tensor) -> List[Tuple[torch.Tensor, torch.Tensor]]:
+        conv0 = self.conv0(image)
+        conv1 = self.conv1(conv0)
+        conv2 = self.conv2(conv1)
+        outs = [self._split(self.out1(conv2))]
+        inner = F.interpolate(conv2, scale_factor=2.0, mode="nearest") + self.inner1(conv1)
+        outs.append(self._split(self.out2(inner)))
+        inner = F.interpolate(inner, scale_factor=2.0, mode="nearest") + self.inner2(conv0)
+        outs.append(self._split(self.out3(inner)))
+        return outs
+
+
+__all__ = ["FeaturePyramid"]

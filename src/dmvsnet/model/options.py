@@ -1,0 +1,68 @@
+"""Network settings with the presets the released models were run with."""
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from typing import Tuple
+
+VARIANTS = ("full",)
+SELECTIONS = ("checkerboard", "min")
+
+
+@dataclass(frozen=True)
+class ModelOptions:
+    """Architecture and depth-sampling settings.
+
+    ndepths: hypotheses per stage; interval_ratios: stage step in units of the plane-sweep interval;
+    num_depth / interval_scale: plane-sweep planes and the factor applied to the cam file's interval;
+    inverse_depth: sample uniformly in inverse depth; refine_temperature: logit scale (alpha) of the
+    cascade dual-depth softmax; selection: how the final depth is taken from the dual depths.
+    """
+
+    ndepths: Tuple[int, ...] = (48, 32, 8)
+    interval_ratios: Tuple[float, ...] = (4.0, 2.0, 1.0)
+    num_depth: int = 192
+    interval_scale: float = 1.06
+    inverse_depth: bool = True
+    base_channels: int = 8
+    groups: int = 2
+    refine_temperature: float = 5.0
+    variant: str = "full"
+    selection: str = "checkerboard"
+
+    def __post_init__(self):
+        if len(self.ndepths) != 3 or len(self.interval_ratios) != 3:
+            raise ValueError("the cascade has 3 stages: give 3 ndepths and 3 interval ratios")
+        if any(n % 8 for n in self.ndepths):
+            raise ValueError(f"each stage's hypothesis count must be a multiple of 8, got {self.ndepths}")
+        if self.variant not in VARIANTS:
+            raise ValueError(f"unknown variant {self.variant!r}; choose from {VARIANTS}")
+        if self.selection not in SELECTIONS:
+            raise ValueError(f"unknown selection {self.selection!r}; choose from {SELECTIONS}")
+
+    @classmethod
+    def dtu(cls) -> "ModelOptions":
+        """The release's DTU test settings."""
+        return cls()
+
+    @classmethod
+    def tanks(cls) -> "ModelOptions":
+        """The release's Tanks and Temples test settings (no inverse depth)."""
+        return cls(ndepths=(64, 32, 8), interval_ratios=(3.0, 2.0, 1.0), inverse_depth=False)
+
+    @classmethod
+    def blendedmvs(cls) -> "ModelOptions":
+        """The release's BlendedMVS fine-tuning settings."""
+        return cls(num_depth=128, inverse_depth=False)
+
+    @classmethod
+    def synthetic(cls) -> "ModelOptions":
+        return cls()
+
+    def with_(self, **changes) -> "ModelOptions":
+        return replace(self, **changes)
+
+
+PRESETS = {"dtu": ModelOptions.dtu, "tanks": ModelOptions.tanks, "blendedmvs": ModelOptions.blendedmvs,
+           "synthetic": ModelOptions.synthetic}
+
+__all__ = ["ModelOptions", "PRESETS", "VARIANTS", "SELECTIONS"]
