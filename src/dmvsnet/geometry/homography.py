@@ -38,17 +38,21 @@ def warping_grid(rot: torch.Tensor, trans: torch.Tensor, depth: torch.Tensor, he
         ``(B, D * H, W, 2)``.
     """
     batch, num_depth = depth.shape[:2]
-    y, x = torch.meshgrid(torch.arange(height, dtype=torch.float32, device=depth.device),
-                          torch.arange(width, dtype=torch.float32, device=depth.device), indexing="ij")
-    xyz = torch.stack((x.reshape(-1), y.reshape(-1), torch.ones(height * width, device=depth.device)))
+    dev = depth.device
+    y, x = torch.meshgrid(torch.arange(height, dtype=torch.float32, device=dev),
+                          torch.arange(width, dtype=torch.float32, device=dev), indexing="ij")
+    xyz = torch.stack((x.reshape(-1), y.reshape(-1), torch.ones(height * width, device=dev)))
     rot_xyz = torch.matmul(rot, xyz.unsqueeze(0).expand(batch, 3, -1))  # (B, 3, HW)
-    proj = rot_xyz.unsqueeze(2) * depth.reshape(batch, 1, num_depth, -1) + trans.view(batch, 3, 1, 1)
-    z = proj[:, 2:3]
+    d = depth.reshape(batch, num_depth, -1)
+    # per coordinate (B, D, HW) rather than one (B, 3, D, HW) block: fewer and smaller temporaries
+    z = rot_xyz[:, 2:3] * d + trans[:, 2:3]
     z = torch.where(z == 0, z + 1e-5, z)  # a point exactly on the source camera plane
-    xy = proj[:, :2] / z
-    gx = xy[:, 0] / ((width - 1) / 2) - 1
-    gy = xy[:, 1] / ((height - 1) / 2) - 1
-    return torch.stack((gx, gy), dim=3).view(batch, num_depth * height, width, 2)
+    grid = torch.empty(batch, num_depth, height * width, 2, device=dev, dtype=torch.float32)
+    for i, size in ((0, width), (1, height)):
+        g = rot_xyz[:, i:i + 1] * d + trans[:, i:i + 1]
+        g.div_(z).div_((size - 1) / 2).sub_(1)
+        grid[..., i] = g
+    return grid.view(batch, num_depth * height, width, 2)
 
 
 def warp_features(src_feature: torch.Tensor, src_proj: torch.Tensor, ref_proj: torch.Tensor,

@@ -24,6 +24,15 @@ def group_correlation(ref: torch.Tensor, warped: torch.Tensor, groups: int = 2) 
     return prod.mean(1)
 
 
+def group_correlation_(ref: torch.Tensor, warped: torch.Tensor, groups: int = 2) -> torch.Tensor:
+    """:func:`group_correlation` computed in the memory of ``warped`` (which it overwrites):
+    no temporary as large as the warped volume. Inference only (not differentiable)."""
+    b, c, d, h, w = warped.shape
+    prod = warped.view(b, c // groups, groups, d, h, w)
+    prod.mul_(ref.view(b, c // groups, groups, 1, h, w))
+    return prod.mean(1)
+
+
 def correlation_volume(ref_feature: torch.Tensor, src_features: Sequence[torch.Tensor],
                        ref_proj: torch.Tensor, src_projs: Sequence[torch.Tensor], depth: torch.Tensor,
                        groups: int = 2, depth_chunk: int = 0) -> torch.Tensor:
@@ -43,11 +52,19 @@ def correlation_volume(ref_feature: torch.Tensor, src_features: Sequence[torch.T
         parts = []
         for d0 in range(0, num_depth, step):
             warped = warp_features(src, src_proj, ref_proj, depth[:, d0:d0 + step])
-            parts.append(group_correlation(ref_feature, warped, groups))
+            if torch.is_grad_enabled() and (warped.requires_grad or ref_feature.requires_grad):
+                parts.append(group_correlation(ref_feature, warped, groups))
+            else:
+                parts.append(group_correlation_(ref_feature, warped, groups))
             del warped
         sim = parts[0] if len(parts) == 1 else torch.cat(parts, dim=2)
-        total = sim if total is None else total + sim
+        if total is None:
+            total = sim
+        elif torch.is_grad_enabled() and (sim.requires_grad or total.requires_grad):
+            total = total + sim
+        else:
+            total += sim
     return total
 
 
-__all__ = ["group_correlation", "correlation_volume"]
+__all__ = ["group_correlation", "group_correlation_", "correlation_volume"]

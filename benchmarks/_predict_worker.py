@@ -1,0 +1,75 @@
+"""One measurement process of bench_predict.py: loads a network, runs N predictions, reports JSON.
+
+Run by bench_predict.py in a fresh process per configuration so peak memory is measured cleanly.
+"""
+from __future__ import annotations
+
+import json
+import resource
+import sys
+import time
+
+import numpy as np
+import torch
+
+
+def rss_mb() -> float:
+    with open("/proc/self/status") as f:
+        for line in f:
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1]) / 1024
+    return float("nan")
+
+
+def main() -> None:
+    cfg = json.loads(sys.argv[1])
+    torch.set_num_threads(cfg["threads"])
+    data = np.load(cfg["inputs"])
+    imgs, intr, extr, planes = (torch.from_numpy(data[k]) for k in ("images", "intrinsics", "extrinsics", "planes"))
+    sd = torch.load(cfg["checkpoint"], map_location="cpu", weights_only=True)["model"]
+    if cfg["impl"] == "reference":
+        sys.path.insert(0, cfg["reference"])
+        from networks.mvsnet import MVSNet  # the reference implementation, from a checkout outside this repo
+        net = MVSNet(ndepths=[48, 32, 8], depth_interval_ratio=[4, 2, 1], inverse_depth=True)
+        net.load_state_dict(sd)
+        net.eval()
+        k4 = intr.clone()
+        k4[:, :, :2] /= 4
+
+        def run():
+            pm = {}
+            for s, f in (("stage1", 1), ("stage2", 2), ("stage3", 4)):
+                m = torch.zeros(1, intr.shape[1], 2, 4, 4)
+                m[:, :, 0] = extr
+                m[:, :, 1, :3, :3] = k4
+                m[:, :, 1, :2, :] *= f
+                pm[s] = m
+            out = net(imgs, pm, planes)
+            return out["depth"], out["photometric_confidence"]
+    else:
+        from dmvsnet.model import DMVSNet
+        net = DMVSNet()
+        net.load_state_dict(sd)
+        net.eval()
+        if cfg["impl"] == "fast":
+            from dmvsnet.model.fast import prepare_for_inference
+            net = prepare_for_inference(net)
+
+        def run():
+            out = net(imgs, intr, extr, planes)
+            return out.depth, out.confidence
+
+    times = []
+    base = rss_mb()
+    with torch.no_grad():
+        for _ in range(cfg["repeats"]):
+            t0 = time.perf_counter()
+            depth, conf = run()
+            times.append(time.perf_counter() - t0)
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    np.save(cfg["output"], np.stack([depth[0].numpy(), conf[0].numpy()]))
+    print(json.dumps({"impl": cfg["impl"], "times": times, "rss_before_mb": base, "peak_rss_mb": peak}))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,83 @@
+"""Speed and peak memory of one prediction (CPU, fp32): this package vs the reference implementation.
+
+    python benchmarks/bench_predict.py --reference /path/to/DMVSNet-release --checkpoint CKPT \
+        [--height 512 --width 640 --views 5 --threads 2 --repeats 3]
+
+The reference is the authors' released code (a checkout outside this repository). Inputs are built
+from the parity fixture's scene (cameras scaled to the size asked for, images upsampled), so both
+networks see identical tensors; the report also gives their largest output difference.
+Each implementation runs in its own process; times are the best of ``--repeats`` runs, memory is the
+peak resident set size minus the size before the first prediction.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+FIXTURE = ROOT.parent / "shared" / "fixtures" / "official-parity"
+
+
+def build_inputs(path: Path, height: int, width: int, views: int) -> None:
+    import cv2
+    sys.path.insert(0, str(ROOT / "src"))
+    from dmvsnet.data.mvs_folder import MVSFolderScene
+    scene = MVSFolderScene(FIXTURE / "data" / "scan1", num_views=min(views, 4), max_h=128, max_w=160)
+    s = scene.load(scene.pairs[0])
+    ids = list(range(s.images.shape[0]))
+    ids = (ids * views)[:views]  # repeat views when more are asked than the fixture has
+    imgs = np.stack([cv2.resize(s.images[i].transpose(1, 2, 0), (width, height)).transpose(2, 0, 1) for i in ids])
+    k = s.intrinsics[ids].copy()
+    k[:, 0] *= width / 160
+    k[:, 1] *= height / 128
+    np.savez(path, images=imgs[None].astype(np.float32), intrinsics=k[None].astype(np.float32),
+             extrinsics=s.extrinsics[ids][None], planes=s.planes[None])
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--reference", required=True, help="checkout of the released DMVSNet code")
+    ap.add_argument("--checkpoint", default=str(FIXTURE / "checkpoint.ckpt"))
+    ap.add_argument("--height", type=int, default=512)
+    ap.add_argument("--width", type=int, default=640)
+    ap.add_argument("--views", type=int, default=5)
+    ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--impls", nargs="+", default=["reference", "plain", "fast"])
+    args = ap.parse_args()
+    tmp = Path(tempfile.mkdtemp(prefix="bench_predict_"))
+    build_inputs(tmp / "inputs.npz", args.height, args.width, args.views)
+    results = {}
+    for impl in args.impls:
+        cfg = {"impl": impl, "threads": args.threads, "inputs": str(tmp / "inputs.npz"), "repeats": args.repeats,
+               "checkpoint": args.checkpoint, "reference": args.reference, "output": str(tmp / f"{impl}.npy")}
+        env_path = str(ROOT / "src")
+        out = subprocess.run([sys.executable, str(Path(__file__).with_name("_predict_worker.py")), json.dumps(cfg)],
+                             capture_output=True, text=True, env={"PYTHONPATH": env_path, "PATH": "/usr/bin:/bin"})
+        if out.returncode != 0:
+            raise SystemExit(f"{impl} failed:\n{out.stderr[-3000:]}")
+        results[impl] = json.loads(out.stdout.strip().splitlines()[-1])
+    ref = results.get("reference")
+    ref_out = np.load(tmp / "reference.npy") if ref else None
+    print(f"size {args.width}x{args.height}, {args.views} views, {args.threads} threads, best of {args.repeats}")
+    for impl, r in results.items():
+        best = min(r["times"])
+        mem = r["peak_rss_mb"] - r["rss_before_mb"]
+        line = f"{impl:10s} {best:7.2f} s/view  peak +{mem:7.0f} MB"
+        if ref and impl != "reference":
+            o = np.load(tmp / f"{impl}.npy")
+            rel = np.abs(o[0] - ref_out[0]) / np.abs(ref_out[0])
+            line += (f"  time x{best / min(ref['times']):.2f}  memory x{mem / (ref['peak_rss_mb'] - ref['rss_before_mb']):.2f}"
+                     f"  depth rel diff max {rel.max():.1e} (>1e-4: {(rel > 1e-4).mean() * 100:.3f}%)"
+                     f"  conf abs diff max {np.abs(o[1] - ref_out[1]).max():.1e}")
+        print(line)
+
+
+if __name__ == "__main__":
+    main()

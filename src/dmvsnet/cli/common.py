@@ -1,0 +1,26 @@
+"""Argument helpers shared by subcommands."""
+from __future__ import annotations
+
+import argparse
+import logging
+
+import torch
+
+from dmvsnet.errors import DMVSNetError
+
+logger = logging.getLogger(__name__)
+
+
+def add_device_arg(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--device", default="cpu", help="cpu, cuda or cuda:N (default: cpu)")
+    parser.add_argument("--threads", type=int, default=0, help="CPU threads for torch (default: all cores)")
+
+
+def resolve_device(args) -> torch.device:
+    if getattr(args, "threads", 0):
+        torch.set_num_threads(args.threads)
+    dev = torch.device(args.device)
+    if dev.type == "cuda" and not torch.cuda.is_available():
+        raise DMVSNetError(f"--device {args.device}: CUDA is not available in this PyTorch build "
+                           "(install a CUDA build of PyTorch, or use --device cpu)")
+    return dev

@@ -1,0 +1,59 @@
+"""``dmvsnet info``: what a checkpoint holds."""
+from __future__ import annotations
+
+import argparse
+import json
+
+
+from dmvsnet.errors import DMVSNetError
+from dmvsnet.inference.model import default_checkpoint
+from dmvsnet.model import DMVSNet, ModelOptions
+from dmvsnet.model.checkpoint import describe_state_dict, extract_state_dict, read_checkpoint
+from dmvsnet.model.macs import count_macs
+
+
+def register(sub) -> None:
+    p = sub.add_parser("info", help="parameters, MACs and implied settings of a checkpoint")
+    p.add_argument("--checkpoint", help="checkpoint file (default: the shipped weights)")
+    p.add_argument("--height", type=int, default=864, help="image height for the MAC count (default 864)")
+    p.add_argument("--width", type=int, default=1152, help="image width for the MAC count (default 1152)")
+    p.add_argument("--views", type=int, default=5, help="views for the MAC count (default 5)")
+    p.add_argument("--json", action="store_true", help="machine-readable output")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    path = args.checkpoint or default_checkpoint()
+    if path is None:
+        raise DMVSNetError("give --checkpoint (this installation ships no default weights)")
+    ckpt = read_checkpoint(path)
+    sd = extract_state_dict(ckpt, path)
+    params, implied = describe_state_dict(sd)
+    opts = ModelOptions()
+    try:
+        from dmvsnet.model.checkpoint import infer_options
+        opts = infer_options(sd, opts)
+    except ImportError:
+        pass
+    model = DMVSNet(opts)
+    model.load_state_dict({k: v.float() for k, v in sd.items()}, strict=False)
+    macs = count_macs(model.eval(), args.height, args.width, args.views)
+    macs_thop = count_macs(model, args.height, args.width, args.views, convention="thop")
+    info = {"checkpoint": str(path), "epoch": ckpt.get("epoch"), "parameters": params,
+            "macs_G": round(macs / 1e9, 1), "macs_thop_G": round(macs_thop / 1e9, 1), "mac_size": f"{args.width}x{args.height}x{args.views}",
+            "implied": implied, "dtypes": sorted({str(v.dtype).replace("torch.", "") for v in sd.values()}),
+            "extra": {k: v for k, v in ckpt.items() if k not in ("model", "optimizer", "lr_scheduler", "state_dict")
+                      and isinstance(v, (int, float, str, list, dict))}}
+    if args.json:
+        print(json.dumps(info, indent=2, default=str))
+    else:
+        print(f"checkpoint   {info['checkpoint']} (epoch {info['epoch']})")
+        print(f"parameters   {params:,} ({params / 1e6:.2f} M)")
+        print(f"MACs         {info['macs_G']} G at {info['mac_size']} (width x height x views); "
+              f"{info['macs_thop_G']} G as thop counts them (the paper's Table 8 convention)")
+        for k, v in implied.items():
+            print(f"{k:<12} {v}")
+        for k, v in info["extra"].items():
+            if k != "epoch":
+                print(f"{k:<12} {v}")
+    return 0

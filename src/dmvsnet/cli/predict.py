@@ -1,0 +1,62 @@
+"""``dmvsnet predict``: depth and confidence maps for scenes in the MVSNet test layout."""
+from __future__ import annotations
+
+import argparse
+import logging
+
+from dmvsnet.cli.common import add_device_arg, resolve_device
+from dmvsnet.inference import PREDICT_PRESETS, list_scenes, predict_scene
+from dmvsnet.inference.model import build_model
+
+logger = logging.getLogger(__name__)
+
+
+def register(sub) -> None:
+    p = sub.add_parser("predict", help="predict depth maps (MVSNet test layout in, released layout out)",
+                       description="Predict depth and confidence maps. Writes OUT/SCENE/depth_est, confidence, "
+                                   "cams and images; views already written are skipped (--overwrite to redo).")
+    p.add_argument("--data", required=True, help="folder of scene folders (or one scene folder)")
+    p.add_argument("--scenes", nargs="*", help="scene folder names (default: every scene in --data)")
+    p.add_argument("--checkpoint", help="checkpoint (.ckpt/.pt); default: the weights shipped with dmvsnet "
+                                        "(trained on synthetic scenes only)")
+    p.add_argument("--out", required=True, help="output folder")
+    p.add_argument("--preset", choices=sorted(PREDICT_PRESETS), default="dtu",
+                   help="dtu: 5 views, 864x1152, 48/32/8 planes, inverse depth; tanks: 11 views, per-scene "
+                        "size, 64/32/8 planes (default: dtu)")
+    p.add_argument("--num-views", type=int, help="reference + source views (preset: 5 dtu, 11 tanks)")
+    p.add_argument("--max-h", type=int, help="maximum image height (preset)")
+    p.add_argument("--max-w", type=int, help="maximum image width (preset)")
+    p.add_argument("--overwrite", action="store_true", help="recompute views already written")
+    p.add_argument("--amp", action="store_true", help="reduced-precision autocast: faster on GPU, NOT exact")
+    p.add_argument("--no-fast", action="store_true", help="run the plain network (slower, same result)")
+    add_device_arg(p)
+    p.set_defaults(func=run)
+
+
+def options_from_args(args):
+    opts = PREDICT_PRESETS[args.preset](device=args.device, overwrite=args.overwrite, amp=args.amp,
+                                        fast=not args.no_fast)
+    changes = {k: v for k, v in (("num_views", args.num_views), ("max_h", args.max_h), ("max_w", args.max_w))
+               if v is not None}
+    if changes:
+        opts = opts.with_(per_scene_size=False, **changes) if {"max_h", "max_w"} & changes.keys() \
+            else opts.with_(**changes)
+    if opts.num_views < 2:
+        raise SystemExit("--num-views must be at least 2")
+    return opts
+
+
+def run(args: argparse.Namespace) -> int:
+    device = resolve_device(args)
+    opts = options_from_args(args)
+    scenes = list_scenes(args.data, args.scenes)
+    model, opts = build_model(args.checkpoint, opts, device)
+    total_views, total_s = 0, 0.0
+    for scene in scenes:
+        r = predict_scene(model, scene, args.out, opts, device)
+        total_views += r.predicted
+        total_s += r.seconds
+        logger.info("%s: %d predicted, %d skipped, %.2f s/view at %dx%d", r.scene, r.predicted, r.skipped,
+                    r.seconds_per_view, r.size[1], r.size[0])
+    print(f"predicted {total_views} views of {len(scenes)} scene(s) in {total_s:.1f} s -> {args.out}")
+    return 0

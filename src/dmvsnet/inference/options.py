@@ -1,0 +1,61 @@
+"""Settings of ``dmvsnet predict``."""
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+
+from dmvsnet.data.tanks import tanks_scene
+from dmvsnet.model.options import ModelOptions
+
+
+@dataclass(frozen=True)
+class PredictOptions:
+    """num_views: reference + sources per prediction; max_h/max_w: the image is shrunk to fit, then
+    floored to multiples of 32; fast: exact-math inference optimisations (BN folding, oneDNN-friendly
+    layouts); amp: reduced-precision autocast (faster on GPU, NOT exact; off by default)."""
+
+    model: ModelOptions = field(default_factory=ModelOptions.dtu)
+    num_views: int = 5
+    max_h: int = 864
+    max_w: int = 1152
+    device: str = "cpu"
+    fast: bool = True
+    amp: bool = False
+    overwrite: bool = False
+    per_scene_size: bool = False  # look scene names up in the Tanks and Temples table
+
+    @classmethod
+    def dtu(cls, **kw) -> "PredictOptions":
+        """The release's DTU test settings: 5 views at 864x1152, 48/32/8 hypotheses, inverse depth."""
+        return cls(**kw)
+
+    @classmethod
+    def tanks(cls, **kw) -> "PredictOptions":
+        """The release's Tanks and Temples settings: 11 views, 64/32/8 hypotheses with ratios 3/2/1,
+        per-scene maximum size."""
+        kw.setdefault("model", ModelOptions.tanks())
+        kw.setdefault("num_views", 11)
+        kw.setdefault("max_h", 1080)
+        kw.setdefault("max_w", 2048)
+        return cls(per_scene_size=True, **kw)
+
+    @classmethod
+    def synthetic(cls, **kw) -> "PredictOptions":
+        kw.setdefault("model", ModelOptions.synthetic())
+        return cls(**kw)
+
+    def for_scene(self, name: str) -> "PredictOptions":
+        """These options with the scene's own maximum size where the preset has one."""
+        scene = tanks_scene(name) if self.per_scene_size else None
+        if scene is None:
+            return self
+        return replace(self, max_h=scene.max_h, max_w=scene.max_w)
+
+    def with_(self, **changes) -> "PredictOptions":
+        return replace(self, **changes)
+
+
+PREDICT_PRESETS = {"dtu": PredictOptions.dtu, "tanks": PredictOptions.tanks,
+                   "synthetic": PredictOptions.synthetic}
+
+__all__ = ["PredictOptions", "PREDICT_PRESETS"]

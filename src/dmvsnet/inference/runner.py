@@ -1,0 +1,126 @@
+"""``dmvsnet predict``: run the network over the views of scenes in the MVSNet test layout and write
+the released output layout ``OUT/SCENE/{depth_est,confidence}/0000000N.pfm``, ``cams/0000000N_cam.txt``
+(the camera at the inference resolution) and ``images/0000000N.jpg`` (the resized reference image)."""
+from __future__ import annotations
+
+import contextlib
+import logging
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import List, Optional
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from dmvsnet.data.mvs_folder import MVSFolderScene, ViewSample
+from dmvsnet.errors import DMVSNetError, PathLike
+from dmvsnet.inference.options import PredictOptions
+from dmvsnet.io import CamFile, write_cam, write_image, write_pfm
+
+logger = logging.getLogger(__name__)
+
+
+@dataclass
+class SceneResult:
+    scene: str
+    predicted: int
+    skipped: int
+    seconds: float
+    size: tuple
+
+    @property
+    def seconds_per_view(self) -> float:
+        return self.seconds / max(self.predicted, 1)
+
+
+def output_paths(out_scene: Path, view: int) -> dict:
+    return {
+        "depth": out_scene / "depth_est" / f"{view:08d}.pfm",
+        "confidence": out_scene / "confidence" / f"{view:08d}.pfm",
+        "cam": out_scene / "cams" / f"{view:08d}_cam.txt",
+        "image": out_scene / "images" / f"{view:08d}.jpg",
+    }
+
+
+def _autocast(device: torch.device, enabled: bool):
+    if not enabled:
+        return contextlib.nullcontext()
+    dtype = torch.float16 if device.type == "cuda" else torch.bfloat16
+    return torch.autocast(device_type=device.type, dtype=dtype)
+
+
+@torch.no_grad()
+def predict_view(model: torch.nn.Module, sample: ViewSample, device: torch.device, amp: bool = False):
+    """Run the network on one sample. Returns ``(depth (H, W), confidence (H, W))`` float32 numpy."""
+    def t(a: np.ndarray) -> torch.Tensor:
+        return torch.from_numpy(a).unsqueeze(0).to(device)
+
+    with _autocast(device, amp):
+        out = model(t(sample.images), t(sample.intrinsics), t(sample.extrinsics), t(sample.planes))
+    depth = out.depth[0].float().cpu().numpy()
+    conf = out.confidence[0].float().cpu().numpy()
+    return depth, conf
+
+
+def write_view(out_scene: Path, sample: ViewSample, depth: np.ndarray, conf: np.ndarray) -> None:
+    paths = output_paths(out_scene, sample.ref)
+    cam = CamFile(sample.extrinsics[0], sample.intrinsics[0], sample.cam.depth_min, sample.cam.depth_interval,
+                  sample.cam.num_depth, sample.cam.depth_max)
+    write_pfm(paths["depth"], depth)
+    write_pfm(paths["confidence"], conf)
+    write_cam(paths["cam"], cam)
+    write_image(paths["image"], sample.images[0].transpose(1, 2, 0))
+
+
+def predict_scene(model: torch.nn.Module, scene_dir: PathLike, out_root: PathLike, options: PredictOptions,
+                  device: Optional[torch.device] = None, progress: bool = True) -> SceneResult:
+    """Predict every reference view of one scene (views whose outputs exist are skipped unless
+    ``options.overwrite``)."""
+    device = device or torch.device(options.device)
+    scene_dir = Path(scene_dir)
+    opts = options.for_scene(scene_dir.name)
+    mo = opts.model
+    scene = MVSFolderScene(scene_dir, opts.num_views, opts.max_h, opts.max_w, mo.num_depth, mo.interval_scale,
+                           mo.inverse_depth)
+    out_scene = Path(out_root) / scene.name
+    todo, skipped = [], 0
+    for pair in scene.pairs:
+        if not opts.overwrite and all(p.exists() for p in output_paths(out_scene, pair.ref).values()):
+            skipped += 1
+        else:
+            todo.append(pair)
+    logger.info("%s: %d views at %dx%d (%d already done)", scene.name, len(todo), scene.size[1], scene.size[0],
+                skipped)
+    start = time.perf_counter()
+    for pair in tqdm(todo, desc=scene.name, unit="view", disable=not progress):
+        sample = scene.load(pair)
+        depth, conf = predict_view(model, sample, device, opts.amp)
+        if not (np.isfinite(depth).all() and np.isfinite(conf).all()):
+            raise DMVSNetError(f"{scene.name} view {pair.ref}: the network produced non-finite depth "
+                               "(check the cam file's depth range and the checkpoint)")
+        write_view(out_scene, sample, depth, conf)
+    return SceneResult(scene.name, len(todo), skipped, time.perf_counter() - start, scene.size)
+
+
+def list_scenes(data_root: PathLike, scenes: Optional[List[str]] = None) -> List[Path]:
+    """The scene folders to process: the named ones, or every folder of ``data_root`` holding a pair file."""
+    root = Path(data_root)
+    if not root.is_dir():
+        raise DMVSNetError(f"{root}: data folder not found")
+    if scenes:
+        dirs = [root / s for s in scenes]
+        for d in dirs:
+            if not d.is_dir():
+                raise DMVSNetError(f"{d}: scene folder not found")
+        return dirs
+    if (root / "pair.txt").exists() and (root / "cams").is_dir():
+        return [root]  # the data root is itself a scene
+    dirs = sorted(d for d in root.iterdir() if d.is_dir() and (d / "cams").is_dir())
+    if not dirs:
+        raise DMVSNetError(f"{root}: no scene folders (folders with cams/, images/ and pair.txt)")
+    return dirs
+
+
+__all__ = ["SceneResult", "output_paths", "predict_view", "write_view", "predict_scene", "list_scenes"]

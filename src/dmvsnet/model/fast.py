@@ -1,0 +1,144 @@
+"""Inference-only rewrite of the network's convolution stacks, same arithmetic, faster on CPU.
+
+* BatchNorm folded into the preceding convolution (eval mode).
+* The two regularisation branches run as one grouped network (groups=2): one oneDNN call per layer
+  instead of two small ones. Grouped convolutions always take oneDNN's path, while PyTorch sends
+  ungrouped 3-D convolutions of a small ``N*C*D*H`` (the 2-channel first layer, the 4-hypothesis
+  refinement volumes) to a slow reference kernel; the first layer, shared by both branches, reads
+  its 2 input channels repeated to 2 x 8 (zero weights on the copies) so it is grouped too.
+* 3-D activations in channels-last layout; skip connections added in place.
+
+Results equal the plain network up to float32 summation order (~1e-6 relative).
+"""
+from __future__ import annotations
+
+from typing import List, Tuple
+
+import torch
+import torch.nn as nn
+import torch.nn.functional as F
+
+from dmvsnet.model.layers import _ConvBNReLU
+from dmvsnet.model.regularization import CostRegNet3d, DualBranch, RefineRegNet
+
+_PAD_IN = 8
+
+
+def fold_batchnorm(block: nn.Module) -> Tuple[torch.Tensor, torch.Tensor]:
+    """Weight and bias of ``conv`` followed by eval-mode ``bn`` as one convolution."""
+    conv = block.conv if isinstance(block, _ConvBNReLU) else block
+    bn = block.bn if isinstance(block, _ConvBNReLU) else None
+    w = conv.weight.detach().clone()
+    transposed = isinstance(conv, (nn.ConvTranspose2d, nn.ConvTranspose3d))
+    out_dim = 1 if transposed else 0
+    n_out = w.shape[out_dim]
+    b = conv.bias.detach().clone() if conv.bias is not None else torch.zeros(n_out, dtype=w.dtype)
+    if bn is not None:
+        scale = bn.weight.detach() / torch.sqrt(bn.running_var + bn.eps)
+        shape = [1] * w.dim()
+        shape[out_dim] = n_out
+        w = w * scale.view(shape)
+        b = b * scale + (bn.bias.detach() - bn.running_mean * scale)
+    return w, b
+
+
+class FusedConv(nn.Module):
+    """A (transposed) 2-D/3-D convolution with bias and optional in-place ReLU."""
+
+    def __init__(self, template: nn.Module, weight: torch.Tensor, bias: torch.Tensor, groups: int, relu: bool):
+        super().__init__()
+        conv = template.conv if isinstance(template, _ConvBNReLU) else template
+        self.transposed = isinstance(conv, (nn.ConvTranspose2d, nn.ConvTranspose3d))
+        self.dims = weight.dim() - 2
+        self.stride, self.padding = conv.stride, conv.padding
+        self.output_padding = getattr(conv, "output_padding", 0)
+        self.groups, self.relu = groups, relu
+        fmt = torch.channels_last_3d if self.dims == 3 else torch.channels_last
+        self.weight = nn.Parameter(weight.contiguous(memory_format=fmt), requires_grad=False)
+        self.bias = nn.Parameter(bias, requires_grad=False)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        if self.transposed:
+            fn = F.conv_transpose3d if self.dims == 3 else F.conv_transpose2d
+            y = fn(x, self.weight, self.bias, self.stride, self.padding, self.output_padding, self.groups)
+        else:
+            fn = F.conv3d if self.dims == 3 else F.conv2d
+            y = fn(x, self.weight, self.bias, self.stride, self.padding, 1, self.groups)
+        return F.relu_(y) if self.relu else y
+
+
+def _merged(a: nn.Module, b: nn.Module, shared_input: bool = False) -> FusedConv:
+    """Two branches' layers as one grouped layer (or, on a shared input, one layer with both outputs)."""
+    (wa, ba), (wb, bb) = fold_batchnorm(a), fold_batchnorm(b)
+    relu = a.relu if isinstance(a, _ConvBNReLU) else False
+    if shared_input:  # each group sees the input repeated to _PAD_IN channels: weights on the first copy
+        pad = [0, 0] * (wa.dim() - 2) + [0, _PAD_IN - wa.shape[1]]
+        wa, wb = F.pad(wa, pad), F.pad(wb, pad)
+    return FusedConv(a, torch.cat([wa, wb], 0), torch.cat([ba, bb], 0), 2, relu)
+
+
+class FastDualRegNet(nn.Module):
+    """Both branches of a :class:`DualBranch` (of CostRegNet3d or RefineRegNet) as one grouped network."""
+
+    _LAYERS = ["conv0", "conv1", "conv2", "conv3", "conv4", "conv5", "conv6", "conv7", "conv9", "conv11", "prob"]
+
+    def __init__(self, dual: DualBranch):
+        super().__init__()
+        s, h = dual.cosR_small, dual.cosR_huge
+        self.refine = isinstance(s, RefineRegNet)
+        for name in self._LAYERS:
+            setattr(self, name, _merged(getattr(s, name), getattr(h, name), shared_input=(name == "conv0")))
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        if _PAD_IN % x.shape[1]:
+            raise ValueError(f"volume has {x.shape[1]} channels; expected a divisor of {_PAD_IN}")
+        x = x.repeat(1, 2 * _PAD_IN // x.shape[1], 1, 1, 1).contiguous(memory_format=torch.channels_last_3d)
+        conv0 = self.conv0(x)
+        del x
+        conv2 = self.conv2(self.conv1(conv0))
+        conv4 = self.conv4(self.conv3(conv2))
+        if self.refine:
+            conv4 = conv4.squeeze(2)
+        y = self.conv7(self.conv6(self.conv5(conv4)))
+        y += conv4
+        del conv4
+        if self.refine:
+            y = y.unsqueeze(2)
+        y = self.conv9(y)
+        y += conv2
+        del conv2
+        y = self.conv11(y)
+        y += conv0
+        del conv0
+        return self.prob(y).contiguous()
+
+
+
+def _fold_module(module: nn.Module) -> nn.Module:
+    """Replace every conv+BN(+ReLU) block below ``module`` by its folded convolution."""
+    for name, child in list(module.named_children()):
+        if isinstance(child, _ConvBNReLU):
+            w, b = fold_batchnorm(child)
+            setattr(module, name, FusedConv(child, w, b, 1, child.relu))
+        else:
+            _fold_module(child)
+    return module
+
+
+@torch.no_grad()
+def prepare_for_inference(model: nn.Module) -> nn.Module:
+    """Rewrite a :class:`~dmvsnet.model.network.DMVSNet` in place for fast inference (eval only)."""
+    model.eval()
+    _fold_module(model.feature)
+    for attr in ("cost_regularization", "cost_regularization_refine"):
+        nets: List[nn.Module] = list(getattr(model, attr))
+        setattr(model, attr, nn.ModuleList(
+            [FastDualRegNet(n) if isinstance(n, DualBranch) and isinstance(n.cosR_small, (CostRegNet3d, RefineRegNet))
+             else _fold_module(n) for n in nets]))
+    for p in model.parameters():
+        p.requires_grad_(False)
+    model.fast_inference = True
+    return model
+
+
+__all__ = ["fold_batchnorm", "FusedConv", "FastDualRegNet", "prepare_for_inference"]

@@ -1,0 +1,61 @@
+"""The network reproduces the reference outputs of the released code on the parity fixture."""
+import numpy as np
+import pytest
+import torch
+
+from dmvsnet.data.mvs_folder import MVSFolderScene
+from dmvsnet.io import read_cam, read_pfm
+from dmvsnet.model import DMVSNet, count_parameters, load_weights
+from dmvsnet.model.fast import prepare_for_inference
+
+
+@pytest.fixture(scope="module")
+def nets(parity_dir):
+    plain = DMVSNet()
+    load_weights(plain, parity_dir / "checkpoint.ckpt")
+    plain.eval()
+    fast = DMVSNet()
+    load_weights(fast, parity_dir / "checkpoint.ckpt")
+    prepare_for_inference(fast)
+    return plain, fast
+
+
+def test_parameter_count_matches_paper():
+    assert count_parameters(DMVSNet()) == 2_673_048
+
+
+@pytest.mark.parametrize("which", ["plain", "fast"])
+def test_depth_and_confidence_match_release(parity_dir, nets, which):
+    net = nets[0] if which == "plain" else nets[1]
+    scene = MVSFolderScene(parity_dir / "data/scan1", num_views=4, max_h=128, max_w=160)
+    assert len(scene.pairs) == 4
+    for pair in scene.pairs:
+        s = scene.load(pair)
+        t = lambda a: torch.from_numpy(a)[None]  # noqa: E731
+        with torch.no_grad():
+            out = net(t(s.images), t(s.intrinsics), t(s.extrinsics), t(s.planes))
+        exp_d = read_pfm(parity_dir / f"expected/scan1/depth_est/{pair.ref:08d}.pfm")
+        exp_c = read_pfm(parity_dir / f"expected/scan1/confidence/{pair.ref:08d}.pfm")
+        depth, conf = out.depth[0].numpy(), out.confidence[0].numpy()
+        rel = np.abs(depth - exp_d) / np.abs(exp_d)
+        assert (rel > 1e-4).mean() < 1e-4, f"view {pair.ref}: {(rel > 1e-4).mean():.2e} of pixels differ"
+        assert np.abs(conf - exp_c).max() < 1e-4
+        # the stage-3 camera the release writes: intrinsics at the inference resolution
+        exp_cam = read_cam(parity_dir / f"expected/scan1/cams/{pair.ref:08d}_cam.txt")
+        np.testing.assert_allclose(s.intrinsics[0], exp_cam.intrinsic, rtol=1e-6)
+        np.testing.assert_allclose(s.extrinsics[0], exp_cam.extrinsic, rtol=1e-6, atol=1e-6)
+
+
+def test_fast_matches_plain_on_other_size_and_views(parity_dir, nets):
+    """Different size (resized to 96x96) and view count than the fixture: both paths agree."""
+    plain, fast = nets
+    scene = MVSFolderScene(parity_dir / "data/scan1", num_views=3, max_h=100, max_w=120)
+    assert scene.size == (96, 96)
+    s = scene.load(scene.pairs[1])
+    t = lambda a: torch.from_numpy(a)[None]  # noqa: E731
+    with torch.no_grad():
+        a = plain(t(s.images), t(s.intrinsics), t(s.extrinsics), t(s.planes))
+        b = fast(t(s.images), t(s.intrinsics), t(s.extrinsics), t(s.planes))
+    rel = ((a.depth - b.depth).abs() / a.depth).max().item()
+    assert rel < 1e-4
+    assert (a.confidence - b.confidence).abs().max().item() < 1e-4
