@@ -80,6 +80,8 @@ class MVSFolderScene:
                 raise FormatError(self.image_paths[v], f"image is {s[1]}x{s[0]} but "
                                   f"{self.image_paths[used[0]].name} is {first[1]}x{first[0]}; all views "
                                   "of a scene must have the same size")
+        for v in used:  # every cam file is read once up front so a bad one fails before any output
+            read_cam(self.cam_path(v), require_depth_range=any(p.ref == v for p in self.pairs))
         self.original_size = first
         self.size = inference_size(first[0], first[1], self.max_h, self.max_w)
         if self.size[0] < 32 or self.size[1] < 32:
