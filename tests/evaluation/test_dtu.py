@@ -40,7 +40,8 @@ def test_shifted_copy_gives_the_shift(tmp_path):
 def test_mask_and_outlier_cap(tmp_path):
     assets = make_root(tmp_path, mask_x_max=40)
     base = plane_grid(z=1.5)
-    g = np.stack(np.meshgrid(np.arange(0.5, 50, 1.0), np.arange(0.5, 50, 1.0), indexing="ij"), -1).reshape(-1, 2)
+    centres = np.arange(0.5, 50, 1.0)
+    g = np.stack(np.meshgrid(centres, centres, indexing="ij"), -1).reshape(-1, 2)
     outside = np.c_[g[g[:, 0] > 45], np.full((g[:, 0] > 45).sum(), 10.0)]   # not in the mask
     mid = np.c_[g[g[:, 0] < 30], np.full((g[:, 0] < 30).sum(), 12.0)]       # in the mask, counted
     far = np.c_[g[g[:, 0] < 30], np.full((g[:, 0] < 30).sum(), 25.0)]       # in the mask, beyond 20 mm
@@ -76,8 +77,8 @@ def test_block_cover_of_the_search():
 
 
 def test_matlab_rounding_and_mask_voxels():
-    np.testing.assert_array_equal(matlab_round(np.array([0.5, 1.5, 2.5, -0.5, -1.5, 0.49999999999999994, 2.4])),
-                                  [1, 2, 3, -1, -2, 0, 2])
+    x = np.array([0.5, 1.5, 2.5, -0.5, -1.5, 0.49999999999999994, 2.4])
+    np.testing.assert_array_equal(matlab_round(x), [1, 2, 3, -1, -2, 0, 2])
     mask = np.zeros((5, 6, 7), bool)
     mask[2, 3, 4] = True  # centre at bb_min + res * (2, 3, 4)
     bb = np.array([[10.0, 20.0, 30.0], [14.0, 25.0, 36.0]])

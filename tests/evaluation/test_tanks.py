@@ -39,7 +39,8 @@ def test_alignment_and_crop(tmp_path):
     assert evaluate_tanks(recon, gt, TanksOptions(0.005, 0.001)).fscore == 0.0
     # Crop to the square [0, 0.2]^2 (z axis orthogonal): points outside the square are dropped from both.
     crop = {"class_name": "SelectionPolygonVolume", "orthogonal_axis": "Z", "axis_min": -1, "axis_max": 1,
-            "bounding_polygon": [[-0.005, -0.005, 0], [0.205, -0.005, 0], [0.205, 0.205, 0], [-0.005, 0.205, 0]],
+            "bounding_polygon": [[-0.005, -0.005, 0], [0.205, -0.005, 0], [0.205, 0.205, 0],
+                                 [-0.005, 0.205, 0]],
             "version_major": 1, "version_minor": 0}
     (tmp_path / "crop.json").write_text(json.dumps(crop))
     volume = CropVolume.from_json(tmp_path / "crop.json")
@@ -91,5 +92,5 @@ def test_cli_tanks(tmp_path, capsys):
     data = json.loads((tmp_path / "r.json").read_text())
     assert data["rows"][0]["recall"] == pytest.approx(21 / 40) and data["rows"][0]["precision"] == 1.0
     assert (tmp_path / "curve.png").read_bytes()[:4] == b"\x89PNG"
-    assert main(["evaluate", "tanks", "--ply", str(tmp_path / "missing.ply"), "--gt", str(tmp_path / "gt.ply"),
-                 "--tau", "0.3"]) == 2
+    assert main(["evaluate", "tanks", "--ply", str(tmp_path / "missing.ply"),
+                 "--gt", str(tmp_path / "gt.ply"), "--tau", "0.3"]) == 2

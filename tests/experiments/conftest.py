@@ -10,8 +10,8 @@ CENTER = np.array([0.0, 0.0, -100.0])
 RADIUS = 150.0
 
 
-def look_at(eye, target=np.array([0.0, 0.0, 30.0]), up=np.array([0.0, 0.0, 1.0])):
-    z = target - eye
+def look_at(eye, target=(0.0, 0.0, 30.0), up=(0.0, 0.0, 1.0)):
+    z = np.asarray(target) - eye
     z /= np.linalg.norm(z)
     x = np.cross(z, up)
     x /= np.linalg.norm(x)
@@ -54,7 +54,7 @@ def sphere_scene(tmp_path_factory):
     stl = []
     for v in range(n):
         a = 2 * np.pi * v / n
-        e = look_at(np.array([600 * np.cos(a) * np.cos(1.1), 600 * np.sin(a) * np.cos(1.1), 600 * np.sin(1.1)]))
+        e = look_at(600 * np.array([np.cos(a) * np.cos(1.1), np.sin(a) * np.cos(1.1), np.sin(1.1)]))
         write_cam(scene / "cams" / f"{v:08d}_cam.txt", CamFile(e, k, 425.0, 2.5))
         write_pfm(scene / "depth_gt" / f"{v:08d}.pfm", render_depth(k, e, h, w))
         k2 = k.copy()
@@ -67,5 +67,6 @@ def sphere_scene(tmp_path_factory):
     lo, hi = stl.min(0) - 10, stl.max(0) + 10
     res = 2.0
     shape = tuple(int(s) for s in np.ceil((hi - lo) / res) + 1)
-    write_dtu_assets(gt_root, 1, stl, np.ones(shape, bool), np.stack([lo, hi]), res, np.array([0, 0, 1.0, 1000]))
+    plane = np.array([0, 0, 1.0, 1000])  # everything above
+    write_dtu_assets(gt_root, 1, stl, np.ones(shape, bool), np.stack([lo, hi]), res, plane)
     return scene, gt_root

@@ -19,7 +19,7 @@ def test_variants_share_the_absolute_error():
     valid = rng.random(truth.shape) > 0.1
     maps = geometry_variants(truth, np.abs(e), np.sign(e), valid)
     stats = {name: depth_stats(d, truth, valid) for name, d in maps.items()}
-    for name, d in maps.items():
+    for d in maps.values():
         np.testing.assert_allclose(np.abs(d - truth)[valid], np.abs(e)[valid], atol=1e-4)  # float32 storage
         assert (d[~valid] == 0).all()
     np.testing.assert_allclose(maps["as given"][valid], (truth + e)[valid], atol=1e-4)
@@ -52,7 +52,8 @@ def test_cli_with_estimated_maps(sphere_scene, tmp_path, capsys):
         est = np.where(gt > 0, gt + 1.5 + np.sin(np.arange(gt.shape[1]) / 7.0)[None, :], 0)
         write_pfm(tmp_path / "pred" / "scan1" / "depth_est" / f"{v:08d}.pfm", est.astype(np.float32))
     args = ["experiment", "depth-geometry", "--scene", str(scene_dir), "--gt-root", str(gt_root),
-            "--pred", str(tmp_path / "pred"), "--min-views", "2", "--plot", str(tmp_path / "g.png"), "--json", str(tmp_path / "g.json")]
+            "--pred", str(tmp_path / "pred"), "--min-views", "2", "--plot", str(tmp_path / "g.png"),
+            "--json", str(tmp_path / "g.json")]
     assert main(args) == 0
     rows = {r["variant"]: r for r in json.loads((tmp_path / "g.json").read_text())["rows"]}
     assert rows["saddle"]["depth_error"] == pytest.approx(rows["one-sided"]["depth_error"], rel=1e-6)

@@ -12,12 +12,14 @@ def test_paper_values():
     assert expected_abs_interpolation_error(SADDLE) == pytest.approx(0.25, abs=1e-3)
     rows = {r.name: r for r in interpolation_experiment()}
     assert rows["one-sided"].estimation_error == rows["saddle-shaped"].estimation_error == 1.0
-    assert rows["one-sided"].interpolation_error / rows["saddle-shaped"].interpolation_error == pytest.approx(4, abs=0.02)
+    ratio = rows["one-sided"].interpolation_error / rows["saddle-shaped"].interpolation_error
+    assert ratio == pytest.approx(4, abs=0.02)
 
 
 def test_interpolation_reproduces_corners():
     c = (0.3, -1.2, 2.0, 0.7)
-    np.testing.assert_allclose(bilinear_interpolation(c, np.array([0, 1, 0, 1.0]), np.array([0, 0, 1, 1.0])), c)
+    u, v = np.array([0, 1, 0, 1.0]), np.array([0, 0, 1, 1.0])
+    np.testing.assert_allclose(bilinear_interpolation(c, u, v), c)
 
 
 @pytest.mark.parametrize("corners", [(1, 0, 0, 0), (1, -1, 1, -1), (0.3, -1.2, 2.0, 0.7), (-2, -1, -3, -0.5)])

@@ -2,27 +2,12 @@
 depth maps against ground truth. Prints a table; ``--csv`` / ``--json`` save it."""
 from __future__ import annotations
 
-import argparse
 from pathlib import Path
-from typing import List, Optional
 
 import numpy as np
 
+from dmvsnet.cli.results import add_output_args, emit
 from dmvsnet.evaluation.report import format_table, write_csv, write_json
-
-
-def _add_outputs(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--csv", type=Path, help="write the results table as CSV")
-    parser.add_argument("--json", type=Path, help="write the results as JSON")
-
-
-def _emit(args, rows: List[dict], columns: Optional[List[str]] = None, extra: Optional[dict] = None) -> None:
-    """Print ``columns`` of the rows; CSV and JSON get every column."""
-    print(format_table(rows, columns))
-    if args.csv:
-        write_csv(args.csv, rows)
-    if args.json:
-        write_json(args.json, {"rows": rows, **(extra or {})})
 
 
 def run_dtu(args) -> int:
@@ -35,7 +20,7 @@ def run_dtu(args) -> int:
     rows = [r.row() for r in results]
     if len(rows) > 1:
         rows.append(mean_result(results))
-    _emit(args, rows, ["scan", "accuracy", "completeness", "overall", "num_points", "num_reduced"],
+    emit(args, rows, ["scan", "accuracy", "completeness", "overall", "num_points", "num_reduced"],
           {"protocol": "dtu", "options": vars(options)})
     return 0
 
@@ -55,7 +40,7 @@ def run_tanks(args) -> int:
         plot_curves(args.plot, taus, {"precision": p, "recall": r, "F-score": f}, "distance threshold tau",
                     "share", f"{Path(args.ply).name}: F = {result.fscore:.4f} at tau = {options.tau:g}",
                     marker_x=options.tau)
-    _emit(args, [result.row()], extra={"curves": {"tau": taus.tolist(), "precision": p.tolist(),
+    emit(args, [result.row()], extra={"curves": {"tau": taus.tolist(), "precision": p.tolist(),
                                                   "recall": r.tolist(), "fscore": f.tolist()}})
     return 0
 
@@ -79,8 +64,8 @@ def run_depth(args) -> int:
 
 
 def register(subparsers) -> None:
-    parser = subparsers.add_parser("evaluate", help="evaluate point clouds (DTU, Tanks and Temples) or depth maps",
-                                   description=__doc__)
+    parser = subparsers.add_parser(
+        "evaluate", help="evaluate point clouds (DTU, Tanks and Temples) or depth maps", description=__doc__)
     sub = parser.add_subparsers(dest="protocol", metavar="PROTOCOL", required=True)
 
     dtu = sub.add_parser("dtu", help="the official DTU protocol (accuracy, completeness, overall in mm)")
@@ -91,8 +76,9 @@ def register(subparsers) -> None:
                      help="DTU evaluation root holding Points/stl and ObsMask")
     dtu.add_argument("--error-clouds", type=Path, metavar="DIR",
                      help="write coloured error clouds (white->red: 0->10 mm; blue/green: not used)")
-    dtu.add_argument("--seed", type=int, help="visiting order of the 0.2 mm reduction (default 0; -1: file order)")
-    _add_outputs(dtu)
+    dtu.add_argument("--seed", type=int,
+                     help="visiting order of the 0.2 mm reduction (default 0; -1: file order)")
+    add_output_args(dtu)
     dtu.set_defaults(func=run_dtu)
 
     tanks = sub.add_parser("tanks", help="Tanks and Temples precision, recall and F-score")
@@ -103,13 +89,14 @@ def register(subparsers) -> None:
     tanks.add_argument("--tau", required=True, type=float, help="distance threshold (scene units)")
     tanks.add_argument("--voxel", type=float, help="voxel size of the downsampling (default tau / 2)")
     tanks.add_argument("--plot", type=Path, help="PNG with precision/recall/F-score over tau")
-    _add_outputs(tanks)
+    add_output_args(tanks)
     tanks.set_defaults(func=run_tanks)
 
     depth = sub.add_parser("depth", help="depth-map errors and saddle-shaped / one-sided cell ratios")
     depth.add_argument("--pred", required=True, type=Path, help="prediction folder OUT (OUT/SCENE/depth_est)")
     depth.add_argument("--gt", required=True, type=Path,
-                       help="ground truth: ROOT/SCENE/depth_gt/*.pfm or ROOT/Depths_raw/SCENE/depth_map_*.pfm")
+                       help="ground truth: ROOT/SCENE/depth_gt/*.pfm or "
+                            "ROOT/Depths_raw/SCENE/depth_map_*.pfm")
     depth.add_argument("--scenes", nargs="+", help="scenes to evaluate (default: all predicted)")
     depth.add_argument("--thresholds", type=float, nargs="+", default=[2.0, 4.0, 8.0],
                        help="error thresholds in scene units (default 2 4 8 mm)")
@@ -118,5 +105,5 @@ def register(subparsers) -> None:
     depth.add_argument("--pictures", type=Path, metavar="DIR",
                        help="write depth, confidence, error and geometry PNGs per view")
     depth.add_argument("--per-view", action="store_true", help="also print the per-view table")
-    _add_outputs(depth)
+    add_output_args(depth)
     depth.set_defaults(func=run_depth)

@@ -2,19 +2,10 @@
 the expected interpolation errors of Appendix A."""
 from __future__ import annotations
 
-import argparse
 from pathlib import Path
 
 from dmvsnet.errors import DMVSNetError
-from dmvsnet.evaluation.report import format_table, write_csv, write_json
-
-
-def _save(args, rows, extra=None) -> None:
-    print(format_table(rows))
-    if args.csv:
-        write_csv(args.csv, rows)
-    if args.json:
-        write_json(args.json, {"rows": rows, **(extra or {})})
+from dmvsnet.cli.results import add_output_args, emit
 
 
 def run_depth_geometry(args) -> int:
@@ -34,7 +25,8 @@ def run_depth_geometry(args) -> int:
     scene = load_geometry_scene(args.scene, args.depth_root, pred)
     model = ErrorModel(args.model, args.sigma, args.seed) if args.sigma is not None else None
     if args.preset not in FUSION_PRESETS:
-        raise DMVSNetError(f"unknown fusion preset {args.preset!r}; choose from {', '.join(sorted(FUSION_PRESETS))}")
+        raise DMVSNetError(f"unknown fusion preset {args.preset!r}; "
+                           f"choose from {', '.join(sorted(FUSION_PRESETS))}")
     fusion = FUSION_PRESETS[args.preset]()
     if args.min_views is not None:
         fusion = fusion.with_(min_views=args.min_views)
@@ -42,7 +34,7 @@ def run_depth_geometry(args) -> int:
     results = run_depth_geometry(scene, assets, options, model, args.clouds)
     if args.plot:
         plot_depth_geometry(args.plot, results)
-    _save(args, [r.row() for r in results], {"scene": scene.name, "scan": scan,
+    emit(args, [r.row() for r in results], extra={"scene": scene.name, "scan": scan,
                                              "error_model": vars(model) if model else "estimates"})
     return 0
 
@@ -50,7 +42,7 @@ def run_depth_geometry(args) -> int:
 def run_interpolation(args) -> int:
     from dmvsnet.experiments.interpolation import interpolation_experiment
     extra = {"custom": args.corners} if args.corners else None
-    _save(args, [r.row() for r in interpolation_experiment(extra, args.samples)])
+    emit(args, [r.row() for r in interpolation_experiment(extra, args.samples)])
     return 0
 
 
@@ -59,7 +51,8 @@ def register(subparsers) -> None:
                                    description=__doc__)
     sub = parser.add_subparsers(dest="experiment", metavar="EXPERIMENT", required=True)
 
-    geo = sub.add_parser("depth-geometry", help="Table 1: as given / one-sided / saddle with equal depth error")
+    geo = sub.add_parser("depth-geometry",
+                         help="Table 1: as given / one-sided / saddle with equal depth error")
     geo.add_argument("--scene", required=True, type=Path, help="scene folder (cams/, pair.txt, images/)")
     geo.add_argument("--gt-root", required=True, type=Path, help="DTU evaluation root of the scene")
     geo.add_argument("--scan", type=int, help="DTU scan number (default: from the scene name)")
@@ -76,14 +69,12 @@ def register(subparsers) -> None:
     geo.add_argument("--min-views", type=int, help="consistent source views a pixel needs (preset: 5)")
     geo.add_argument("--clouds", type=Path, metavar="DIR", help="write the three fused clouds")
     geo.add_argument("--plot", type=Path, help="PNG bar chart of accuracy, completeness and overall")
-    geo.add_argument("--csv", type=Path)
-    geo.add_argument("--json", type=Path)
+    add_output_args(geo)
     geo.set_defaults(func=run_depth_geometry)
 
     interp = sub.add_parser("interpolation", help="Appendix A: expected |bilinear interpolation error|")
     interp.add_argument("--corners", type=float, nargs=4, metavar="E",
                         help="also evaluate a cell with these errors at (x,y) (x+1,y) (x,y+1) (x+1,y+1)")
     interp.add_argument("--samples", type=int, default=1000, help="integration points per axis")
-    interp.add_argument("--csv", type=Path)
-    interp.add_argument("--json", type=Path)
+    add_output_args(interp)
     interp.set_defaults(func=run_interpolation)

@@ -71,8 +71,8 @@ def resize_nearest(image: np.ndarray, shape: Tuple[int, int], source: PathLike =
     if (h0, w0) == (h, w):
         return image
     if h0 * w != h * w0:
-        raise FormatError(source, f"ground truth is {h0}x{w0} but the prediction is {h}x{w}: different aspect "
-                                  "ratios (a cropped prediction?) cannot be matched")
+        raise FormatError(source, f"ground truth is {h0}x{w0} but the prediction is {h}x{w}: different "
+                                  "aspect ratios (a cropped prediction?) cannot be matched")
     rows = (np.arange(h) * h0) // h
     cols = (np.arange(w) * w0) // w
     return image[rows][:, cols]
@@ -161,7 +161,8 @@ def evaluate_depth_maps(pred_root: PathLike, gt_root: PathLike, options: Optiona
             raise FormatError(conf_path, f"confidence is {conf.shape}, depth map is {est.shape}")
         if options.min_confidence > 0:
             if conf is None:
-                raise FormatError(conf_path, "a confidence threshold was given but the confidence map is missing")
+                raise FormatError(conf_path, "a confidence threshold was given but the confidence map "
+                                             "is missing")
             valid &= conf >= options.min_confidence
         stats = depth_stats(est, gt, valid, options.thresholds)
         result.views.append((scene, view, stats))

@@ -66,10 +66,11 @@ class DepthStats:
     def merge(self, other: "DepthStats") -> "DepthStats":
         if tuple(self.thresholds) != tuple(other.thresholds):
             raise ValueError("cannot merge depth statistics with different thresholds")
-        return DepthStats(self.thresholds, self.pixels + other.pixels, self.abs_error_sum + other.abs_error_sum,
+        a, b = self.cells, other.cells
+        return DepthStats(self.thresholds, self.pixels + other.pixels,
+                          self.abs_error_sum + other.abs_error_sum,
                           {t: self.under.get(t, 0) + other.under.get(t, 0) for t in self.thresholds},
-                          CellCounts(self.cells.cells + other.cells.cells, self.cells.saddle + other.cells.saddle,
-                                     self.cells.one_sided + other.cells.one_sided))
+                          CellCounts(a.cells + b.cells, a.saddle + b.saddle, a.one_sided + b.one_sided))
 
     def _ratio(self, count: int, total: int) -> float:
         return count / total if total else float("nan")

@@ -180,7 +180,9 @@ def evaluate_dtu_points(points: np.ndarray, assets: DTUAssets, options: Optional
     if n_comp == 0:
         raise FormatError(source, f"no reference point above the plane {assets.files['plane']} lies within "
                                   f"{options.max_dist} mm of the cloud: completeness is undefined")
-    details = DTUDistances(data, data_dist, in_mask, assets.stl, stl_dist, stl_above) if keep_details else None
+    details = None
+    if keep_details:
+        details = DTUDistances(data, data_dist, in_mask, assets.stl, stl_dist, stl_above)
     return DTUScanResult(assets.scan, acc, comp, (acc + comp) / 2, acc_med, comp_med, len(points), len(data),
                          n_acc, n_comp, str(source), details)
 

@@ -115,5 +115,5 @@ def write_dtu_assets(gt_root: PathLike, scan: int, stl: np.ndarray, obs_mask: np
     return files
 
 
-__all__ = ["DTUAssets", "write_dtu_assets", "dtu_asset_files", "load_dtu_assets", "read_obs_mask", "read_plane", "stl_path", "obs_mask_path",
-           "plane_path"]
+__all__ = ["DTUAssets", "write_dtu_assets", "dtu_asset_files", "load_dtu_assets", "read_obs_mask",
+           "read_plane", "stl_path", "obs_mask_path", "plane_path"]

@@ -119,7 +119,8 @@ def write_mat(path: PathLike, arrays: Mapping[str, np.ndarray], version: str = "
         import h5py
         with h5py.File(str(tmp), "w", userblock_size=512) as f:
             for name, value in arrays.items():
-                value = value if value.ndim >= 2 else value.reshape(1, -1) if value.ndim else value.reshape(1, 1)
+                if value.ndim < 2:  # MATLAB has no arrays below 2-D
+                    value = value.reshape(1, -1) if value.ndim else value.reshape(1, 1)
                 if value.dtype not in _MATLAB_CLASS:
                     raise ValueError(f"cannot store dtype {value.dtype} of {name!r} in a MAT-file")
                 stored = value.astype(np.uint8) if value.dtype == np.bool_ else value

@@ -25,7 +25,8 @@ def _cell(value: Any, digits: int) -> str:
     return "" if value is None else str(value)
 
 
-def format_table(rows: Sequence[Dict[str, Any]], columns: Optional[Sequence[str]] = None, digits: int = 4) -> str:
+def format_table(rows: Sequence[Dict[str, Any]], columns: Optional[Sequence[str]] = None,
+                 digits: int = 4) -> str:
     """Rows (dicts) as an aligned text table; floats with ``digits`` decimals."""
     cols = _columns(rows, columns)
     cells = [[_cell(row.get(c), digits) for c in cols] for row in rows]
@@ -36,7 +37,8 @@ def format_table(rows: Sequence[Dict[str, Any]], columns: Optional[Sequence[str]
     return "\n".join(lines)
 
 
-def write_csv(path: PathLike, rows: Sequence[Dict[str, Any]], columns: Optional[Sequence[str]] = None) -> None:
+def write_csv(path: PathLike, rows: Sequence[Dict[str, Any]],
+              columns: Optional[Sequence[str]] = None) -> None:
     """Write rows as CSV with a header line (full float precision)."""
     cols = _columns(rows, columns)
     with atomic_open(path, "w") as f:

@@ -56,7 +56,8 @@ class CropVolume:
         if not isinstance(data, dict) or data.get("class_name", "SelectionPolygonVolume") != \
                 "SelectionPolygonVolume":
             raise FormatError(path, "not a SelectionPolygonVolume crop file")
-        missing = [k for k in ("axis_min", "axis_max", "bounding_polygon", "orthogonal_axis") if k not in data]
+        needed = ("axis_min", "axis_max", "bounding_polygon", "orthogonal_axis")
+        missing = [k for k in needed if k not in data]
         if missing:
             raise FormatError(path, f"crop volume lacks {', '.join(missing)}")
         axis = str(data["orthogonal_axis"]).lower()
@@ -68,7 +69,8 @@ class CropVolume:
         except (TypeError, ValueError):
             raise FormatError(path, "axis_min, axis_max and bounding_polygon must be numbers") from None
         if polygon.ndim != 2 or polygon.shape[1] != 3 or len(polygon) < 3:
-            raise FormatError(path, f"bounding_polygon must be at least 3 points [x, y, z], got {polygon.shape}")
+            raise FormatError(path, "bounding_polygon must be at least 3 points [x, y, z], "
+                                    f"got shape {polygon.shape}")
         return cls(axis, lo, hi, polygon)
 
     def contains(self, points: np.ndarray) -> np.ndarray:
@@ -93,7 +95,8 @@ def read_alignment(path: PathLike) -> np.ndarray:
     """A 4x4 transformation: whitespace text (the toolkit's ``_trans.txt``) or JSON with
     ``"transformation"``: 16 numbers in column-major order (the toolkit's alignment JSON)."""
     try:
-        text = open(path).read()
+        with open(path) as f:
+            text = f.read()
     except OSError as e:
         raise FormatError(path, f"cannot read alignment: {e.strerror}") from None
     try:
@@ -175,14 +178,16 @@ class TanksResult:
     def curves(self, taus: Sequence[float]) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Precision, recall and F-score at each threshold in ``taus``, each (T,)."""
         taus = np.asarray(taus, dtype=np.float64)
-        p = np.searchsorted(np.sort(self.dist_reconstruction), taus, side="left") / len(self.dist_reconstruction)
-        r = np.searchsorted(np.sort(self.dist_ground_truth), taus, side="left") / len(self.dist_ground_truth)
+        def share_below(dist):
+            return np.searchsorted(np.sort(dist), taus, side="left") / len(dist)
+        p, r = share_below(self.dist_reconstruction), share_below(self.dist_ground_truth)
         return p, r, f_score(p, r)
 
 
 def evaluate_tanks(reconstruction: np.ndarray, ground_truth: np.ndarray, options: TanksOptions,
                    crop: Optional[CropVolume] = None, alignment: Optional[np.ndarray] = None,
-                   sources: Tuple[PathLike, PathLike] = ("<reconstruction>", "<ground truth>")) -> TanksResult:
+                   sources: Tuple[PathLike, PathLike] = ("<reconstruction>", "<ground truth>"),
+                   ) -> TanksResult:
     """Precision, recall and F-score of ``reconstruction`` (N, 3) against ``ground_truth`` (M, 3).
 
     Raises:

@@ -28,7 +28,8 @@ def _valid(values: np.ndarray, valid: Optional[np.ndarray]) -> np.ndarray:
 
 
 def colorize(values: np.ndarray, valid: Optional[np.ndarray] = None, vmin: Optional[float] = None,
-             vmax: Optional[float] = None, cmap: str = "viridis", invalid_color: Color = (0, 0, 0)) -> np.ndarray:
+             vmax: Optional[float] = None, cmap: str = "viridis",
+             invalid_color: Color = (0, 0, 0)) -> np.ndarray:
     """Map (H, W) ``values`` through a matplotlib colour map between ``vmin`` and ``vmax`` (default: the
     valid range). Returns (H, W, 3) uint8."""
     values = np.asarray(values, dtype=np.float64)

@@ -133,11 +133,12 @@ def load_geometry_scene(scene_dir: PathLike, depth_root: Optional[PathLike] = No
             conf_path = Path(pred_dir) / "confidence" / f"{v:08d}.pfm"
             confidence = read_pfm(conf_path) if conf_path.is_file() else None
             if confidence is not None and confidence.shape != estimate.shape:
-                raise FormatError(conf_path, f"confidence is {confidence.shape}, depth map is {estimate.shape}")
+                raise FormatError(conf_path, f"confidence is {confidence.shape}, "
+                                             f"depth map is {estimate.shape}")
         size = estimate.shape if estimate is not None else read_pfm(files[v].depth).shape
         truth, valid = load_ground_truth(files[v], size, DepthEvalOptions())
-        k, e, image = _fit_view(scene_dir / "cams" / f"{v:08d}_cam.txt", scene_dir / "images" / f"{v:08d}.jpg",
-                                size)
+        k, e, image = _fit_view(scene_dir / "cams" / f"{v:08d}_cam.txt",
+                                scene_dir / "images" / f"{v:08d}.jpg", size)
         views[v] = GeometryView(truth, valid, k, e, image, estimate, confidence)
     return GeometryScene(scene_dir.name, views, pairs)
 
@@ -183,8 +184,9 @@ def _errors(scene: GeometryScene, model: Optional[ErrorModel]) -> Dict[int, Tupl
     return out
 
 
-def run_depth_geometry(scene: GeometryScene, assets: DTUAssets, options: Optional[DepthGeometryOptions] = None,
-                       model: Optional[ErrorModel] = None, cloud_dir: Optional[PathLike] = None) -> List[VariantResult]:
+def run_depth_geometry(scene: GeometryScene, assets: DTUAssets,
+                       options: Optional[DepthGeometryOptions] = None, model: Optional[ErrorModel] = None,
+                       cloud_dir: Optional[PathLike] = None) -> List[VariantResult]:
     """Build, fuse and evaluate the three variants; optionally write each fused cloud as PLY."""
     from dmvsnet.fusion import FusionOptions, FusionView, fuse_views
     options = options or DepthGeometryOptions.dtu()
@@ -208,7 +210,8 @@ def run_depth_geometry(scene: GeometryScene, assets: DTUAssets, options: Optiona
         if cloud_dir is not None:
             write_ply(Path(cloud_dir) / f"{scene.name}_{name.replace(' ', '_')}.ply",
                       cloud.points.astype(np.float32), cloud.colors)
-        result = evaluate_dtu_points(cloud.points, assets, options.protocol, source=f"{scene.name} ({name} fused)")
+        result = evaluate_dtu_points(cloud.points, assets, options.protocol,
+                                     source=f"{scene.name} ({name} fused)")
         logger.info("%s: depth error %.4f, overall %.4f", name, stats.mean_abs_error, result.overall)
         results.append(VariantResult(name, stats, result, len(cloud)))
     return results
@@ -222,6 +225,7 @@ def plot_depth_geometry(path: PathLike, results: List[VariantResult], title: str
               title or f"same depth error ({results[0].depth.mean_abs_error:.3f}), three geometries")
 
 
-__all__ = ["VARIANTS", "checkerboard_signs", "geometry_variants", "ErrorModel", "GeometryView", "GeometryScene",
+__all__ = ["VARIANTS", "checkerboard_signs", "geometry_variants", "ErrorModel", "GeometryView",
+           "GeometryScene",
            "load_geometry_scene", "DepthGeometryOptions", "VariantResult", "run_depth_geometry",
            "plot_depth_geometry"]

@@ -8,7 +8,7 @@ error 1, a saddle-shaped cell (+1, -1, -1, +1 in the checkerboard pattern) only 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Dict, List, Sequence, Tuple
+from typing import Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -50,7 +50,8 @@ class CellResult:
                 "estimation_error": self.estimation_error, "interpolation_error": self.interpolation_error}
 
 
-def interpolation_experiment(extra: Dict[str, Sequence[float]] = None, samples: int = 1000) -> List[CellResult]:
+def interpolation_experiment(extra: Optional[Dict[str, Sequence[float]]] = None,
+                             samples: int = 1000) -> List[CellResult]:
     """The one-sided and saddle-shaped cells of Appendix A, plus any ``extra`` named cells."""
     cells: Dict[str, Sequence[float]] = {"one-sided": ONE_SIDED, "saddle-shaped": SADDLE}
     cells.update(extra or {})
