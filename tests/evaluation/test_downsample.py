@@ -44,3 +44,22 @@ def test_edge_cases():
     assert reduce_points(two, 0.2).all()
     with pytest.raises(ValueError):
         reduce_points(two, 0.2, np.array([0, 0]))
+
+
+@pytest.mark.parametrize("side", [0.8, 2.0, 6.0])
+def test_prefix_recursion_is_exact(monkeypatch, side):
+    """Dense clouds take the prefix path; with a small direct size it recurses several levels."""
+    import dmvsnet.evaluation.downsample as ds
+    monkeypatch.setattr(ds, "_DIRECT_SIZE", 400)
+    rng = np.random.default_rng(11)
+    xy = rng.random((20000, 2)) * side
+    points = np.c_[xy, 0.05 * np.sin(7 * xy[:, 0]) + rng.normal(0, 0.01, len(xy))]
+    order = visiting_order(len(points), 3)
+    assert np.array_equal(ds.reduce_points(points, 0.2, order), reduce_points_loop(points, 0.2, order))
+
+
+def test_dense_large_cloud_matches_loop():
+    rng = np.random.default_rng(12)
+    points = np.c_[rng.random((120_000, 2)) * 8.0, rng.normal(0, 0.02, 120_000)]  # ~ 80 neighbours each
+    order = visiting_order(len(points), 0)
+    assert np.array_equal(reduce_points(points, 0.2, order), reduce_points_loop(points, 0.2, order))

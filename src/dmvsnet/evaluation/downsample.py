@@ -4,10 +4,18 @@ The DTU scripts visit the points in a random order and keep a point unless an ea
 within ``min_dist`` of it (ball search, distance ``<= min_dist``); each kept point removes its
 neighbours. The result is the lexicographically-first maximal independent set of the "within
 ``min_dist``" graph for that visiting order. :func:`reduce_points` computes exactly that set without a
-per-point loop: it builds the neighbour graph once with a KD-tree and decides vertices in parallel
-rounds (a vertex is kept once every earlier neighbour is removed; it is removed once an earlier
-neighbour is kept). For a random order the number of rounds grows only logarithmically with the size
-of the cloud. :func:`reduce_points_loop` is the plain per-point reference used in tests and benchmarks.
+per-point loop:
+
+* sparse clouds: the neighbour graph is built once with a KD-tree and vertices are decided in
+  parallel rounds (a vertex is kept once every earlier neighbour is removed, removed once an earlier
+  neighbour is kept); for a random order the number of rounds grows only logarithmically;
+* dense clouds (many neighbours per point, where the graph would be large): the first points of the
+  visiting order are reduced first (they are a sparse random sample); every later point within
+  ``min_dist`` of one of their kept points is removed, and only the rest is reduced further. This is
+  exact because the greedy result of a prefix of the order does not depend on later points, and a
+  removed point never removes another.
+
+:func:`reduce_points_loop` is the plain per-point reference used in tests and benchmarks.
 """
 from __future__ import annotations
 
@@ -31,28 +39,95 @@ def visiting_order(num_points: int, seed: Optional[int] = 0) -> np.ndarray:
 def _check(points: np.ndarray, order: np.ndarray) -> None:
     if points.ndim != 2 or points.shape[1] != 3:
         raise ValueError(f"points must be (N, 3), got {points.shape}")
-    if order.shape != (len(points),) or (len(points) and
-                                         not np.array_equal(np.sort(order), np.arange(len(points)))):
+    n = len(points)
+    if order.shape != (n,) or (n and (order.min() < 0 or order.max() >= n
+                                      or np.bincount(order, minlength=n).max() != 1)):
         raise ValueError("order must be a permutation of range(N)")
 
 
-def _ordered_pairs(points: np.ndarray, radius: float, rank: np.ndarray):
-    """All pairs within ``radius`` as (src, dst) index arrays with ``rank[src] < rank[dst]``."""
-    # Spatially sorted input makes the KD-tree build and the pair search cache-friendly.
-    coarse = np.floor((points - points.min(axis=0)) / (64 * radius)).astype(np.int64)
+def _spatial_order(points: np.ndarray, cell: float) -> np.ndarray:
+    """A permutation grouping points by coarse cells (makes the KD-tree work cache-friendly)."""
+    coarse = np.floor((points - points.min(axis=0)) / cell).astype(np.int64)
     span = coarse.max(axis=0) + 1
-    if float(np.prod(span.astype(np.float64))) < 2.0 ** 62:
-        local = np.argsort((coarse[:, 0] * span[1] + coarse[:, 1]) * span[2] + coarse[:, 2], kind="stable")
-    else:  # absurd extent (far outliers): keep the input order
-        local = np.arange(len(points))
-    tree = cKDTree(points[local], balanced_tree=False, compact_nodes=False)
-    pairs = tree.query_pairs(radius, output_type="ndarray")
-    index_type = np.int32 if len(points) < 2 ** 31 else np.int64
-    local = local.astype(index_type)
-    a, b = local[pairs[:, 0]], local[pairs[:, 1]]
-    del pairs
+    if float(np.prod(span.astype(np.float64))) >= 2.0 ** 62:  # absurd extent (far outliers)
+        return np.arange(len(points))
+    return np.argsort((coarse[:, 0] * span[1] + coarse[:, 1]) * span[2] + coarse[:, 2], kind="stable")
+
+
+def _greedy_rounds(n: int, src: np.ndarray, dst: np.ndarray) -> np.ndarray:
+    """Greedy independent set of the graph with edges ``src -> dst`` (earlier -> later), decided in
+    parallel rounds: a vertex with no undecided earlier neighbour is kept, its later neighbours removed."""
+    undecided = np.ones(n, dtype=bool)
+    kept = np.zeros(n, dtype=bool)
+    rounds = 0
+    while undecided.any():
+        rounds += 1
+        # Edges only join undecided vertices: no incoming edge means every earlier neighbour is removed.
+        blocked = np.zeros(n, dtype=bool)
+        blocked[dst] = True
+        new_kept = undecided & ~blocked
+        kept |= new_kept
+        undecided &= ~new_kept
+        undecided[dst[new_kept[src]]] = False  # neighbours of a newly kept point are removed
+        alive = undecided[src] & undecided[dst]
+        src, dst = src[alive], dst[alive]
+    logger.debug("reduce_points: %d rounds", rounds)
+    return kept
+
+
+# Below this size, or below this mean number of neighbours, the neighbour graph is built directly.
+_DIRECT_SIZE = 50_000
+_DIRECT_DEGREE = 12.0
+_PREFIX_SHARE = 8  # the prefix reduced first holds 1/_PREFIX_SHARE of the points
+
+
+def _kdtree(points: np.ndarray) -> cKDTree:
+    return cKDTree(points, balanced_tree=False, compact_nodes=False)
+
+
+def _rounds_from_pairs(n: int, pairs: np.ndarray, rank: np.ndarray) -> np.ndarray:
+    """Orient KD-tree pairs (E, 2) from the earlier to the later point and run the rounds."""
+    index_type = np.int32 if n < 2 ** 31 else np.int64
+    a, b = pairs[:, 0].astype(index_type), pairs[:, 1].astype(index_type)
     swap = rank[a] > rank[b]
-    return np.where(swap, b, a), np.where(swap, a, b)
+    src, dst = np.where(swap, b, a), np.where(swap, a, b)
+    del a, b, swap
+    logger.debug("reduce_points: %d points, %d neighbour pairs", n, len(src))
+    return _greedy_rounds(n, src, dst)
+
+
+def _pairs(points: np.ndarray, radius: float) -> np.ndarray:
+    return _kdtree(points).query_pairs(radius, output_type="ndarray")
+
+
+def _reduce(points: np.ndarray, rank: np.ndarray, radius: float) -> np.ndarray:
+    """Kept mask of ``points`` (N, 3) visited in increasing ``rank`` (N,) (distinct integers)."""
+    n = len(points)
+    if n < _DIRECT_SIZE:
+        return _rounds_from_pairs(n, _pairs(points, radius), rank)
+    threshold = np.partition(rank, n // _PREFIX_SHARE)[n // _PREFIX_SHARE]
+    prefix_idx = np.flatnonzero(rank < threshold)
+    # The prefix is a random sample of 1/k of the points, so its graph has about 1/k^2 of the pairs.
+    prefix_pairs = _pairs(points[prefix_idx], radius) if len(prefix_idx) < _DIRECT_SIZE else None
+    sample = prefix_pairs if prefix_pairs is not None else _pairs(points[prefix_idx[::8]], radius)
+    scale = _PREFIX_SHARE ** 2 * (1 if prefix_pairs is not None else 64)
+    degree = 2.0 * len(sample) * scale / n
+    if degree <= _DIRECT_DEGREE:
+        return _rounds_from_pairs(n, _pairs(points, radius), rank)
+    kept = np.zeros(n, dtype=bool)
+    kept[prefix_idx] = (_rounds_from_pairs(len(prefix_idx), prefix_pairs, rank[prefix_idx])
+                        if prefix_pairs is not None else _reduce(points[prefix_idx], rank[prefix_idx], radius))
+    rest_idx = np.flatnonzero(rank >= threshold)
+    near = _kdtree(points[kept]).sparse_distance_matrix(_kdtree(points[rest_idx]), radius,
+                                                         output_type="ndarray")
+    open_ = np.ones(len(rest_idx), dtype=bool)
+    open_[near["j"]] = False  # within radius of a kept prefix point: removed
+    left = rest_idx[open_]
+    logger.debug("reduce_points: %d points (%.1f neighbours each): prefix keeps %d, %d left to reduce", n,
+                 degree, int(kept.sum()), len(left))
+    if len(left):
+        kept[left] = _reduce(points[left], rank[left], radius)
+    return kept
 
 
 def reduce_points(points: np.ndarray, min_dist: float, order: Optional[np.ndarray] = None) -> np.ndarray:
@@ -71,25 +146,13 @@ def reduce_points(points: np.ndarray, min_dist: float, order: Optional[np.ndarra
     _check(points, order)
     if n == 0:
         return np.zeros(0, dtype=bool)
+    # Work in a spatially sorted index space; ``rank`` is each sorted point's place in the visiting order.
+    local = _spatial_order(points, 64 * min_dist)
     rank = np.empty(n, dtype=np.int64)
     rank[order] = np.arange(n)
-    src, dst = _ordered_pairs(points, min_dist, rank)
-    logger.debug("reduce_points: %d points, %d neighbour pairs within %g", n, len(src), min_dist)
-    undecided = np.ones(n, dtype=bool)
-    kept = np.zeros(n, dtype=bool)
-    rounds = 0
-    while undecided.any():
-        rounds += 1
-        # Edges only join undecided vertices: no incoming edge means every earlier neighbour is removed.
-        blocked = np.zeros(n, dtype=bool)
-        blocked[dst] = True
-        new_kept = undecided & ~blocked
-        kept |= new_kept
-        undecided &= ~new_kept
-        undecided[dst[new_kept[src]]] = False  # neighbours of a newly kept point are removed
-        alive = undecided[src] & undecided[dst]
-        src, dst = src[alive], dst[alive]
-    logger.debug("reduce_points: kept %d of %d points in %d rounds", int(kept.sum()), n, rounds)
+    kept = np.empty(n, dtype=bool)
+    kept[local] = _reduce(points[local], rank[local], min_dist)
+    logger.debug("reduce_points: kept %d of %d points", int(kept.sum()), n)
     return kept
 
 

@@ -16,7 +16,7 @@ from __future__ import annotations
 import logging
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Dict, List, Optional, Tuple
+from typing import TYPE_CHECKING, Dict, List, Optional, Tuple
 
 import cv2
 import numpy as np
@@ -27,6 +27,9 @@ from dmvsnet.evaluation.depth_metrics import DEFAULT_THRESHOLDS, DepthStats, dep
 from dmvsnet.evaluation.dtu import DTUEvalOptions, DTUScanResult, evaluate_dtu_points
 from dmvsnet.evaluation.dtu_assets import DTUAssets
 from dmvsnet.io import ViewPair, read_cam, read_image, read_pair, read_pfm, write_ply
+
+if TYPE_CHECKING:  # fusion pulls in torch; imported when the experiment runs
+    from dmvsnet.fusion import FusionOptions
 
 logger = logging.getLogger(__name__)
 
@@ -147,7 +150,7 @@ def load_geometry_scene(scene_dir: PathLike, depth_root: Optional[PathLike] = No
 class DepthGeometryOptions:
     """Fusion settings (identical for all variants), DTU protocol and the saddle phase."""
 
-    fusion: object = None                      # dmvsnet.fusion.FusionOptions; None = FusionOptions.dtu()
+    fusion: Optional["FusionOptions"] = None  # None = FusionOptions.dtu()
     protocol: DTUEvalOptions = field(default_factory=DTUEvalOptions.dtu)
     saddle_phase: int = -1
     thresholds: Tuple[float, ...] = DEFAULT_THRESHOLDS
