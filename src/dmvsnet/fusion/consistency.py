@@ -6,6 +6,7 @@ interpolated there and lifted back, and the point is projected into the referenc
 """
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import torch
@@ -25,16 +26,25 @@ class Reprojection:
     y_src: torch.Tensor
 
 
+@functools.lru_cache(maxsize=4)
 def pixel_grid(height: int, width: int, device=None, dtype=torch.float32) -> torch.Tensor:
-    """``(3, H*W)`` homogeneous pixel coordinates ``(x, y, 1)``, row-major."""
+    """``(3, H*W)`` homogeneous pixel coordinates ``(x, y, 1)``, row-major (cached: treat as read-only)."""
     y, x = torch.meshgrid(torch.arange(height, device=device, dtype=dtype),
                           torch.arange(width, device=device, dtype=dtype), indexing="ij")
     return torch.stack((x.reshape(-1), y.reshape(-1), torch.ones(height * width, device=device, dtype=dtype)))
 
 
-def _transform(points: torch.Tensor, m: torch.Tensor) -> torch.Tensor:
-    """Apply ``(S, 4, 4)`` rigid transforms to ``(S, 3, N)`` points."""
-    return torch.matmul(m[:, :3, :3], points) + m[:, :3, 3:4]
+def _affine(m: torch.Tensor, t: torch.Tensor, points: torch.Tensor, scale: torch.Tensor) -> torch.Tensor:
+    """``m @ points * scale + t`` for ``m`` (S, 3, 3), points (3, N), scale (S or 1, 1, N)."""
+    return torch.matmul(m, points).mul_(scale).add_(t)
+
+
+def _affine_xy(m: torch.Tensor, t: torch.Tensor, x: torch.Tensor, y: torch.Tensor, scale: torch.Tensor
+               ) -> torch.Tensor:
+    """``m @ (x, y, 1) * scale + t`` for per-view points ``x``, ``y`` (S, N) -> (S, 3, N)."""
+    out = m[:, :, 0:1] * x.unsqueeze(1)
+    out.addcmul_(m[:, :, 1:2], y.unsqueeze(1)).add_(m[:, :, 2:3])
+    return out.mul_(scale).add_(t)
 
 
 def reproject(depth_ref: torch.Tensor, k_ref: torch.Tensor, e_ref: torch.Tensor, depth_src: torch.Tensor,
@@ -48,49 +58,54 @@ def reproject(depth_ref: torch.Tensor, k_ref: torch.Tensor, e_ref: torch.Tensor,
     """
     dtype, dev = depth_ref.dtype, depth_ref.device
     h, w = depth_ref.shape
-    s = depth_src.shape[0]
-    # compose the small matrices in float64: cheaper than per-pixel work and removes their rounding
-    k_ref64, e_ref64 = k_ref.double(), e_ref.double()
-    k_src64, e_src64 = k_src.double(), e_src.double()
-    ref_to_src = (e_src64 @ torch.inverse(e_ref64)).to(dtype)
-    src_to_ref = (e_ref64 @ torch.inverse(e_src64)).to(dtype)
-    inv_k_ref = torch.inverse(k_ref64).to(dtype)
-    inv_k_src = torch.inverse(k_src64).to(dtype)
+    # Both legs as one 3x3 map and a translation per source view, composed in float64 so only the
+    # per-pixel arithmetic runs in float32:  p_src ~ A p_ref d + a,   q_ref = B p_src d_src + b
+    k_ref64, e_ref64, k_src64, e_src64 = k_ref.double(), e_ref.double(), k_src.double(), e_src.double()
+    ref_to_src = e_src64 @ torch.inverse(e_ref64)
+    src_to_ref = e_ref64 @ torch.inverse(e_src64)
+    a = (k_src64 @ ref_to_src[:, :3, :3] @ torch.inverse(k_ref64)).to(dtype)
+    a_t = (k_src64 @ ref_to_src[:, :3, 3:4]).to(dtype)
+    b = (k_ref64 @ src_to_ref[:, :3, :3] @ torch.inverse(k_src64)).to(dtype)
+    b_t = (k_ref64 @ src_to_ref[:, :3, 3:4]).to(dtype)
 
     pix = pixel_grid(h, w, dev, dtype)
-    cam_ref = (inv_k_ref @ pix) * depth_ref.reshape(1, -1)
-    cam_src = _transform(cam_ref.unsqueeze(0).expand(s, 3, -1), ref_to_src)
-    proj = torch.matmul(k_src.to(dtype), cam_src)
-    x_src, y_src = proj[:, 0] / proj[:, 2], proj[:, 1] / proj[:, 2]
+    proj = _affine(a, a_t, pix, depth_ref.reshape(1, 1, -1))
+    inv_z = torch.reciprocal(proj[:, 2])
+    x_src, y_src = proj[:, 0].mul_(inv_z), proj[:, 1].mul_(inv_z)
     sampled = sample_bilinear(depth_src.to(dtype), x_src, y_src, quantize)
-    back = torch.matmul(inv_k_src, torch.stack((x_src, y_src, torch.ones_like(x_src)), 1)) * sampled.unsqueeze(1)
-    cam_back = _transform(back, src_to_ref)
-    proj = torch.matmul(k_ref.to(dtype), cam_back)
-    z = torch.where(proj[:, 2] == 0, proj[:, 2] + 1e-5, proj[:, 2])
-    return Reprojection(cam_back[:, 2], proj[:, 0] / z, proj[:, 1] / z, x_src, y_src)
+    back = _affine_xy(b, b_t, x_src, y_src, sampled.unsqueeze(1))
+    z = back[:, 2]  # K_ref's last row is (0, 0, 1): the projective depth is the camera depth
+    # z == 0 gives non-finite positions, which fail every distance test below, as intended
+    inv_z = torch.reciprocal(z)
+    return Reprojection(z, back[:, 0].mul_(inv_z), back[:, 1].mul_(inv_z), x_src, y_src)
 
 
 def reprojection_errors(rep: Reprojection, depth_ref: torch.Tensor):
-    """``(dist, rel)`` ``(S, N)``: reprojection distance in pixels and relative depth difference."""
+    """``(dist2, depth_diff)`` ``(S, N)``: squared reprojection distance (px^2) and absolute depth
+    difference. Tests are written as ``dist2 < t^2`` and ``diff < r * d_ref`` (no square roots or
+    divisions per pixel; equivalent for d_ref > 0, and pixels with d_ref <= 0 are never kept)."""
     h, w = depth_ref.shape
     pix = pixel_grid(h, w, depth_ref.device, rep.x.dtype)
-    dist = torch.sqrt((rep.x - pix[0]) ** 2 + (rep.y - pix[1]) ** 2)
-    d = depth_ref.reshape(1, -1)
-    rel = torch.abs(rep.depth - d) / d
-    return dist, rel
+    dx = rep.x - pix[0]
+    dy = rep.y - pix[1]
+    dist2 = dx.mul_(dx).addcmul_(dy, dy)
+    diff = (rep.depth - depth_ref.reshape(1, -1)).abs_()
+    return dist2, diff
 
 
-def vanilla_consistency(dist: torch.Tensor, rel: torch.Tensor, pix_thresh: float = 1.0,
-                        rel_thresh: float = 0.01) -> torch.Tensor:
+def vanilla_consistency(dist2: torch.Tensor, diff: torch.Tensor, depth_ref: torch.Tensor,
+                        pix_thresh: float = 1.0, rel_thresh: float = 0.01) -> torch.Tensor:
     """MVSNet's check: reprojection error < 1 px and relative depth difference < 0.01 -> ``(S, N)`` bool."""
-    return (dist < pix_thresh) & (rel < rel_thresh)
+    d = depth_ref.reshape(1, -1)
+    return (dist2 < pix_thresh ** 2) & (diff < rel_thresh * d)
 
 
-def dynamic_levels(dist: torch.Tensor, rel: torch.Tensor, dist_base: float = 0.25,
+def dynamic_levels(dist2: torch.Tensor, diff: torch.Tensor, depth_ref: torch.Tensor, dist_base: float = 0.25,
                    rel_base: float = 1 / 1300, levels=range(2, 11)) -> torch.Tensor:
     """Dynamic check levels (D2HC-RMVSNet): level i passes when dist < i*dist_base and
     rel < i*rel_base. Returns ``(L, S, N)`` bool for levels i = 2..10."""
-    return torch.stack([(dist < i * dist_base) & (rel < i * rel_base) for i in levels])
+    d = depth_ref.reshape(1, -1)
+    return torch.stack([(dist2 < (i * dist_base) ** 2) & (diff < (i * rel_base) * d) for i in levels])
 
 
 __all__ = ["Reprojection", "pixel_grid", "reproject", "reprojection_errors", "vanilla_consistency",

@@ -63,15 +63,15 @@ def fuse_reference(ref: FusionView, srcs: List[FusionView], options: FusionOptio
         k_src = torch.stack([torch.from_numpy(np.asarray(s.intrinsic)) for s in batch]).to(device)
         e_src = torch.stack([torch.from_numpy(np.asarray(s.extrinsic)) for s in batch]).to(device)
         rep = reproject(depth, k_ref, e_ref, d_src, k_src, e_src, quantize=dynamic)
-        dist, rel = reprojection_errors(rep, depth)
+        dist2, diff = reprojection_errors(rep, depth)
         if dynamic:
-            levels = dynamic_levels(dist, rel, options.dist_base, options.rel_diff_base)
+            levels = dynamic_levels(dist2, diff, depth, options.dist_base, options.rel_diff_base)
             level_counts += levels.sum(1, dtype=torch.int32)
             consistent = levels[-1]  # the loosest level decides which depths are averaged
         else:
-            consistent = vanilla_consistency(dist, rel, options.pix_thresh, options.rel_depth_thresh)
+            consistent = vanilla_consistency(dist2, diff, depth, options.pix_thresh, options.rel_depth_thresh)
         count += consistent.sum(0, dtype=torch.int32)
-        depth_sum += torch.where(consistent, rep.depth, torch.zeros_like(rep.depth)).sum(0)
+        depth_sum += rep.depth.masked_fill_(~consistent, 0).sum(0)
     averaged = depth_sum / (count + 1).to(dtype)
     if dynamic:
         # consistent at level i in at least i source views, for some i in 2..number of sources

@@ -1,0 +1,54 @@
+"""One measurement process of bench_fuse.py (see there)."""
+from __future__ import annotations
+
+import json
+import sys
+import time
+import types
+
+
+def main() -> None:
+    cfg = json.loads(sys.argv[1])
+    import torch
+    torch.set_num_threads(cfg["threads"])
+    if cfg["impl"] == "reference":
+        sys.path.insert(0, cfg["reference"])
+        # the reference fusion moves tensors with .cuda(); run it on the CPU as the parity fixture was made
+        torch.Tensor.cuda = lambda self, *a, **k: self
+        sys.modules.setdefault("tomlkit", types.SimpleNamespace(value=None))
+        yacs = types.ModuleType("yacs")
+        cfgmod = types.ModuleType("yacs.config")
+
+        class CN(dict):
+            def __getattr__(self, k):
+                return self[k]
+
+            def __setattr__(self, k, v):
+                self[k] = v
+        cfgmod.CfgNode = CN
+        sys.modules["yacs"], sys.modules["yacs.config"] = yacs, cfgmod
+        pkg = types.ModuleType("datasets")
+        pkg.__path__ = [cfg["reference"] + "/datasets"]
+        sys.modules["datasets"] = pkg
+        import numpy as np
+        np.bool = bool  # removed alias the reference still uses
+        import builtins
+        from filter import pcd
+        builtins.print = lambda *a, **k: None
+        args = types.SimpleNamespace(ndepths=[48, 32, 8], conf=[0.0, 0.0, 0.3], thres_view=cfg["min_views"],
+                                     display=False)
+        t0 = time.perf_counter()
+        pcd.filter_depth(args, cfg["pair_dir"], cfg["scene"], cfg["scene"], cfg["out"])
+        dt = time.perf_counter() - t0
+    else:
+        sys.path.insert(0, cfg["src"])
+        from dmvsnet.fusion import FusionOptions, fuse_scene
+        t0 = time.perf_counter()
+        fuse_scene(cfg["pair_dir"] + "/pair.txt", cfg["scene"], cfg["out"],
+                   FusionOptions(conf=(0.0, 0.0, 0.3), min_views=cfg["min_views"]), progress=False)
+        dt = time.perf_counter() - t0
+    sys.stdout.write(json.dumps({"impl": cfg["impl"], "seconds": dt}) + "\n")
+
+
+if __name__ == "__main__":
+    main()
