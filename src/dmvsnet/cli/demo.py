@@ -1,0 +1,27 @@
+"""``dmvsnet demo``: see DMVSNet work in one command (synthetic scene -> depth -> cloud -> report)."""
+from __future__ import annotations
+
+import argparse
+
+from dmvsnet.cli.common import add_device_arg, resolve_device
+from dmvsnet.pipeline.demo import DemoOptions, print_summary, run_demo
+
+
+def register(sub) -> None:
+    p = sub.add_parser("demo", help="render a synthetic scene, reconstruct it, evaluate, write an HTML report")
+    p.add_argument("--out", default="demo_out", help="output folder (default: demo_out)")
+    p.add_argument("--checkpoint", help="weights (default: the shipped synthetic-trained weights)")
+    p.add_argument("--views", type=int, default=16, help="views of the scene (default 16)")
+    p.add_argument("--height", type=int, default=256, help="image height, a multiple of 32 (default 256)")
+    p.add_argument("--width", type=int, default=320, help="image width, a multiple of 32 (default 320)")
+    p.add_argument("--seed", type=int, default=7, help="scene seed (default 7)")
+    add_device_arg(p)
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    resolve_device(args)
+    opts = DemoOptions(views=args.views, height=args.height, width=args.width, seed=args.seed,
+                       checkpoint=args.checkpoint, device=args.device)
+    print_summary(run_demo(args.out, opts))
+    return 0

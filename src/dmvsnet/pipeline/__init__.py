@@ -1,0 +1,1 @@
+"""End-to-end pipelines: the demo and reconstruction from photos."""

@@ -1,0 +1,160 @@
+"""``dmvsnet demo``: a seeded synthetic scene, predicted with the shipped weights, fused, evaluated
+against its exact ground truth, and a self-contained HTML report."""
+from __future__ import annotations
+
+import logging
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Dict, Optional
+
+
+import torch
+
+from dmvsnet.data.synthetic import SynthOptions, write_dtu_test_scene
+from dmvsnet.evaluation.depth_metrics import DepthStats, depth_stats
+from dmvsnet.evaluation.dtu import evaluate_dtu_points
+from dmvsnet.evaluation.dtu_assets import load_dtu_assets
+from dmvsnet.fusion import FusionOptions, fuse_scene
+from dmvsnet.inference import PredictOptions, predict_scene
+from dmvsnet.inference.model import build_model
+from dmvsnet.io import read_pfm
+from dmvsnet.pipeline.report_pages import ORANGE_BLUE_LEGEND, cloud_section, view_section
+from dmvsnet.report import HtmlReport
+
+logger = logging.getLogger(__name__)
+
+
+@dataclass
+class DemoOptions:
+    """views/height/width: the synthetic scene; num_views: views per prediction."""
+
+    views: int = 16
+    height: int = 256
+    width: int = 320
+    seed: int = 7
+    num_views: int = 5
+    checkpoint: Optional[str] = None
+    device: str = "cpu"
+    fusion: FusionOptions = field(default_factory=lambda: FusionOptions.dtu(min_views=3))
+    stl_spacing: float = 0.5
+
+    @classmethod
+    def quick(cls, **kw) -> "DemoOptions":
+        """A smaller scene for tests."""
+        base = dict(views=8, height=128, width=160, stl_spacing=1.0)
+        base.update(kw)
+        return cls(**base)
+
+
+@dataclass
+class DemoResult:
+    report: Path
+    ply: Path
+    depth: Dict[str, float]
+    dtu: Dict[str, float]
+    seconds: Dict[str, float]
+    points: int
+
+
+def _depth_stats(depth_scene: Path, gt_dir: Path) -> DepthStats:
+    total = None
+    for p in sorted((depth_scene / "depth_est").glob("*.pfm")):
+        est, gt = read_pfm(p), read_pfm(gt_dir / p.name)
+        s = depth_stats(est, gt, gt > 0)
+        total = s if total is None else total.merge(s)
+    return total
+
+
+def run_demo(out: Path, options: DemoOptions, progress: bool = True) -> DemoResult:
+    out = Path(out)
+    data, depths, report_dir = out / "data", out / "depths", out / "report"
+    seconds: Dict[str, float] = {}
+
+    t = time.perf_counter()
+    logger.info("1/5 rendering a synthetic scene (%d views, %dx%d, seed %d)", options.views, options.width,
+                options.height, options.seed)
+    synth = SynthOptions.dtu(height=options.height, width=options.width, num_views=options.views,
+                             stl_spacing=options.stl_spacing)
+    scan_dir = write_dtu_test_scene(data, synth, seed=options.seed) if not (data / "scan1").exists() \
+        else data / "scan1"
+    seconds["render"] = time.perf_counter() - t
+
+    t = time.perf_counter()
+    logger.info("2/5 predicting depth maps")
+    device = torch.device(options.device)
+    popts = PredictOptions.synthetic(num_views=options.num_views, max_h=options.height, max_w=options.width,
+                                     device=options.device)
+    model, popts = build_model(options.checkpoint, popts, device)
+    predict_scene(model, scan_dir, depths, popts, device, progress=progress)
+    seconds["predict"] = time.perf_counter() - t
+
+    t = time.perf_counter()
+    logger.info("3/5 fusing")
+    ply = report_dir / "scan1.ply"
+    fused = fuse_scene(scan_dir / "pair.txt", depths / "scan1", ply, options.fusion, progress=progress)
+    seconds["fuse"] = time.perf_counter() - t
+
+    t = time.perf_counter()
+    logger.info("4/5 evaluating against the ground truth")
+    stats = _depth_stats(depths / "scan1", scan_dir / "depth_gt")
+    dtu = evaluate_dtu_points(fused.cloud.points, load_dtu_assets(data, 1), source=ply)
+    seconds["evaluate"] = time.perf_counter() - t
+
+    t = time.perf_counter()
+    logger.info("5/5 writing the report")
+    depth_row = {"depth error (mm)": stats.mean_abs_error, "< 2 mm": stats.share_under(2.0),
+                 "< 4 mm": stats.share_under(4.0), "< 8 mm": stats.share_under(8.0),
+                 "saddle-cell ratio": stats.saddle_ratio, "one-sided ratio": stats.one_sided_ratio}
+    dtu_row = {"accuracy (mm)": dtu.accuracy, "completeness (mm)": dtu.completeness, "overall (mm)": dtu.overall,
+               "points": len(fused.cloud), "after 0.2 mm reduction": dtu.num_reduced}
+    _write_report(report_dir, depths / "scan1", scan_dir, fused.cloud, depth_row, dtu_row, options, seconds)
+    seconds["report"] = time.perf_counter() - t
+    return DemoResult(report_dir / "index.html", ply, depth_row, dtu_row, seconds, len(fused.cloud))
+
+
+def _write_report(report_dir: Path, depth_scene: Path, scan_dir: Path, cloud, depth_row, dtu_row,
+                  options: DemoOptions, seconds) -> None:
+    r = HtmlReport("DMVSNet demo: dual depths with saddle-shaped cells")
+    r.text("A synthetic scene with exact ground truth, rendered by dmvsnet synth, reconstructed with the "
+           "network: two depths per pixel, combined by the checkerboard selection (minimum where x%2 == y%2, "
+           "maximum elsewhere) so that the depth map oscillates around the surface, then fused into a point "
+           "cloud and evaluated with the DTU protocol.")
+    weights = options.checkpoint or "the weights shipped with dmvsnet (trained on synthetic scenes only)"
+    r.text(f"{options.views} views of {options.width}x{options.height}, {options.num_views} views per "
+           f"prediction, weights: {weights}; fusion: {options.fusion.method}, confidence > "
+           f"{options.fusion.conf[2]}, at least {options.fusion.min_views} consistent views.", note=True)
+    r.heading("Depth maps")
+    r.raw(ORANGE_BLUE_LEGEND)
+    n = len(list((depth_scene / "depth_est").glob("*.pfm")))
+    view_section(r, depth_scene, sorted({0, n // 2, n - 1}), scan_dir / "depth_gt")
+    r.heading("Depth-map numbers (all views)")
+    r.table([depth_row])
+    r.text("The saddle-cell ratio is the share of 2x2 pixel cells whose errors alternate in sign like a "
+           "checkerboard; one-sided cells have all four errors on one side of the surface. Bilinear "
+           "interpolation inside a saddle cell has a quarter of the expected error of a one-sided cell "
+           "(paper Appendix A), which is what fusion profits from.", note=True)
+    r.heading("Fused point cloud (DTU protocol)")
+    r.table([dtu_row])
+    cloud_section(r, cloud)
+    r.raw('<p>The cloud itself: <a href="scan1.ply">scan1.ply</a> (binary PLY with colours).</p>')
+    r.heading("Time")
+    r.table([{k: v for k, v in seconds.items()}], digits=1)
+    r.write(report_dir / "index.html")
+
+
+def print_summary(res: DemoResult) -> None:
+    total = sum(res.seconds.values())
+    print("dmvsnet demo finished in {:.0f} s ({})".format(
+        total, ", ".join(f"{k} {v:.0f} s" for k, v in res.seconds.items())))
+    print(f"  depth error {res.depth['depth error (mm)']:.2f} mm, "
+          f"{100 * res.depth['< 2 mm']:.1f}% under 2 mm, saddle-cell ratio {res.depth['saddle-cell ratio']:.3f} "
+          f"(one-sided {res.depth['one-sided ratio']:.3f})")
+    print(f"  fused {res.points} points: accuracy {res.dtu['accuracy (mm)']:.3f} mm, completeness "
+          f"{res.dtu['completeness (mm)']:.3f} mm, overall {res.dtu['overall (mm)']:.3f} mm")
+    print(f"  report: {res.report}")
+    print(f"  cloud:  {res.ply}")
+
+
+__all__ = ["DemoOptions", "DemoResult", "run_demo", "print_summary"]

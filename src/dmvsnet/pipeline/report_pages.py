@@ -1,0 +1,64 @@
+"""The sections of a reconstruction report: views, depth geometry, numbers, the fused cloud."""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Dict, List, Optional, Sequence
+
+import numpy as np
+
+from dmvsnet.evaluation.visualize import confidence_to_rgb, depth_to_rgb, error_to_rgb, geometry_to_rgb
+from dmvsnet.io import PointCloud, read_image, read_pfm
+from dmvsnet.report import HtmlReport, orbit_cameras, render_cloud
+
+ORANGE_BLUE_LEGEND = ('<p class="legend">Geometry view: <span style="background:#f28e2b"></span>estimate beyond '
+                      'the true surface <span style="background:#4e79a7"></span>in front of it. Saddle-shaped '
+                      'cells show as a fine checkerboard.</p>')
+
+
+def zoom(image: np.ndarray, size: int = 24, scale: int = 8, centre: Optional[Sequence[int]] = None) -> np.ndarray:
+    """A ``size`` x ``size`` crop around ``centre`` enlarged ``scale`` times without smoothing."""
+    h, w = image.shape[:2]
+    cy, cx = (h // 2, w // 2) if centre is None else centre
+    y0 = int(np.clip(cy - size // 2, 0, max(h - size, 0)))
+    x0 = int(np.clip(cx - size // 2, 0, max(w - size, 0)))
+    crop = image[y0:y0 + size, x0:x0 + size]
+    return np.repeat(np.repeat(crop, scale, axis=0), scale, axis=1)
+
+
+def view_section(report: HtmlReport, depth_scene: Path, views: Sequence[int], gt_dir: Optional[Path] = None) -> None:
+    """Input, depth, confidence and (with ground truth) error and geometry pictures of some views."""
+    for v in views:
+        image = read_image(depth_scene / "images" / f"{v:08d}.jpg")
+        depth = read_pfm(depth_scene / "depth_est" / f"{v:08d}.pfm")
+        conf = read_pfm(depth_scene / "confidence" / f"{v:08d}.pfm")
+        pics = [(image * 255).astype(np.uint8), depth_to_rgb(depth), confidence_to_rgb(conf)]
+        caps = [f"view {v}: input", "predicted depth", "confidence (bright = confident)"]
+        gt_path = gt_dir / f"{v:08d}.pfm" if gt_dir is not None else None
+        if gt_path is not None and gt_path.exists():
+            gt = read_pfm(gt_path)
+            valid = gt > 0
+            geo = geometry_to_rgb(depth, gt, valid)
+            ys, xs = np.nonzero(valid)
+            centre = (int(np.median(ys)), int(np.median(xs))) if len(ys) else None
+            pics += [error_to_rgb(depth, gt, valid), geo, zoom(geo, centre=centre)]
+            caps += ["absolute error (0-8 mm)", "geometry view", "geometry view, 24x24 px enlarged"]
+        report.figures(pics, caps, width=260)
+
+
+def cloud_section(report: HtmlReport, cloud: PointCloud, up: Optional[np.ndarray] = None, count: int = 3,
+                  max_points: int = 400_000) -> List[np.ndarray]:
+    """Rendered views of the fused cloud; returns them."""
+    pts, cols = cloud.points, cloud.colors
+    if len(pts) > max_points:  # a fixed subsample keeps rendering quick and the picture the same
+        idx = np.random.default_rng(0).choice(len(pts), max_points, replace=False)
+        pts, cols = pts[idx], cols[idx]
+    renders = [render_cloud(pts, cols, e, size=(360, 480)) for e in orbit_cameras(pts, count, up=up)]
+    report.figures(renders, [f"fused cloud, view {i + 1}" for i in range(len(renders))], width=480)
+    return renders
+
+
+def numbers_table(report: HtmlReport, rows: List[Dict], digits: int = 3) -> None:
+    report.table(rows, digits=digits)
+
+
+__all__ = ["view_section", "cloud_section", "numbers_table", "zoom", "ORANGE_BLUE_LEGEND"]

@@ -1,0 +1,5 @@
+"""Self-contained HTML reports and point-cloud pictures."""
+from dmvsnet.report.cloud_render import render_cloud, orbit_cameras
+from dmvsnet.report.html import HtmlReport
+
+__all__ = ["HtmlReport", "render_cloud", "orbit_cameras"]

@@ -1,0 +1,81 @@
+"""A self-contained HTML report: every picture is embedded, so the file opens offline anywhere."""
+from __future__ import annotations
+
+import base64
+import html
+import io
+from typing import Any, Dict, List, Optional, Sequence
+
+import numpy as np
+from PIL import Image
+
+from dmvsnet.errors import PathLike
+from dmvsnet.io.atomic import atomic_open
+
+_STYLE = """
+body{font-family:-apple-system,Segoe UI,Helvetica,Arial,sans-serif;margin:2em auto;max-width:1200px;
+color:#222;padding:0 1em}
+h1{font-size:1.6em}h2{font-size:1.25em;margin-top:2em;border-bottom:1px solid #ddd;padding-bottom:.2em}
+.grid{display:flex;flex-wrap:wrap;gap:12px}.fig{margin:0}.fig img{max-width:100%;border:1px solid #ccc}
+.fig figcaption{font-size:.85em;color:#555;text-align:center}
+table{border-collapse:collapse;margin:.5em 0}td,th{border:1px solid #ccc;padding:4px 10px;text-align:right}
+th{background:#f4f4f4}td:first-child,th:first-child{text-align:left}.note{color:#555;font-size:.92em}
+.legend span{display:inline-block;width:1em;height:1em;vertical-align:middle;margin:0 .3em 0 1em}
+"""
+
+
+def png_data_uri(image: np.ndarray) -> str:
+    """``data:`` URI of an (H, W, 3) or (H, W) uint8 image as PNG."""
+    buf = io.BytesIO()
+    Image.fromarray(np.asarray(image)).save(buf, format="PNG", optimize=True)
+    return "data:image/png;base64," + base64.b64encode(buf.getvalue()).decode("ascii")
+
+
+class HtmlReport:
+    """Sections of text, figures and tables, written as one HTML file."""
+
+    def __init__(self, title: str):
+        self.title = title
+        self._parts: List[str] = []
+
+    def heading(self, text: str) -> None:
+        self._parts.append(f"<h2>{html.escape(text)}</h2>")
+
+    def text(self, text: str, note: bool = False) -> None:
+        cls = ' class="note"' if note else ""
+        self._parts.append(f"<p{cls}>{html.escape(text)}</p>")
+
+    def raw(self, markup: str) -> None:
+        self._parts.append(markup)
+
+    def figures(self, images: Sequence[np.ndarray], captions: Sequence[str], width: Optional[int] = None) -> None:
+        style = f' style="width:{width}px"' if width else ""
+        items = [f'<figure class="fig"{style}><img src="{png_data_uri(im)}" alt="{html.escape(c)}">'
+                 f"<figcaption>{html.escape(c)}</figcaption></figure>" for im, c in zip(images, captions)]
+        self._parts.append('<div class="grid">' + "".join(items) + "</div>")
+
+    def table(self, rows: Sequence[Dict[str, Any]], columns: Optional[Sequence[str]] = None, digits: int = 3) -> None:
+        if not rows:
+            return
+        cols = list(columns or rows[0].keys())
+
+        def cell(v: Any) -> str:
+            if isinstance(v, float):
+                return f"{v:.{digits}f}"
+            return html.escape(str(v))
+
+        head = "".join(f"<th>{html.escape(c)}</th>" for c in cols)
+        body = "".join("<tr>" + "".join(f"<td>{cell(r.get(c, ''))}</td>" for c in cols) + "</tr>" for r in rows)
+        self._parts.append(f"<table><tr>{head}</tr>{body}</table>")
+
+    def render(self) -> str:
+        return (f"<!DOCTYPE html><html lang=\"en\"><head><meta charset=\"utf-8\"><title>{html.escape(self.title)}"
+                f"</title><style>{_STYLE}</style></head><body><h1>{html.escape(self.title)}</h1>"
+                + "\n".join(self._parts) + "</body></html>")
+
+    def write(self, path: PathLike) -> None:
+        with atomic_open(path, "w") as f:
+            f.write(self.render())
+
+
+__all__ = ["HtmlReport", "png_data_uri"]
