@@ -4,7 +4,6 @@ from __future__ import annotations
 import argparse
 
 from dmvsnet.cli.common import add_device_arg, resolve_device
-from dmvsnet.pipeline.demo import DemoOptions, print_summary, run_demo
 
 
 def register(sub) -> None:
@@ -20,6 +19,8 @@ def register(sub) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from dmvsnet.pipeline.demo import DemoOptions, print_summary, run_demo  # heavy: only when run
+
     resolve_device(args)
     opts = DemoOptions(views=args.views, height=args.height, width=args.width, seed=args.seed,
                        checkpoint=args.checkpoint, device=args.device)
