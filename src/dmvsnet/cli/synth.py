@@ -1,0 +1,60 @@
+"""``dmvsnet synth``: render synthetic scenes with exact ground truth in a real dataset's layout."""
+from __future__ import annotations
+
+import argparse
+import logging
+import time
+
+from dmvsnet.data.synthetic import LAYOUTS, SynthOptions, write_dataset
+
+log = logging.getLogger(__name__)
+
+# Command-line flag -> SynthOptions field, applied over the preset when given.
+_OVERRIDES = {"views": "num_views", "height": "height", "width": "width", "lights": "num_lights",
+              "stl_spacing": "stl_spacing"}
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "synth", help="render synthetic multi-view scenes with exact depth (DTU / BlendedMVS layouts)",
+        description="Render photo-consistent synthetic scenes (objects on a ground plane, textured by "
+                    "functions of world position, Lambertian light conditions) with exact depth, in the "
+                    "layout of a real dataset, plus DTU evaluation assets for the DTU layouts.")
+    p.add_argument("--out", required=True, help="output folder (must be new or empty unless --overwrite)")
+    p.add_argument("--layout", choices=LAYOUTS, default="dtu-test")
+    p.add_argument("--preset", choices=("dtu", "tanks", "blendedmvs", "tiny"), default=None,
+                   help="scene/camera preset (default: blendedmvs for that layout, dtu otherwise)")
+    p.add_argument("--scenes", type=int, default=1, help="number of scenes (scans)")
+    p.add_argument("--views", type=int, default=None, help="views per scene (preset default: 49 for dtu)")
+    p.add_argument("--height", type=int, default=None, help="image height, a multiple of 32")
+    p.add_argument("--width", type=int, default=None, help="image width, a multiple of 32")
+    p.add_argument("--lights", type=int, default=None, help="light conditions (DTU has 7)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--mesh", action="append", default=[], metavar="PATH",
+                   help="add a user mesh (any format trimesh reads) to every scene; repeatable")
+    p.add_argument("--stl-spacing", type=float, default=None, metavar="MM",
+                   help="spacing of the STL surface samples (default 0.2 mm)")
+    p.add_argument("--no-eval-assets", action="store_true", help="skip Points/ and ObsMask/ (DTU layouts)")
+    p.add_argument("--overwrite", action="store_true", help="replace a non-empty --out")
+    p.set_defaults(func=run)
+
+
+def options_from_args(args: argparse.Namespace) -> SynthOptions:
+    preset = args.preset or ("blendedmvs" if args.layout == "blendedmvs" else "dtu")
+    changes = {field: getattr(args, flag) for flag, field in _OVERRIDES.items() if getattr(args, flag) is not None}
+    if args.mesh:
+        changes["meshes"] = tuple(args.mesh)
+    if args.no_eval_assets:
+        changes["eval_assets"] = False
+    return SynthOptions.preset(preset, **changes)
+
+
+def run(args: argparse.Namespace) -> int:
+    options = options_from_args(args)
+    start = time.perf_counter()
+    out = write_dataset(args.out, options, args.layout, args.scenes, args.seed, overwrite=args.overwrite,
+                        progress=True)
+    seconds = time.perf_counter() - start
+    print(f"{args.layout}: {args.scenes} scene(s) x {options.num_views} views at {options.height}x{options.width} "
+          f"written to {out} in {seconds:.1f} s")
+    return 0

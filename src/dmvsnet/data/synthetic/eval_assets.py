@@ -1,0 +1,140 @@
+"""DTU evaluation assets of a synthetic scene, in DTU's own file formats.
+
+- ``Points/stl/stl{id:03d}_total.ply``: samples of the true surface that some camera sees, inside the
+  evaluation box (``stl_spacing`` mm apart on average; DTU's are reduced to 0.2 mm).
+- ``ObsMask/ObsMask{id}_10.mat``: ``ObsMask`` (nx, ny, nz) logical, ``BB`` (2, 3) min/max corner,
+  ``Res`` voxel size. Voxel (i, j, k) (0-based) is centred at BB[0] + (i, j, k) * Res, which is how the
+  official evaluator indexes it (MATLAB: round((Q - BB(1,:)) / Res) + 1). A voxel is observed when some
+  camera sees it, i.e. it projects into the image no deeper than ``obs_margin`` mm behind the surface
+  there (a pixel that sees nothing lets the camera see through).
+- ``ObsMask/Plane{id}.mat``: ``P`` (4, 1) with [x y z 1] . P > 0 above the ground, the plane lifted by
+  ``plane_offset`` mm so that the ground's own STL points fall below it (they are not counted for
+  completeness, as DTU's table is not).
+
+MAT files are MATLAB v5 (scipy.io.savemat) with a fixed header text, so equal inputs give equal bytes.
+"""
+from __future__ import annotations
+
+import io
+import logging
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Dict
+
+import numpy as np
+import scipy.io
+
+from dmvsnet.errors import DMVSNetError, PathLike
+from dmvsnet.io.atomic import atomic_open
+from dmvsnet.io.ply import write_ply
+
+logger = logging.getLogger(__name__)
+
+OBS_MARGIN_TAG = 10  # the "_10" of DTU's mask names (the evaluator loads ObsMask{id}_10.mat)
+MAX_VOXELS = 200_000_000
+
+
+@dataclass
+class EvalAssets:
+    """``stl`` (N, 3) float32 points, ``obs_mask`` (nx, ny, nz) bool, ``bb`` (2, 3), ``res`` (mm),
+    ``plane`` (4, 1)."""
+
+    stl: np.ndarray
+    obs_mask: np.ndarray
+    bb: np.ndarray
+    res: float
+    plane: np.ndarray
+
+
+def stl_path(root: PathLike, scan_id: int) -> Path:
+    return Path(root) / "Points" / "stl" / f"stl{scan_id:03d}_total.ply"
+
+
+def obs_mask_path(root: PathLike, scan_id: int) -> Path:
+    return Path(root) / "ObsMask" / f"ObsMask{scan_id}_{OBS_MARGIN_TAG}.mat"
+
+
+def plane_path(root: PathLike, scan_id: int) -> Path:
+    return Path(root) / "ObsMask" / f"Plane{scan_id}.mat"
+
+
+def voxel_grid(bounds: np.ndarray, res: float):
+    """``(bb (2, 3), shape (3,))`` of a grid of ``res`` voxels centred from bounds[0] covering ``bounds``."""
+    shape = np.ceil((bounds[1] - bounds[0]) / res).astype(np.int64) + 1
+    if np.prod(shape) > MAX_VOXELS:
+        raise DMVSNetError(f"an observability mask of {res} mm voxels would have {np.prod(shape):.3g} voxels; "
+                           f"use a coarser obs_res")
+    bb = np.stack([bounds[0], bounds[0] + (shape - 1) * res]).astype(np.float64)
+    return bb, shape
+
+
+def observability_mask(cameras, depths: np.ndarray, bb: np.ndarray, shape, res: float, margin: float) -> np.ndarray:
+    """(nx, ny, nz) bool: voxel centres some camera sees, at most ``margin`` behind the visible surface.
+
+    Args:
+        depths: (V, H, W) rendered z-depths (0 = nothing seen).
+    """
+    axes = [bb[0, a] + res * np.arange(shape[a]) for a in range(3)]
+    centres = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+    seen = np.zeros(len(centres), bool)
+    todo = np.arange(len(centres))
+    for camera, depth in zip(cameras, depths):
+        x, y, z = camera.project(centres[todo])
+        inside = camera.in_image(x, y, z)
+        idx = np.flatnonzero(inside)
+        d = depth[np.rint(y[idx]).astype(np.int64), np.rint(x[idx]).astype(np.int64)].astype(np.float64)
+        d[d <= 0] = np.inf
+        ok = z[idx] <= d + margin
+        seen[todo[idx[ok]]] = True
+        todo = np.delete(todo, idx[ok])
+        if len(todo) == 0:
+            break
+    return seen.reshape(tuple(shape))
+
+
+def evaluation_plane(ground_plane: np.ndarray, offset: float) -> np.ndarray:
+    """(4, 1) plane ``P`` of the ground lifted by ``offset`` along its (unit) normal."""
+    p = np.asarray(ground_plane, np.float64).copy()
+    norm = np.linalg.norm(p[:3])
+    p /= norm
+    p[3] -= offset
+    return p.reshape(4, 1)
+
+
+def compute_eval_assets(scene, spacing: float = None, res: float = None, rng: np.random.Generator = None) -> EvalAssets:
+    """STL samples, observability mask and plane of a :class:`SyntheticScene` (options' settings by default)."""
+    from dmvsnet.data.synthetic.scene import STL_STREAM, scene_rng
+
+    opts = scene.options
+    spacing = opts.stl_spacing if spacing is None else spacing
+    res = opts.obs_res if res is None else res
+    rng = scene_rng(scene.seed, STL_STREAM, scene.scene_index) if rng is None else rng
+    stl = scene.surface_samples(spacing, rng, visible_only=True).points.astype(np.float32)
+    bb, shape = voxel_grid(scene.bounds, res)
+    mask = observability_mask(scene.cameras, scene.depths, bb, shape, res, opts.obs_margin)
+    plane = evaluation_plane(scene.ground_plane, opts.plane_offset)
+    logger.debug("eval assets: %d STL points, mask %s (%.1f%% observed)", len(stl), mask.shape, 100 * mask.mean())
+    return EvalAssets(stl, mask, bb, float(res), plane)
+
+
+def write_mat(path: PathLike, variables: Dict[str, np.ndarray]) -> None:
+    """Write a MATLAB v5 .mat file atomically with a fixed (date-free) header."""
+    text = b"MATLAB 5.0 MAT-file, Platform: posix, Created by: dmvsnet synth"
+    header = text.ljust(116, b" ") + b"\x00" * 8 + np.uint16(0x0100).tobytes() + b"IM"
+    buf = io.BytesIO()
+    buf.write(header)  # savemat skips its own (dated) header when the stream is not at offset 0
+    scipy.io.savemat(buf, variables, do_compression=True, oned_as="column")
+    with atomic_open(path, "wb") as f:
+        f.write(buf.getvalue())
+
+
+def write_eval_assets(root: PathLike, scan_id: int, assets: EvalAssets) -> None:
+    """Write ``assets`` for scan ``scan_id`` under ``root`` (Points/stl, ObsMask)."""
+    write_ply(stl_path(root, scan_id), assets.stl)
+    write_mat(obs_mask_path(root, scan_id), {"ObsMask": assets.obs_mask, "BB": assets.bb,
+                                             "Res": np.array([[assets.res]])})
+    write_mat(plane_path(root, scan_id), {"P": assets.plane})
+
+
+__all__ = ["EvalAssets", "compute_eval_assets", "write_eval_assets", "write_mat", "observability_mask",
+           "voxel_grid", "evaluation_plane", "stl_path", "obs_mask_path", "plane_path", "OBS_MARGIN_TAG"]
