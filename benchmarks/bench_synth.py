@@ -1,8 +1,9 @@
 """Time `dmvsnet synth` on a full DTU-sized scene: 49 views at 512x640, dtu-test layout, evaluation assets.
 
-    PYTHONPATH=src python benchmarks/bench_synth.py [--views 49] [--height 512] [--width 640] [--threads 2]
+    PYTHONPATH=src python benchmarks/bench_synth.py [--views 49] [--height 512] [--width 640]
+        [--layout dtu-test|dtu-train|blendedmvs] [--stl-spacing 0.2]
 
-Prints the wall time of the whole write and of its stages (render, view selection, STL, ObsMask).
+Prints the wall time of the whole write and of its visibility stages (view selection, STL, ObsMask).
 """
 from __future__ import annotations
 
@@ -24,8 +25,7 @@ def main() -> int:
     ap.add_argument("--stl-spacing", type=float, default=0.2)
     args = ap.parse_args()
 
-    from dmvsnet.data.synthetic import SynthOptions, write_dataset
-    from dmvsnet.data.synthetic import eval_assets, scene
+    from dmvsnet.data.synthetic import SynthOptions, eval_assets, scene, write_dataset
 
     stages = {}
 

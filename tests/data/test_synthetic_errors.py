@@ -61,7 +61,8 @@ def test_user_mesh_is_placed_in_the_scene(tmp_path):
     part = [p for p in scene.geometry.parts if p.kind == "mesh:knot.ply"]
     assert len(part) == 1 and part[0].oriented
     lo, hi = part[0].vertices.min(axis=0), part[0].vertices.max(axis=0)
-    assert lo[2] == pytest.approx(0.0, abs=1e-9) and TINY.object_size[0] <= (hi - lo).max() <= TINY.object_size[1]
+    assert lo[2] == pytest.approx(0.0, abs=1e-9)
+    assert TINY.object_size[0] <= (hi - lo).max() <= TINY.object_size[1]
     mesh_faces = np.flatnonzero(scene.geometry.face_part == scene.geometry.parts.index(part[0]))
     assert len(mesh_faces) == len(part[0].faces)
 

@@ -48,8 +48,7 @@ def test_depth_reprojects_exactly_between_views(scene):
         j = scene.pairs[i].srcs[0]
         ci, cj = scene.cameras[i], scene.cameras[j]
         valid = scene.depths[i] > 0
-        X = ci.center + scene.depths[i][valid, None].astype(np.float64) * ci.pixel_directions(xs[valid], ys[valid])
-        x, y, z = cj.project(X)
+        x, y, z = cj.project(ci.backproject(scene.depths[i]))
         inside = (x >= 0) & (y >= 0) & (x < w - 1) & (y < h - 1) & (z > 0)
         x, y, z, face_i = x[inside], y[inside], z[inside], faces[i][valid][inside]
         x0, y0 = np.floor(x).astype(int), np.floor(y).astype(int)
@@ -69,13 +68,7 @@ def test_fused_ground_truth_lands_on_stl_points(scene):
     spacing = scene.options.stl_spacing
     assets = compute_eval_assets(scene)
     tree = cKDTree(assets.stl)
-    h, w = scene.options.height, scene.options.width
-    ys, xs = np.mgrid[0:h, 0:w]
-    pts = []
-    for cam, depth in zip(scene.cameras, scene.depths):
-        v = depth > 0
-        pts.append(cam.center + depth[v, None].astype(np.float64) * cam.pixel_directions(xs[v], ys[v]))
-    pts = np.concatenate(pts)
+    pts = np.concatenate([cam.backproject(depth) for cam, depth in zip(scene.cameras, scene.depths)])
     bb = scene.bounds
     pts = pts[np.all((pts >= bb[0]) & (pts <= bb[1]), axis=1)]
     assert len(pts) > 50000
@@ -107,10 +100,8 @@ def test_colours_agree_across_views(scene):
     i, j = 0, scene.pairs[0].srcs[0]
     ci, cj = scene.cameras[i], scene.cameras[j]
     h, w = scene.options.height, scene.options.width
-    ys, xs = np.mgrid[0:h, 0:w]
     valid = scene.depths[i] > 0
-    X = ci.center + scene.depths[i][valid, None].astype(np.float64) * ci.pixel_directions(xs[valid], ys[valid])
-    x, y, z = cj.project(X)
+    x, y, z = cj.project(ci.backproject(scene.depths[i]))
     xr, yr = np.rint(x).astype(int), np.rint(y).astype(int)
     ok = (xr >= 0) & (yr >= 0) & (xr < w) & (yr < h)
     ok[ok] &= np.abs(scene.depths[j][yr[ok], xr[ok]] - z[ok]) < 0.5  # visible in j

@@ -41,7 +41,8 @@ def register(subparsers) -> None:
 
 def options_from_args(args: argparse.Namespace) -> SynthOptions:
     preset = args.preset or ("blendedmvs" if args.layout == "blendedmvs" else "dtu")
-    changes = {field: getattr(args, flag) for flag, field in _OVERRIDES.items() if getattr(args, flag) is not None}
+    changes = {field: getattr(args, flag) for flag, field in _OVERRIDES.items()
+               if getattr(args, flag) is not None}
     if args.mesh:
         changes["meshes"] = tuple(args.mesh)
     if args.no_eval_assets:
@@ -55,6 +56,6 @@ def run(args: argparse.Namespace) -> int:
     out = write_dataset(args.out, options, args.layout, args.scenes, args.seed, overwrite=args.overwrite,
                         progress=True)
     seconds = time.perf_counter() - start
-    print(f"{args.layout}: {args.scenes} scene(s) x {options.num_views} views at {options.height}x{options.width} "
-          f"written to {out} in {seconds:.1f} s")
+    print(f"{args.layout}: {args.scenes} scene(s) x {options.num_views} views at "
+          f"{options.height}x{options.width} written to {out} in {seconds:.1f} s")
     return 0

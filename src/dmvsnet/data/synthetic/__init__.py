@@ -20,7 +20,8 @@ from dmvsnet.data.synthetic.render import ViewRender, render_view
 from dmvsnet.data.synthetic.scene import SyntheticScene, generate_scene, rig_for, scene_geometry
 
 __all__ = [
-    "SynthOptions", "LAYOUTS", "SyntheticScene", "generate_scene", "scene_geometry", "rig_for", "SceneGeometry",
-    "Camera", "make_rig", "dtu_raw_layout", "dtu_raw_intrinsic", "ViewRender", "render_view", "EvalAssets",
-    "compute_eval_assets", "write_eval_assets", "write_dataset", "write_dtu_test_scene", "write_dtu_train_tree",
+    "SynthOptions", "LAYOUTS", "SyntheticScene", "generate_scene", "scene_geometry", "rig_for",
+    "SceneGeometry", "Camera", "make_rig", "dtu_raw_layout", "dtu_raw_intrinsic", "ViewRender", "render_view",
+    "EvalAssets", "compute_eval_assets", "write_eval_assets", "write_dataset", "write_dtu_test_scene",
+    "write_dtu_train_tree",
 ]

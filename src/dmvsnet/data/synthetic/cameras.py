@@ -50,6 +50,11 @@ class Camera:
         xc = (xs - K[0, 2] - K[0, 1] * yc) / K[0, 0]
         return xc[:, None] * R[0] + yc[:, None] * R[1] + R[2]
 
+    def backproject(self, depth: np.ndarray) -> np.ndarray:
+        """World points (N, 3) of the valid (> 0) pixels of a z-depth map (H, W), in row-major order."""
+        ys, xs = np.nonzero(depth > 0)
+        return self.center + depth[ys, xs, None].astype(np.float64) * self.pixel_directions(xs, ys)
+
     def grid_directions(self) -> np.ndarray:
         """(H*W, 3) directions through every pixel centre, row-major."""
         ys, xs = np.mgrid[0:self.height, 0:self.width]
@@ -174,8 +179,8 @@ class RawLayout:
 
 def dtu_raw_layout(height: int, width: int) -> RawLayout:
     """Raw size in DTU's proportions: raw/2 = image + 2 * round(44 * H / 512) (rows), 80 * W / 640 (cols)."""
-    pad_h = int(math.floor(44.0 * height / 512.0 + 0.5))
-    pad_w = int(math.floor(80.0 * width / 640.0 + 0.5))
+    pad_h = math.floor(44.0 * height / 512.0 + 0.5)
+    pad_w = math.floor(80.0 * width / 640.0 + 0.5)
     return RawLayout(2 * (height + 2 * pad_h), 2 * (width + 2 * pad_w), pad_h, pad_w)
 
 

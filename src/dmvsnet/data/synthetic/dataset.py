@@ -117,12 +117,13 @@ def _write_scenes(writer, options: SynthOptions, ids: Sequence[int], seed: int, 
         for index, scene_id in enumerate(ids):
             name = writer.scene_name(scene_id, index)
             bar.set_postfix_str(name)
-            key = index if layout == "blendedmvs" else scene_id  # a DTU scan is the same whatever else is written
+            # A DTU scan is the same scene whatever else is written with it.
+            key = index if layout == "blendedmvs" else scene_id
             cameras = shared if shared is not None else rig_for(options, seed, key)
             geometry = scene_geometry(options, seed, key, user_parts)
-            scene = generate_scene(options, seed, key, cameras=cameras, lights=writer.lights, keep_images=False,
-                                   on_view=writer.view_sink(name, geometry, cameras), user_parts=user_parts,
-                                   progress=bar.update, geometry=geometry)
+            scene = generate_scene(options, seed, key, cameras=cameras, lights=writer.lights,
+                                   keep_images=False, on_view=writer.view_sink(name, geometry, cameras),
+                                   user_parts=user_parts, progress=bar.update, geometry=geometry)
             writer.add_scene(name, scene_id, scene)
             logger.info("%s: %s written", layout, name)
     if lists:
@@ -177,7 +178,8 @@ def write_dtu_test_scene(root: PathLike, options: Optional[SynthOptions] = None,
 
 
 def write_dtu_train_tree(root: PathLike, options: Optional[SynthOptions] = None, num_scenes: int = 2,
-                         seed: int = 0, scan_ids: Optional[Sequence[int]] = None, overwrite: bool = False) -> Path:
+                         seed: int = 0, scan_ids: Optional[Sequence[int]] = None,
+                         overwrite: bool = False) -> Path:
     """Write a dtu-train tree (default options :meth:`SynthOptions.tiny` without evaluation assets) at
     ``root``; ``train.txt``/``val.txt`` list the scans. Returns ``root``."""
     options = SynthOptions.tiny(eval_assets=False) if options is None else options

@@ -19,7 +19,7 @@ import io
 import logging
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Dict
+from typing import Dict, Optional
 
 import numpy as np
 import scipy.io
@@ -62,13 +62,14 @@ def voxel_grid(bounds: np.ndarray, res: float):
     """``(bb (2, 3), shape (3,))`` of a grid of ``res`` voxels centred from bounds[0] covering ``bounds``."""
     shape = np.ceil((bounds[1] - bounds[0]) / res).astype(np.int64) + 1
     if np.prod(shape) > MAX_VOXELS:
-        raise DMVSNetError(f"an observability mask of {res} mm voxels would have {np.prod(shape):.3g} voxels; "
-                           f"use a coarser obs_res")
+        raise DMVSNetError(f"an observability mask of {res} mm voxels would have {np.prod(shape):.3g} "
+                           f"voxels; use a coarser obs_res")
     bb = np.stack([bounds[0], bounds[0] + (shape - 1) * res]).astype(np.float64)
     return bb, shape
 
 
-def observability_mask(cameras, depths: np.ndarray, bb: np.ndarray, shape, res: float, margin: float) -> np.ndarray:
+def observability_mask(cameras, depths: np.ndarray, bb: np.ndarray, shape, res: float,
+                       margin: float) -> np.ndarray:
     """(nx, ny, nz) bool: voxel centres some camera sees, at most ``margin`` behind the visible surface.
 
     Args:
@@ -101,8 +102,10 @@ def evaluation_plane(ground_plane: np.ndarray, offset: float) -> np.ndarray:
     return p.reshape(4, 1)
 
 
-def compute_eval_assets(scene, spacing: float = None, res: float = None, rng: np.random.Generator = None) -> EvalAssets:
-    """STL samples, observability mask and plane of a :class:`SyntheticScene` (options' settings by default)."""
+def compute_eval_assets(scene, spacing: Optional[float] = None, res: Optional[float] = None,
+                        rng: Optional[np.random.Generator] = None) -> EvalAssets:
+    """STL samples, observability mask and plane of a :class:`SyntheticScene` (by default with the
+    scene's options and its STL random stream)."""
     from dmvsnet.data.synthetic.scene import STL_STREAM, scene_rng
 
     opts = scene.options
@@ -113,7 +116,8 @@ def compute_eval_assets(scene, spacing: float = None, res: float = None, rng: np
     bb, shape = voxel_grid(scene.bounds, res)
     mask = observability_mask(scene.cameras, scene.depths, bb, shape, res, opts.obs_margin)
     plane = evaluation_plane(scene.ground_plane, opts.plane_offset)
-    logger.debug("eval assets: %d STL points, mask %s (%.1f%% observed)", len(stl), mask.shape, 100 * mask.mean())
+    logger.debug("eval assets: %d STL points, mask %s (%.1f%% observed)", len(stl), mask.shape,
+                 100 * mask.mean())
     return EvalAssets(stl, mask, bb, float(res), plane)
 
 

@@ -5,7 +5,7 @@ dtu-train (the MVSNet-preprocessed DTU training set)::
     Rectified/scanN_train/rect_{v+1:03d}_{light}_r5000.png   RGB, H x W, lights 0 .. L-1
     Depths_raw/scanN/depth_map_{v:04d}.pfm                   raw size (1200x1600 for 512x640), 0 = invalid
     Depths_raw/scanN/depth_visual_{v:04d}.png                grey, raw size, 255 = valid depth
-    Cameras/train/{v:08d}_cam.txt                           K of the image downsampled 4x; one set for all scans
+    Cameras/train/{v:08d}_cam.txt                           K of the image downsampled 4x, one set for all
     Cameras/pair.txt                                        one for all scans
     train.txt, val.txt                                      scan lists
 
@@ -213,7 +213,8 @@ class DtuTrainWriter(LayoutWriter):
 
     def add_scene(self, name, scene_id, scene):
         if self.scores is None:
-            self.cameras, self.scores, self.bounds = scene.cameras, np.zeros_like(scene.scores), scene.depth_bounds.copy()
+            self.cameras, self.bounds = scene.cameras, scene.depth_bounds.copy()
+            self.scores = np.zeros_like(scene.scores)
         self.scores += scene.scores
         self.bounds[:, 0] = np.minimum(self.bounds[:, 0], scene.depth_bounds[:, 0])
         self.bounds[:, 1] = np.maximum(self.bounds[:, 1], scene.depth_bounds[:, 1])
@@ -238,5 +239,6 @@ def make_writer(layout: str, root: Path, options: SynthOptions, seed: int) -> La
 
 
 __all__ = ["LayoutWriter", "DtuTrainWriter", "DtuTestWriter", "BlendedMVSWriter", "WRITERS", "make_writer",
-           "scan_name", "blendedmvs_id", "dtu_train_image_path", "dtu_train_depth_path", "dtu_train_mask_path",
-           "dtu_train_cam_path", "dtu_test_paths", "blendedmvs_paths", "split_train_val"]
+           "scan_name", "blendedmvs_id", "dtu_train_image_path", "dtu_train_depth_path",
+           "dtu_train_mask_path", "dtu_train_cam_path", "dtu_test_paths", "blendedmvs_paths",
+           "split_train_val"]

@@ -149,7 +149,8 @@ class SynthOptions:
             fail(f"num_depth must be at least 2, got {self.num_depth}")
         lo, hi = self.num_objects
         if not (0 <= lo <= hi) or (hi == 0 and not self.meshes):
-            fail(f"num_objects must be a range 0 <= min <= max with at least one object, got {self.num_objects}")
+            fail(f"num_objects must be a range 0 <= min <= max with at least one object, "
+                 f"got {self.num_objects}")
         if not (0 < self.object_size[0] <= self.object_size[1]):
             fail(f"object_size must be a positive range, got {self.object_size}")
         positive = ("focal_scale", "distance", "ground_size", "stl_spacing", "obs_res", "placement_radius")

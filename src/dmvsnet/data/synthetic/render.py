@@ -43,7 +43,8 @@ class RayCaster:
         from embreex.mesh_construction import TriangleMesh
 
         self._scene = rtcore_scene.EmbreeScene()
-        TriangleMesh(self._scene, np.ascontiguousarray(np.asarray(vertices)[np.asarray(faces)], dtype=np.float32))
+        triangles = np.asarray(vertices)[np.asarray(faces)]
+        TriangleMesh(self._scene, np.ascontiguousarray(triangles, dtype=np.float32))
 
     def intersect(self, origins: np.ndarray, directions: np.ndarray) -> Hits:
         """Closest hits of rays from ``origins`` along ``directions`` (float32 internally); either may be a
@@ -69,7 +70,8 @@ class RayCaster:
         return Hits(t, face, u, v)
 
 
-def cast_depth(caster: RayCaster, camera: Camera, xs: np.ndarray, ys: np.ndarray) -> Tuple[np.ndarray, Hits, np.ndarray]:
+def cast_depth(caster: RayCaster, camera: Camera, xs: np.ndarray,
+               ys: np.ndarray) -> Tuple[np.ndarray, Hits, np.ndarray]:
     """z-depth (N,) float32 (0 where no surface) of the rays through pixel coordinates ``xs``, ``ys`` (N,),
     with the hits and the float32 ray directions used."""
     d = camera.pixel_directions(xs, ys).astype(np.float32)
@@ -133,4 +135,5 @@ def render_view(geometry, camera: Camera, lights: Sequence[int] = ()) -> ViewRen
     return ViewRender(depth.reshape(h, w), images)
 
 
-__all__ = ["RayCaster", "Hits", "cast_depth", "ViewRender", "render_view", "shading_normals", "surface_albedo"]
+__all__ = ["RayCaster", "Hits", "cast_depth", "ViewRender", "render_view", "shading_normals",
+           "surface_albedo"]

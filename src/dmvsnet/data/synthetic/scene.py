@@ -101,13 +101,15 @@ class SyntheticScene:
         """(2, 3) evaluation box: the objects grown by ``options.bb_margin``."""
         return evaluation_bounds(self.geometry, self.options.bb_margin)
 
-    def sample_surface(self, spacing: float, visible_only: bool = True, seed: Optional[int] = None) -> np.ndarray:
+    def sample_surface(self, spacing: float, visible_only: bool = True,
+                       seed: Optional[int] = None) -> np.ndarray:
         """(N, 3) samples of the true surface inside :attr:`bounds`, one per ``spacing``^2 mm^2, keeping
         those some camera sees when ``visible_only``."""
         rng = scene_rng(self.seed if seed is None else seed, _SURFACE, self.scene_index)
         return self.surface_samples(spacing, rng, visible_only).points
 
-    def surface_samples(self, spacing: float, rng: np.random.Generator, visible_only: bool = True) -> SurfaceSamples:
+    def surface_samples(self, spacing: float, rng: np.random.Generator,
+                        visible_only: bool = True) -> SurfaceSamples:
         samples = sample_scene_surface(self.geometry, spacing, rng, self.bounds)
         if not visible_only:
             return samples
@@ -183,16 +185,19 @@ def generate_scene(options: Optional[SynthOptions] = None, seed: int = 0, scene_
         if progress is not None:
             progress()
     bounds = np.array([depth_bounds(d) for d in depths])
-    cams = [cam_file(c, lo, hi, options.num_depth, options.depth_margin) for c, (lo, hi) in zip(cameras, bounds)]
+    cams = [cam_file(c, lo, hi, options.num_depth, options.depth_margin)
+            for c, (lo, hi) in zip(cameras, bounds)]
 
     box = evaluation_bounds(geometry, options.bb_margin)
     rng = scene_rng(seed, _SAMPLES, scene_index)
-    samples = sample_scene_surface(geometry, _view_point_spacing(geometry, box, options.view_points), rng, box)
-    visibility = visibility_matrix(geometry.caster, cameras, samples.points, samples.normals, samples.oriented,
-                                   depths)
+    spacing = _view_point_spacing(geometry, box, options.view_points)
+    samples = sample_scene_surface(geometry, spacing, rng, box)
+    visibility = visibility_matrix(geometry.caster, cameras, samples.points, samples.normals,
+                                   samples.oriented, depths)
     scores = pair_scores(cameras, samples.points, visibility)
-    return SyntheticScene(options, int(seed), int(scene_index), geometry, cameras, depths, lights, images, cams,
-                          view_pairs(scores, options.num_src), scores, samples.points, visibility, bounds)
+    return SyntheticScene(options, int(seed), int(scene_index), geometry, cameras, depths, lights, images,
+                          cams, view_pairs(scores, options.num_src), scores, samples.points, visibility,
+                          bounds)
 
 
 __all__ = ["SyntheticScene", "generate_scene", "rig_for", "scene_rng", "evaluation_bounds", "load_user_parts",

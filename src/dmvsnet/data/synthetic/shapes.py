@@ -80,7 +80,8 @@ def _grid_faces(rows: int, cols: int, wrap_cols: bool = False) -> np.ndarray:
     r, c = np.mgrid[0:rows - 1, 0:(cols if wrap_cols else cols - 1)]
     a = r * cols + c
     b = r * cols + (c + 1) % cols
-    return np.concatenate([np.stack([a, b, a + cols], -1), np.stack([b, b + cols, a + cols], -1)]).reshape(-1, 3)
+    tris = [np.stack([a, b, a + cols], -1), np.stack([b, b + cols, a + cols], -1)]
+    return np.concatenate(tris).reshape(-1, 3)
 
 
 def box(size: Sequence[float]) -> Part:
@@ -110,7 +111,8 @@ def cylinder(radius: float, height: float, segments: int = 64) -> Part:
     side_v = np.concatenate([ring * [radius, radius, 0], ring * [radius, radius, 0] + [0, 0, height]])
     side = _make("cylinder", side_v, _grid_faces(2, segments, wrap_cols=True), np.concatenate([ring, ring]))
     top_v = np.concatenate([[[0.0, 0.0, height]], side_v[segments:]])
-    top_f = np.stack([np.zeros(segments, int), 1 + np.arange(segments), 1 + (np.arange(segments) + 1) % segments], -1)
+    k = np.arange(segments)
+    top_f = np.stack([np.zeros(segments, int), 1 + k, 1 + (k + 1) % segments], -1)
     top = _flat("cylinder", top_v, top_f, np.tile([0.0, 0.0, 1.0], (segments, 1)))
     return _merge("cylinder", [side, top])
 
@@ -197,7 +199,7 @@ def load_mesh(path) -> Part:
         raise FormatError(p, "mesh file not found")
     try:
         mesh = trimesh.load(str(p), force="mesh", process=True)
-    except Exception as e:  # trimesh raises many types for unreadable input
+    except Exception as e:  # noqa: BLE001  (trimesh raises many types for unreadable input)
         raise FormatError(p, f"cannot load mesh: {e}") from None
     if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
         raise FormatError(p, "file holds no triangles")
@@ -244,7 +246,8 @@ def _build(kind: str, size: float, u, rng: np.random.Generator, subdivisions: in
         part = blob(size * u(0.3, 0.45), rng, subdivisions)
         return part.transformed(np.eye(3), [0.0, 0.0, -part.vertices[:, 2].min() - 0.08 * size])
     if kind == "heightfield":
-        return heightfield(size * u(0.7, 1.1), size * u(0.7, 1.1), size * u(0.15, 0.3), size * u(0.08, 0.15), rng)
+        sx, sy = size * u(0.7, 1.1), size * u(0.7, 1.1)
+        return heightfield(sx, sy, size * u(0.15, 0.3), size * u(0.08, 0.15), rng)
     if kind == "rod":  # thin part: a few millimetres across
         return cylinder(u(1.5, 3.0), size * u(0.6, 1.2), segments=16)
     if kind == "plate":  # thin part: a standing sheet

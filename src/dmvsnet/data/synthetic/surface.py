@@ -62,7 +62,8 @@ def sample_rectangle(lo: np.ndarray, hi: np.ndarray, spacing: float, rng: np.ran
     return np.concatenate([xy, np.zeros((n, 1))], axis=1)
 
 
-def sample_scene_surface(geometry, spacing: float, rng: np.random.Generator, bounds: np.ndarray) -> SurfaceSamples:
+def sample_scene_surface(geometry, spacing: float, rng: np.random.Generator,
+                         bounds: np.ndarray) -> SurfaceSamples:
     """Samples of the objects and of the ground inside ``bounds`` (2, 3) (min and max corner), keeping only
     points inside ``bounds``.
 

@@ -37,7 +37,8 @@ def photo(name: str) -> np.ndarray:
     return img
 
 
-def power_noise(rng: np.random.Generator, size: int = 512, beta: float = 1.8, finest: float = 2.5) -> np.ndarray:
+def power_noise(rng: np.random.Generator, size: int = 512, beta: float = 1.8,
+                finest: float = 2.5) -> np.ndarray:
     """Tileable RGB noise (size, size, 3) in [0, 1] with power spectrum ~ 1 / f^beta, features no finer
     than ``finest`` texels (so a texel-sized pixel footprint does not alias)."""
     f = np.sqrt(np.fft.fftfreq(size)[:, None] ** 2 + np.fft.rfftfreq(size)[None, :] ** 2)
@@ -157,7 +158,8 @@ def pattern_values(tex: Texture, bank: TextureBank, points: np.ndarray, normals:
     else:
         noise = base - 0.5
         if tex.kind == "stripes":
-            along = points[:, 0] * tex.direction[0] + points[:, 1] * tex.direction[1] + points[:, 2] * tex.direction[2]
+            d = tex.direction
+            along = points[:, 0] * d[0] + points[:, 1] * d[1] + points[:, 2] * d[2]
             s = 0.5 + 0.5 * np.sin(np.float32(2 * np.pi / tex.period) * along)
         else:
             s = (np.floor(points / tex.period).astype(np.int64).sum(axis=1) % 2).astype(np.float32)

@@ -20,7 +20,8 @@ _REL_TOL = 2e-6
 _ABS_TOL = 1e-3
 
 
-def clearly_occluded(camera: Camera, depth: np.ndarray, x: np.ndarray, y: np.ndarray, z: np.ndarray) -> np.ndarray:
+def clearly_occluded(camera: Camera, depth: np.ndarray, x: np.ndarray, y: np.ndarray,
+                     z: np.ndarray) -> np.ndarray:
     """(N,) bool: the 2x2 pixels around each projection (x, y) all see a surface well in front of depth z.
 
     "Well" is three pixel footprints plus 0.1 mm, more than a visible point can lie behind its
@@ -120,7 +121,8 @@ def visible_in_any(caster, cameras: Sequence[Camera], points: np.ndarray, normal
             break
         sub_n = None if normals is None else normals[todo]
         sub_o = None if oriented is None else oriented[todo]
-        vis = visible_from(caster, cameras[v], points[todo], sub_n, sub_o, None if depths is None else depths[v])
+        depth = None if depths is None else depths[v]
+        vis = visible_from(caster, cameras[v], points[todo], sub_n, sub_o, depth)
         seen[todo[vis]] = True
         todo = todo[~vis]
     return seen
