@@ -30,8 +30,8 @@ def register(subparsers) -> None:
     p.add_argument("--width", type=int, default=None, help="image width, a multiple of 32")
     p.add_argument("--lights", type=int, default=None, help="light conditions (DTU has 7)")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--mesh", action="append", default=[], metavar="PATH",
-                   help="add a user mesh (any format trimesh reads) to every scene; repeatable")
+    p.add_argument("--mesh", nargs="+", action="extend", default=[], metavar="PATH",
+                   help="add user meshes (any format trimesh reads) to every scene")
     p.add_argument("--stl-spacing", type=float, default=None, metavar="MM",
                    help="spacing of the STL surface samples (default 0.2 mm)")
     p.add_argument("--no-eval-assets", action="store_true", help="skip Points/ and ObsMask/ (DTU layouts)")
