@@ -6,13 +6,18 @@ from typing import Dict, List, Optional, Sequence
 
 import numpy as np
 
-from dmvsnet.evaluation.visualize import confidence_to_rgb, depth_to_rgb, error_to_rgb, geometry_to_rgb
+from dmvsnet.evaluation.visualize import (BEYOND_COLOR, BELOW_COLOR, confidence_to_rgb, depth_to_rgb, error_to_rgb,
+                                          geometry_to_rgb)
 from dmvsnet.io import PointCloud, read_image, read_pfm
 from dmvsnet.report import HtmlReport, orbit_cameras, render_cloud
 
-ORANGE_BLUE_LEGEND = ('<p class="legend">Geometry view: <span style="background:#f28e2b"></span>estimate beyond '
-                      'the true surface <span style="background:#4e79a7"></span>in front of it. Saddle-shaped '
-                      'cells show as a fine checkerboard.</p>')
+def _css(color) -> str:
+    return "#%02x%02x%02x" % tuple(color)
+
+
+ORANGE_BLUE_LEGEND = (f'<p class="legend">Geometry view: <span style="background:{_css(BEYOND_COLOR)}"></span>'
+                      f'estimate beyond the true surface <span style="background:{_css(BELOW_COLOR)}"></span>'
+                      'in front of it. Saddle-shaped cells show as a fine checkerboard.</p>')
 
 
 def zoom(image: np.ndarray, size: int = 24, scale: int = 8, centre: Optional[Sequence[int]] = None) -> np.ndarray:
