@@ -6,7 +6,7 @@ them transposed; :func:`read_mat` undoes that, and :func:`write_mat` does it whe
 """
 from __future__ import annotations
 
-import datetime
+import io
 from typing import Dict, Mapping, Sequence
 
 import numpy as np
@@ -94,10 +94,18 @@ def read_mat(path: PathLike, fields: Sequence[str]) -> Dict[str, np.ndarray]:
     return _read_v5(path, fields)
 
 
+_CREATOR = "Created by: dmvsnet"  # no date in the header: the same arrays give the same bytes
+
+
+def _v5_header() -> bytes:
+    """The 128-byte header of a v5 MAT-file."""
+    text = f"MATLAB 5.0 MAT-file, Platform: posix, {_CREATOR}".encode()
+    return text.ljust(116, b" ") + b"\x00" * 8 + np.uint16(0x0100).tobytes() + b"IM"
+
+
 def _v73_header() -> bytes:
     """The 512-byte user block MATLAB puts in front of the HDF5 data of a v7.3 MAT-file."""
-    stamp = datetime.datetime.now().strftime("%a %b %d %H:%M:%S %Y")
-    text = f"MATLAB 7.3 MAT-file, Platform: GLNXA64, Created on: {stamp} HDF5 schema 1.00 .".encode()
+    text = f"MATLAB 7.3 MAT-file, Platform: GLNXA64, {_CREATOR} HDF5 schema 1.00 .".encode()
     # 116 bytes of text, 8 bytes subsystem offset, version 0x0200, endian indicator 'IM'.
     return text.ljust(116, b" ")[:116] + b" " * 8 + b"\x00\x02" + b"IM" + b"\x00" * (512 - 128)
 
@@ -114,7 +122,10 @@ def write_mat(path: PathLike, arrays: Mapping[str, np.ndarray], version: str = "
     with atomic_path(path) as tmp:
         if version == "5":
             import scipy.io
-            scipy.io.savemat(str(tmp), arrays, do_compression=True)
+            buf = io.BytesIO()
+            buf.write(_v5_header())  # savemat writes no (dated) header of its own past offset 0
+            scipy.io.savemat(buf, arrays, do_compression=True, oned_as="column")
+            tmp.write_bytes(buf.getvalue())
             return
         import h5py
         with h5py.File(str(tmp), "w", userblock_size=512) as f:

@@ -15,18 +15,14 @@ MAT files are MATLAB v5 (scipy.io.savemat) with a fixed header text, so equal in
 """
 from __future__ import annotations
 
-import io
 import logging
 from dataclasses import dataclass
-from pathlib import Path
-from typing import Dict, Optional
+from typing import Optional
 
 import numpy as np
-import scipy.io
 
 from dmvsnet.errors import DMVSNetError, PathLike
-from dmvsnet.io.atomic import atomic_open
-from dmvsnet.io.ply import write_ply
+from dmvsnet.evaluation.dtu_assets import write_dtu_assets
 
 logger = logging.getLogger(__name__)
 
@@ -44,18 +40,6 @@ class EvalAssets:
     bb: np.ndarray
     res: float
     plane: np.ndarray
-
-
-def stl_path(root: PathLike, scan_id: int) -> Path:
-    return Path(root) / "Points" / "stl" / f"stl{scan_id:03d}_total.ply"
-
-
-def obs_mask_path(root: PathLike, scan_id: int) -> Path:
-    return Path(root) / "ObsMask" / f"ObsMask{scan_id}_{OBS_MARGIN_TAG}.mat"
-
-
-def plane_path(root: PathLike, scan_id: int) -> Path:
-    return Path(root) / "ObsMask" / f"Plane{scan_id}.mat"
 
 
 def voxel_grid(bounds: np.ndarray, res: float):
@@ -121,24 +105,11 @@ def compute_eval_assets(scene, spacing: Optional[float] = None, res: Optional[fl
     return EvalAssets(stl, mask, bb, float(res), plane)
 
 
-def write_mat(path: PathLike, variables: Dict[str, np.ndarray]) -> None:
-    """Write a MATLAB v5 .mat file atomically with a fixed (date-free) header."""
-    text = b"MATLAB 5.0 MAT-file, Platform: posix, Created by: dmvsnet synth"
-    header = text.ljust(116, b" ") + b"\x00" * 8 + np.uint16(0x0100).tobytes() + b"IM"
-    buf = io.BytesIO()
-    buf.write(header)  # savemat skips its own (dated) header when the stream is not at offset 0
-    scipy.io.savemat(buf, variables, do_compression=True, oned_as="column")
-    with atomic_open(path, "wb") as f:
-        f.write(buf.getvalue())
-
-
 def write_eval_assets(root: PathLike, scan_id: int, assets: EvalAssets) -> None:
-    """Write ``assets`` for scan ``scan_id`` under ``root`` (Points/stl, ObsMask)."""
-    write_ply(stl_path(root, scan_id), assets.stl)
-    write_mat(obs_mask_path(root, scan_id), {"ObsMask": assets.obs_mask, "BB": assets.bb,
-                                             "Res": np.array([[assets.res]])})
-    write_mat(plane_path(root, scan_id), {"P": assets.plane})
+    """Write ``assets`` for scan ``scan_id`` under ``root`` in the DTU layout (Points/stl, ObsMask)."""
+    write_dtu_assets(root, scan_id, assets.stl, assets.obs_mask, assets.bb, assets.res, assets.plane,
+                     margin=OBS_MARGIN_TAG)
 
 
-__all__ = ["EvalAssets", "compute_eval_assets", "write_eval_assets", "write_mat", "observability_mask",
-           "voxel_grid", "evaluation_plane", "stl_path", "obs_mask_path", "plane_path", "OBS_MARGIN_TAG"]
+__all__ = ["EvalAssets", "compute_eval_assets", "write_eval_assets", "observability_mask", "voxel_grid",
+           "evaluation_plane", "OBS_MARGIN_TAG"]
