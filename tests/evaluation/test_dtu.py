@@ -143,3 +143,17 @@ def test_cli_dtu(tmp_path, capsys):
     assert row["scan"] == 1 and row["overall"] == pytest.approx(0.5)
     assert (tmp_path / "r.csv").read_text().startswith("scan,accuracy,completeness,overall")
     assert main(args[:4] + ["--gt-root", str(tmp_path / "nowhere")]) == 2
+
+
+def test_synthetic_generator_assets(tmp_path):
+    """The generator's evaluation assets read back consistently: its own STL points lie in the mask and
+    score zero accuracy (completeness below the 0.2 mm reduction spacing); shifted by 1 mm along z they
+    score at most 1 mm."""
+    from dmvsnet.data.synthetic import SynthOptions, write_dtu_test_scene
+    write_dtu_test_scene(tmp_path, SynthOptions.tiny(), seed=0)
+    assets = load_dtu_assets(tmp_path, 1)
+    r = evaluate_dtu_points(assets.stl, assets)
+    assert r.num_accuracy > 0.9 * r.num_reduced
+    assert r.accuracy == 0.0 and 0.0 <= r.completeness < 0.2
+    shifted = evaluate_dtu_points(assets.stl + [0, 0, 1.0], assets)
+    assert 0.5 < shifted.accuracy <= 1.0 + 1e-6

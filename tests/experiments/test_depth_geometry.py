@@ -9,7 +9,6 @@ from dmvsnet.evaluation.depth_metrics import depth_stats
 from dmvsnet.evaluation.dtu_assets import load_dtu_assets
 from dmvsnet.experiments.depth_geometry import (DepthGeometryOptions, ErrorModel, checkerboard_signs,
                                                 geometry_variants, load_geometry_scene, run_depth_geometry)
-from dmvsnet.fusion import FusionOptions
 
 
 def test_variants_share_the_absolute_error():
@@ -30,12 +29,13 @@ def test_variants_share_the_absolute_error():
     assert checkerboard_signs((2, 2), 1).tolist() == [[1, -1], [-1, 1]]
 
 
-def test_paper_ordering_on_a_synthetic_scene(sphere_scene):
-    scene_dir, gt_root = sphere_scene
+@pytest.mark.parametrize("kind", ["constant", "gaussian"])
+def test_paper_ordering_on_a_synthetic_scene(synthetic_scan, kind):
+    """Same |error| everywhere, same fusion (the DTU preset): saddle < as given < one-sided overall."""
+    scene_dir, gt_root = synthetic_scan
     scene = load_geometry_scene(scene_dir)
-    options = DepthGeometryOptions(fusion=FusionOptions.dtu().with_(min_views=2))
-    results = {r.name: r for r in run_depth_geometry(scene, load_dtu_assets(gt_root, 1), options,
-                                                     ErrorModel("gaussian", 2.0))}
+    results = {r.name: r for r in run_depth_geometry(scene, load_dtu_assets(gt_root, 1),
+                                                     DepthGeometryOptions.dtu(), ErrorModel(kind, 2.0))}
     errors = {name: r.depth.mean_abs_error for name, r in results.items()}
     assert errors["saddle"] == pytest.approx(errors["as given"], rel=1e-6)
     assert errors["one-sided"] == pytest.approx(errors["as given"], rel=1e-6)
@@ -43,16 +43,16 @@ def test_paper_ordering_on_a_synthetic_scene(sphere_scene):
     assert overall["saddle"] < overall["as given"] < overall["one-sided"], overall
 
 
-def test_cli_with_estimated_maps(sphere_scene, tmp_path, capsys):
-    scene_dir, gt_root = sphere_scene
+def test_cli_with_estimated_maps(synthetic_scan, tmp_path, capsys):
+    scene_dir, gt_root = synthetic_scan
     from dmvsnet.io import read_pfm, write_pfm
     # "Estimated" maps: ground truth plus a smooth bias, so the as-given map is mostly one-sided.
-    for v in range(5):
+    for v in range(8):
         gt = read_pfm(scene_dir / "depth_gt" / f"{v:08d}.pfm")
         est = np.where(gt > 0, gt + 1.5 + np.sin(np.arange(gt.shape[1]) / 7.0)[None, :], 0)
         write_pfm(tmp_path / "pred" / "scan1" / "depth_est" / f"{v:08d}.pfm", est.astype(np.float32))
     args = ["experiment", "depth-geometry", "--scene", str(scene_dir), "--gt-root", str(gt_root),
-            "--pred", str(tmp_path / "pred"), "--min-views", "2", "--plot", str(tmp_path / "g.png"),
+            "--pred", str(tmp_path / "pred"), "--min-views", "3", "--plot", str(tmp_path / "g.png"),
             "--json", str(tmp_path / "g.json")]
     assert main(args) == 0
     rows = {r["variant"]: r for r in json.loads((tmp_path / "g.json").read_text())["rows"]}
@@ -63,9 +63,9 @@ def test_cli_with_estimated_maps(sphere_scene, tmp_path, capsys):
     assert main(args[:6]) == 2  # neither --pred nor --sigma
 
 
-def test_missing_ground_truth_names_the_file(sphere_scene, tmp_path):
+def test_missing_ground_truth_names_the_file(synthetic_scan, tmp_path):
     import shutil
-    scene_dir, _ = sphere_scene
+    scene_dir, _ = synthetic_scan
     copy = tmp_path / "scan1"
     shutil.copytree(scene_dir, copy)
     (copy / "depth_gt" / "00000003.pfm").unlink()
