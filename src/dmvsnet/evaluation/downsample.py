@@ -115,8 +115,10 @@ def _reduce(points: np.ndarray, rank: np.ndarray, radius: float) -> np.ndarray:
     if degree <= _DIRECT_DEGREE:
         return _rounds_from_pairs(n, _pairs(points, radius), rank)
     kept = np.zeros(n, dtype=bool)
-    kept[prefix_idx] = (_rounds_from_pairs(len(prefix_idx), prefix_pairs, rank[prefix_idx])
-                        if prefix_pairs is not None else _reduce(points[prefix_idx], rank[prefix_idx], radius))
+    if prefix_pairs is not None:
+        kept[prefix_idx] = _rounds_from_pairs(len(prefix_idx), prefix_pairs, rank[prefix_idx])
+    else:
+        kept[prefix_idx] = _reduce(points[prefix_idx], rank[prefix_idx], radius)
     rest_idx = np.flatnonzero(rank >= threshold)
     near = _kdtree(points[kept]).sparse_distance_matrix(_kdtree(points[rest_idx]), radius,
                                                          output_type="ndarray")
