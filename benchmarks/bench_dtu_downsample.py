@@ -15,7 +15,9 @@ Implementations (all give the identical mask, which is checked):
 * ``matlab`` loop: a line-by-line port of the official ``reducePts_haa`` (ball queries for every point
   in one call, then the per-point loop).
 
-Every time includes building the KD-tree. The loops run once each, over the whole cloud.
+Every time includes building the KD-tree. The loops run once each, over the whole cloud. Both wall
+and CPU time of this process are reported (all three are single-threaded; on a shared machine the CPU
+time is the steadier figure).
 """
 from __future__ import annotations
 
@@ -54,9 +56,10 @@ def matlab_port(points: np.ndarray, order: np.ndarray) -> np.ndarray:
 
 
 def timed(fn, *args):
-    t = time.perf_counter()
+    """``((wall, cpu) seconds, result)``."""
+    t, c = time.perf_counter(), time.process_time()
     out = fn(*args)
-    return time.perf_counter() - t, out
+    return (time.perf_counter() - t, time.process_time() - c), out
 
 
 def main() -> None:
@@ -73,21 +76,20 @@ def main() -> None:
     for _ in range(args.repeats):
         t, fast = timed(reduce_points, points, RADIUS, order)
         times.append(t)
+    wall, cpu = min(t[0] for t in times), min(t[1] for t in times)
     results = {"points": args.points, "side_mm": args.side, "kept": int(fast.sum()),
-               "vectorised_s": min(times), "vectorised_all_s": times}
+               "vectorised_wall_s": wall, "vectorised_cpu_s": cpu, "vectorised_runs": times}
     factor = args.points / fast.sum()
     print(f"{args.points} points on {args.side:g} mm: kept {fast.sum()} (factor {factor:.2f})")
-    runs = ", ".join(f"{t:.2f}" for t in times)
-    print(f"vectorised       {min(times):8.2f} s (best of {args.repeats}: {runs})", flush=True)
+    print(f"vectorised      wall {wall:7.2f} s  cpu {cpu:7.2f} s  (best of {args.repeats})", flush=True)
     loops = {"optimised": reduce_points_loop, "matlab": matlab_port}
     for name in args.loops:
         fn = loops[name]
-        t, mask = timed(fn, points, RADIUS, order) if name == "optimised" else timed(fn, points, order)
+        (t, c), mask = timed(fn, points, RADIUS, order) if name == "optimised" else timed(fn, points, order)
         same = bool(np.array_equal(mask, fast))
-        results[f"{name}_loop_s"] = t
-        results[f"{name}_loop_identical"] = same
-        ratio = t / min(times)
-        print(f"{name + ' loop':16s} {t:8.2f} s  identical mask: {same}  ratio x{ratio:.1f}", flush=True)
+        results.update({f"{name}_loop_wall_s": t, f"{name}_loop_cpu_s": c, f"{name}_loop_identical": same})
+        print(f"{name + ' loop':15s} wall {t:7.2f} s  cpu {c:7.2f} s  identical mask: {same}  "
+              f"ratio wall x{t / wall:.1f}, cpu x{c / cpu:.1f}", flush=True)
     if args.json:
         args.json.write_text(json.dumps(results, indent=2) + "\n")
 
