@@ -47,11 +47,15 @@ def _check(points: np.ndarray, order: np.ndarray) -> None:
 
 def _spatial_order(points: np.ndarray, cell: float) -> np.ndarray:
     """A permutation grouping points by coarse cells (makes the KD-tree work cache-friendly)."""
-    coarse = np.floor((points - points.min(axis=0)) / cell).astype(np.int64)
-    span = coarse.max(axis=0) + 1
-    if float(np.prod(span.astype(np.float64))) >= 2.0 ** 62:  # absurd extent (far outliers)
+    lo = points.min(axis=0)
+    index = [((points[:, k] - lo[k]) / cell).astype(np.int64) for k in range(3)]
+    span = [int(i.max()) + 1 for i in index]
+    if float(span[0]) * span[1] * span[2] >= 2.0 ** 62:  # absurd extent (far outliers)
         return np.arange(len(points))
-    return np.argsort((coarse[:, 0] * span[1] + coarse[:, 1]) * span[2] + coarse[:, 2], kind="stable")
+    key = (index[0] * span[1] + index[1]) * span[2] + index[2]
+    if span[0] * span[1] * span[2] <= 2 ** 16:
+        key = key.astype(np.uint16)  # NumPy sorts 16-bit keys by radix
+    return np.argsort(key, kind="stable")
 
 
 def _greedy_rounds(n: int, src: np.ndarray, dst: np.ndarray) -> np.ndarray:
@@ -149,9 +153,11 @@ def reduce_points(points: np.ndarray, min_dist: float, order: Optional[np.ndarra
     if n == 0:
         return np.zeros(0, dtype=bool)
     # Work in a spatially sorted index space; ``rank`` is each sorted point's place in the visiting order.
-    local = _spatial_order(points, 64 * min_dist)
-    rank = np.empty(n, dtype=np.int64)
-    rank[order] = np.arange(n)
+    extent = float((points.max(axis=0) - points.min(axis=0)).max())
+    local = _spatial_order(points, max(64 * min_dist, extent / 40))  # at most 40^3 cells: 16-bit keys
+    index_type = np.int32 if n < 2 ** 31 else np.int64
+    rank = np.empty(n, dtype=index_type)
+    rank[order] = np.arange(n, dtype=index_type)
     kept = np.empty(n, dtype=bool)
     kept[local] = _reduce(points[local], rank[local], min_dist)
     logger.debug("reduce_points: kept %d of %d points", int(kept.sum()), n)
