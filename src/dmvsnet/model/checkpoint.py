@@ -1,15 +1,20 @@
 """Loading and saving checkpoints in the released layout ``{"epoch", "model", "optimizer", "lr_scheduler"}``."""
 from __future__ import annotations
 
+import dataclasses
 import logging
 import pickle
 from collections import OrderedDict
+from pathlib import Path
 from typing import Any, Dict, Mapping, Optional, Tuple
 
 import torch
 
 from dmvsnet.errors import FormatError, PathLike
 from dmvsnet.io.atomic import atomic_path
+from dmvsnet.model.network import DMVSNet
+from dmvsnet.model.options import ModelOptions
+from dmvsnet.model.variants import VARIANT_SPECS, variant_of
 
 logger = logging.getLogger(__name__)
 
@@ -109,5 +114,79 @@ def describe_state_dict(sd: Mapping[str, torch.Tensor]) -> Tuple[int, Dict[str, 
     return params, info
 
 
+def infer_options(state_dict: Mapping[str, torch.Tensor], base: Optional[ModelOptions] = None,
+                  variant: Optional[str] = None, path: PathLike = "<checkpoint>") -> ModelOptions:
+    """The options of the network that ``state_dict`` belongs to, from its keys and shapes.
+
+    The architecture (variant, base channels, groups) comes from the weights; depth sampling settings
+    from ``base`` (default: the DTU preset). Weights cannot tell ``full`` from ``no-geometry-loss``
+    (same network, other loss): ``variant``, e.g. a checkpoint's stored name, picks between variants
+    that share the architecture and is rejected if the weights contradict it.
+    """
+    _, info = describe_state_dict(state_dict)
+    if info["stages"] != 3 or "depths_per_branch" not in info or "base_channels" not in info:
+        raise FormatError(path, "not a DMVSNet checkpoint: no 3-stage cost regularisation / feature weights")
+    if info["depths_per_branch"] not in (1, 2):
+        raise FormatError(path, f"{info['depths_per_branch']} depths per branch: no variant has that")
+    dual_depth = info["depths_per_branch"] == 2
+    try:
+        name = variant_of(dual_depth, info["dual_branch"], info["cascade_dual_depth"])
+    except ValueError as e:
+        raise FormatError(path, f"weights match no DMVSNet variant: {e}") from None
+    if variant is not None and variant != name:
+        spec, found = VARIANT_SPECS.get(variant), VARIANT_SPECS[name]
+        if spec is None or (spec.dual_depth, spec.dual_branch, spec.cascade) != (
+                found.dual_depth, found.dual_branch, found.cascade):
+            raise FormatError(path, f"checkpoint says variant {variant!r} but its weights are a {name!r} network")
+        name = variant
+    base = base or ModelOptions.dtu()
+    return base.with_(variant=name, base_channels=info["base_channels"], groups=info["groups"])
+
+
+def options_from_checkpoint(ckpt: Mapping[str, Any], path: PathLike = "<checkpoint>",
+                            base: Optional[ModelOptions] = None) -> ModelOptions:
+    """Network options for a checkpoint: the stored ``options`` (written by ``dmvsnet train``) unless
+    ``base`` is given; the architecture is always inferred from (and checked against) the weights."""
+    stored = ckpt.get("options")
+    if base is None and isinstance(stored, Mapping):
+        try:
+            fields = {f.name for f in dataclasses.fields(ModelOptions)}
+            base = ModelOptions(**{k: tuple(v) if isinstance(v, list) else v for k, v in stored.items()
+                                   if k in fields})
+        except (TypeError, ValueError) as e:
+            raise FormatError(path, f"stored options are invalid: {e}") from None
+    variant = ckpt.get("variant") if isinstance(ckpt.get("variant"), str) else None
+    return infer_options(extract_state_dict(ckpt, path), base, variant, path)
+
+
+def load_model(path: PathLike, options: Optional[ModelOptions] = None):
+    """A :class:`~dmvsnet.model.network.DMVSNet` of whichever variant the checkpoint holds, weights loaded.
+
+    Returns ``(model, checkpoint)``; ``options`` sets depth sampling (architecture fields are replaced
+    by what the weights imply).
+    """
+    ckpt = read_checkpoint(path)
+    opts = options_from_checkpoint(ckpt, path, options)
+    model = DMVSNet(opts)
+    sd = extract_state_dict(ckpt, path)
+    check_compatible(model, sd, path)
+    model.load_state_dict(sd, strict=True)
+    return model, ckpt
+
+
+def default_weights_path() -> Path:
+    """The weights shipped with the package (the full model trained on synthetic scenes only)."""
+    return Path(__file__).resolve().parents[1] / "weights" / "dmvsnet_synthetic.pt"
+
+
+def load_default_weights(options: Optional[ModelOptions] = None):
+    """:func:`load_model` on :func:`default_weights_path`; ``(model, checkpoint)``."""
+    path = default_weights_path()
+    if not path.exists():
+        raise FormatError(path, "the packaged default weights are missing; reinstall dmvsnet or pass a checkpoint")
+    return load_model(path, options)
+
+
 __all__ = ["read_checkpoint", "extract_state_dict", "check_compatible", "load_weights", "save_checkpoint",
-           "describe_state_dict"]
+           "describe_state_dict", "infer_options", "options_from_checkpoint", "load_model",
+           "default_weights_path", "load_default_weights"]

@@ -10,24 +10,27 @@ import torch.nn.functional as F
 
 from dmvsnet.geometry.homography import projection_matrix
 from dmvsnet.model.cost_volume import correlation_volume
-from dmvsnet.model.dual_depth import depth_regression, dual_checkerboard_select, interval_confidence, min_select
+from dmvsnet.model.dual_depth import depth_regression, interval_confidence
 from dmvsnet.model.features import FeaturePyramid
 from dmvsnet.model.hypotheses import cascade_hypotheses, initial_hypotheses, refinement_hypotheses
 from dmvsnet.model.options import ModelOptions
 from dmvsnet.model.regularization import CostRegNet3d, DualBranch, RefineRegNet
+from dmvsnet.model.variants import (as_two_branches, centred_cascade_hypotheses, centred_initial_hypotheses,
+                                    photometric_confidence, select_depth)
 
 
 @dataclass
 class StageOutput:
     """One cascade stage at resolution (H, W).
 
-    dual: ``(B, 4, H, W)`` first-pass depths (2 per branch); dual_refined: ``(B, 4, H, W)`` cascade
-    dual-depth pass; depth: ``(B, H, W)`` selected final depth; confidence: ``(B, H, W)``;
+    dual: ``(B, 4, H, W)`` first-pass depths (2 per branch; ``(B, 2, H, W)`` for the single-branch
+    variant, ``(B, 1, H, W)`` for single-depth); dual_refined: the cascade dual-depth pass, same shape
+    (None for the variants without it); depth: ``(B, H, W)`` selected final depth; confidence: ``(B, H, W)``;
     interval: the stage's hypothesis interval (0-dim tensor).
     """
 
     dual: torch.Tensor
-    dual_refined: torch.Tensor
+    dual_refined: Optional[torch.Tensor]
     depth: torch.Tensor
     confidence: torch.Tensor
     interval: torch.Tensor
@@ -56,12 +59,20 @@ class DMVSNet(nn.Module):
         super().__init__()
         self.options = options or ModelOptions()
         o = self.options
-        self.feature = FeaturePyramid(o.base_channels)
+        spec = o.spec
+        # the second half of the doubled features only feeds the cascade dual-depth pass
+        self.feature = FeaturePyramid(o.base_channels, doubled=spec.cascade)
         self.cost_regularization = nn.ModuleList(
-            [DualBranch(CostRegNet3d, o.groups, o.base_channels) for _ in o.ndepths])
-        self.cost_regularization_refine = nn.ModuleList(
-            [DualBranch(RefineRegNet, o.groups, o.base_channels) for _ in o.ndepths])
+            [DualBranch(CostRegNet3d, o.groups, o.base_channels, spec.depths_per_branch, spec.num_branches)
+             for _ in o.ndepths])
+        if spec.cascade:
+            self.cost_regularization_refine = nn.ModuleList(
+                [DualBranch(RefineRegNet, o.groups, o.base_channels, 2, spec.num_branches) for _ in o.ndepths])
         self.depth_chunk = 0  # >0 warps that many hypotheses at a time (inference memory bound)
+
+    @property
+    def variant(self) -> str:
+        return self.options.variant
 
     def forward(self, images: torch.Tensor, intrinsics: torch.Tensor, extrinsics: torch.Tensor,
                 planes: torch.Tensor) -> DMVSNetOutput:
@@ -72,6 +83,7 @@ class DMVSNet(nn.Module):
             planes: ``(B, N)`` plane-sweep depths (:func:`~dmvsnet.model.hypotheses.plane_sweep_depths`).
         """
         o = self.options
+        spec = o.spec
         b, v, _, height, width = images.shape
         if height % 32 or width % 32:
             raise ValueError(f"image size must be a multiple of 32, got {height}x{width}")
@@ -86,30 +98,42 @@ class DMVSNet(nn.Module):
             k[:, :, :2] = k[:, :, :2] / scale
             projs = [projection_matrix(k[:, i], extrinsics[:, i]) for i in range(v)]
             if s == 0:
-                hyp, interval = initial_hypotheses(planes, num_depth, h, w, o.inverse_depth)
+                initial = initial_hypotheses if spec.dual_depth else centred_initial_hypotheses
+                hyp, interval = initial(planes, num_depth, h, w, o.inverse_depth)
             else:
-                hyp, interval = cascade_hypotheses(prev_depth.detach(), num_depth,
-                                                   o.interval_ratios[s] * plane_interval, o.inverse_depth, (h, w))
+                cascade = cascade_hypotheses if spec.dual_depth else centred_cascade_hypotheses
+                hyp, interval = cascade(prev_depth.detach(), num_depth, o.interval_ratios[s] * plane_interval,
+                                        o.inverse_depth, (h, w))
             match = [f[s][0] for f in features]
             volume = correlation_volume(match[0], match[1:], projs[0], projs[1:], hyp, o.groups, self.depth_chunk)
             logits = self.cost_regularization[s](volume)
             del volume
-            dual = depth_regression(F.softmax(logits, dim=2), hyp)
+            prob = F.softmax(logits, dim=2)
             del logits
-            confidence = interval_confidence(dual.detach(), interval)
-
-            hyp_c = refinement_hypotheses(dual)
-            refine = [f[s][1] for f in features]
-            volume = correlation_volume(refine[0], refine[1:], projs[0], projs[1:], hyp_c, o.groups,
-                                        self.depth_chunk)
-            logits = self.cost_regularization_refine[s](volume)
-            del volume
-            dual_refined = depth_regression(F.softmax(logits * o.refine_temperature, dim=2), hyp_c)
-            select = dual_checkerboard_select if o.selection == "checkerboard" else min_select
-            depth = select(dual_refined)
+            dual = depth_regression(prob, hyp)
+            if spec.dual_depth:
+                confidence = interval_confidence(dual.detach(), interval)
+            else:
+                confidence = photometric_confidence(prob.detach())
+            del prob
+            dual_refined = None
+            if spec.cascade:
+                dual_refined = self._cascade_dual_depths(s, dual, features, projs)
+            depth = select_depth(dual if dual_refined is None else dual_refined, o.selection)
             stages.append(StageOutput(dual, dual_refined, depth, confidence, interval))
             prev_depth = depth
         return DMVSNetOutput(stages)
+
+    def _cascade_dual_depths(self, s: int, dual: torch.Tensor, features, projs) -> torch.Tensor:
+        """The cascade dual-depth pass of stage ``s`` (sec. 4.3): 4 hypotheses per pixel from the first
+        pass's dual depths, matched with the second half of the features."""
+        hyp_c = refinement_hypotheses(as_two_branches(dual))
+        refine = [f[s][1] for f in features]
+        volume = correlation_volume(refine[0], refine[1:], projs[0], projs[1:], hyp_c, self.options.groups,
+                                    self.depth_chunk)
+        logits = self.cost_regularization_refine[s](volume)
+        del volume
+        return depth_regression(F.softmax(logits * self.options.refine_temperature, dim=2), hyp_c)
 
 
 def count_parameters(model: nn.Module) -> int:

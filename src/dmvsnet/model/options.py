@@ -4,7 +4,9 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 from typing import Tuple
 
-VARIANTS = ("full",)
+from dmvsnet.model.variants import VARIANT_SPECS, VariantSpec
+
+VARIANTS = tuple(VARIANT_SPECS)
 SELECTIONS = ("checkerboard", "min")
 
 
@@ -38,6 +40,11 @@ class ModelOptions:
             raise ValueError(f"unknown variant {self.variant!r}; choose from {VARIANTS}")
         if self.selection not in SELECTIONS:
             raise ValueError(f"unknown selection {self.selection!r}; choose from {SELECTIONS}")
+
+    @property
+    def spec(self) -> VariantSpec:
+        """What the variant's network and loss contain."""
+        return VARIANT_SPECS[self.variant]
 
     @classmethod
     def dtu(cls) -> "ModelOptions":

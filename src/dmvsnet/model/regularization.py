@@ -73,14 +73,22 @@ class RefineRegNet(nn.Module):
 
 
 class DualBranch(nn.Module):
-    """Two regularisation branches on the same volume; outputs concatenated: ``(B, 2K, D, H, W)``."""
+    """Two regularisation branches on the same volume; outputs concatenated: ``(B, 2K, D, H, W)``.
 
-    def __init__(self, net_cls, in_channels: int = 2, base_channels: int = 8, out_channels: int = 2):
+    ``num_branches=1`` keeps only ``cosR_small`` (the single-branch variants): ``(B, K, D, H, W)``.
+    """
+
+    def __init__(self, net_cls, in_channels: int = 2, base_channels: int = 8, out_channels: int = 2,
+                 num_branches: int = 2):
         super().__init__()
+        if num_branches not in (1, 2):
+            raise ValueError(f"1 or 2 branches, got {num_branches}")
         self.cosR_small = net_cls(in_channels, base_channels, out_channels)
-        self.cosR_huge = net_cls(in_channels, base_channels, out_channels)
+        self.cosR_huge = net_cls(in_channels, base_channels, out_channels) if num_branches == 2 else None
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
+        if self.cosR_huge is None:
+            return self.cosR_small(x)
         return torch.cat((self.cosR_small(x), self.cosR_huge(x)), dim=1)
 
 

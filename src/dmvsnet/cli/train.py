@@ -1,0 +1,115 @@
+"""``dmvsnet train``: train DMVSNet (or an ablation variant) on DTU, BlendedMVS or synthetic scenes.
+
+One process: ``dmvsnet train --preset dtu --data DTU_TRAIN --out runs/dtu``; several (one per GPU, or
+CPU processes with Gloo): ``torchrun --nproc_per_node N -m dmvsnet train ...``. Continue a run with
+``dmvsnet train --resume runs/dtu``.
+"""
+from __future__ import annotations
+
+import argparse
+import logging
+import os
+
+from dmvsnet.errors import DMVSNetError
+
+log = logging.getLogger(__name__)
+
+# flag -> TrainConfig field (training) or ModelOptions field (network)
+_TRAIN_FLAGS = ("data", "output", "train_list", "val_list", "views", "val_views", "lights", "batch_size",
+                "accumulate", "epochs", "lr", "weight_decay", "warmup", "milestones", "lr_decay", "seed",
+                "workers", "augment", "sync_bn", "amp", "init", "checkpoint_every", "summary_every",
+                "val_every", "max_steps", "device")
+_MODEL_FLAGS = ("variant", "ndepths", "num_depth", "interval_scale", "inverse_depth")
+
+
+def register(subparsers) -> None:
+    from dmvsnet.model.options import VARIANTS
+    from dmvsnet.training.config import PRESETS
+
+    p = subparsers.add_parser("train", help="train the network (DTU, BlendedMVS, synthetic; DDP via torchrun)",
+                              description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--preset", choices=sorted(PRESETS), default="dtu",
+                   help="the paper's DTU training, BlendedMVS fine-tuning, or small synthetic CPU runs")
+    p.add_argument("--data", help="dataset root (DTU/synthetic dtu-train layout, or BlendedMVS low-res)")
+    p.add_argument("--out", dest="output", help="folder for checkpoints and TensorBoard logs")
+    p.add_argument("--resume", help="continue the run of this checkpoint or output folder (its last.ckpt)")
+    p.add_argument("--init", help="start from these weights (e.g. DTU weights for BlendedMVS fine-tuning)")
+    p.add_argument("--train-list", help="scan list: file, packaged name (train/val/test) or 'all'")
+    p.add_argument("--val-list", help="validation scan list, or 'none' to skip validation")
+    p.add_argument("--variant", choices=VARIANTS, help="ablation variant (default full)")
+    p.add_argument("--epochs", type=int)
+    p.add_argument("--lr", type=float)
+    p.add_argument("--weight-decay", type=float)
+    p.add_argument("--warmup", type=float, help="warm-up length in epochs")
+    p.add_argument("--milestones", type=float, nargs="+", help="epochs at which the LR is multiplied by --lr-decay")
+    p.add_argument("--lr-decay", type=float)
+    p.add_argument("--batch-size", type=int, help="samples per process per step")
+    p.add_argument("--accumulate", type=int, help="micro-batches per optimizer step")
+    p.add_argument("--views", type=int, help="views per training sample (reference included)")
+    p.add_argument("--val-views", type=int)
+    p.add_argument("--lights", type=int, nargs="+", help="DTU light conditions (default all 7)")
+    p.add_argument("--ndepths", type=int, nargs=3, help="hypotheses per stage")
+    p.add_argument("--num-depth", type=int, help="plane-sweep planes")
+    p.add_argument("--interval-scale", type=float)
+    p.add_argument("--inverse-depth", action=argparse.BooleanOptionalAction, default=None)
+    p.add_argument("--augment", action=argparse.BooleanOptionalAction, default=None,
+                   help="photometric augmentation of training images")
+    p.add_argument("--sync-bn", action=argparse.BooleanOptionalAction, default=None,
+                   help="SyncBatchNorm across GPU processes")
+    p.add_argument("--amp", action=argparse.BooleanOptionalAction, default=None,
+                   help="mixed precision (fp16 on CUDA, bf16 on CPU)")
+    p.add_argument("--seed", type=int)
+    p.add_argument("--workers", type=int, help="data loader processes")
+    p.add_argument("--checkpoint-every", type=int, help="also checkpoint every N steps (0: epoch ends only)")
+    p.add_argument("--summary-every", type=int, help="TensorBoard scalars every N steps")
+    p.add_argument("--val-every", type=int, help="validate every N epochs")
+    p.add_argument("--max-steps", type=int, help="stop after this many optimizer steps in total")
+    p.add_argument("--device", choices=("cpu", "cuda"), help="default: CUDA when available")
+    p.add_argument("--threads", type=int, help="CPU threads per process (torch.set_num_threads)")
+    p.set_defaults(func=run)
+
+
+def _changes(args: argparse.Namespace):
+    train = {k: getattr(args, k) for k in _TRAIN_FLAGS if getattr(args, k) is not None}
+    model = {k: getattr(args, k) for k in _MODEL_FLAGS if getattr(args, k) is not None}
+    for k in ("lights", "milestones"):
+        if k in train:
+            train[k] = tuple(train[k])
+    if "ndepths" in model:
+        model["ndepths"] = tuple(model["ndepths"])
+    if isinstance(train.get("val_list"), str) and train["val_list"].lower() == "none":
+        train["val_list"] = None
+    return train, model
+
+
+def run(args: argparse.Namespace) -> int:
+    import torch
+
+    from dmvsnet.model.checkpoint import read_checkpoint
+    from dmvsnet.training.config import PRESETS, TrainConfig, apply_overrides, resumed_config
+    from dmvsnet.training.loop import train
+    from dmvsnet.training.state import resolve_resume_path
+
+    main_process = int(os.environ.get("RANK", "0")) == 0
+    if not main_process:
+        logging.getLogger().setLevel(logging.WARNING)  # one process reports
+    if args.threads:
+        torch.set_num_threads(args.threads)
+    changes, model_changes = _changes(args)
+    resume = resolve_resume_path(args.resume) if args.resume else None
+    stored = read_checkpoint(resume).get("config") if resume else None
+    if isinstance(stored, dict):
+        changes.setdefault("output", str(resume.parent))
+        config = resumed_config(TrainConfig.from_dict(stored), changes, model_changes)
+    else:
+        if not changes.get("data") or not changes.get("output"):
+            raise DMVSNetError("give --data and --out (or --resume a run)")
+        config = apply_overrides(PRESETS[args.preset](), changes, model_changes)
+    result = train(config, resume=resume)
+    if not main_process:
+        return 0
+    print(f"trained {config.model.variant} to epoch {result.progress.epoch}, step {result.progress.step} "
+          f"(global step {result.progress.global_step}); checkpoint {result.checkpoint}")
+    for k, v in result.val_metrics.items():
+        print(f"  val {k:<18} {v:.4f}")
+    return 0

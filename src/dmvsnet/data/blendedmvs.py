@@ -1,0 +1,120 @@
+"""BlendedMVS (low-res, 576x768) in its release layout (also written by the synthetic generator)::
+
+    {scene}/cams/pair.txt
+    {scene}/cams/{vid:08d}_cam.txt              intrinsics at image resolution
+    {scene}/blended_images/{vid:08d}.jpg
+    {scene}/rendered_depth_maps/{vid:08d}.pfm   valid where depth >= the cam's depth_min
+
+Each reference view with at least ``nviews - 1`` source views is one sample.
+"""
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+from typing import Dict, List, Optional, Tuple
+
+import numpy as np
+
+from dmvsnet.data.augment import Augmentation
+from dmvsnet.data.train_sample import ListSpec, TrainDataset, check_image_size, make_sample, read_scan_list, require_files
+from dmvsnet.errors import DMVSNetError, FormatError, PathLike
+from dmvsnet.io import image_size, read_cam, read_image, read_pair, read_pfm
+from dmvsnet.model.hypotheses import plane_sweep_depths
+
+logger = logging.getLogger(__name__)
+
+
+class BlendedMVSDataset(TrainDataset):
+    """BlendedMVS training samples; every file a sample needs is checked when it is built.
+
+    Args:
+        root: the folder holding one folder per scene; scenes: a scan list (``all``: every scene folder
+            with ``cams/pair.txt``); nviews: views per sample; num_depth / interval_scale: plane sweep;
+        augmentation: photometric augmentation (the release uses :meth:`Augmentation.blendedmvs` for
+            training, none for validation).
+    """
+
+    def __init__(self, root: PathLike, scenes: ListSpec, nviews: int = 7, num_depth: int = 128,
+                 interval_scale: float = 1.06, augmentation: Optional[Augmentation] = None, seed: int = 0):
+        super().__init__(augmentation, seed)
+        self.root = Path(root)
+        if not self.root.is_dir():
+            raise DMVSNetError(f"{self.root}: BlendedMVS folder not found")
+        if nviews < 2:
+            raise DMVSNetError(f"need at least 2 views per sample, got {nviews}")
+        self.nviews, self.num_depth, self.interval_scale = nviews, num_depth, interval_scale
+        found = sorted(p.name for p in self.root.iterdir() if (p / "cams" / "pair.txt").is_file())
+        self.scenes = read_scan_list(scenes, "blendedmvs", available=found)
+        self.metas: List[Tuple[str, int, List[int]]] = []
+        for scene in self.scenes:
+            self.metas += self._scene_metas(scene)
+        if not self.metas:
+            raise DMVSNetError(f"{self.root}: no reference view of {len(self.scenes)} scenes has "
+                               f"{nviews - 1} source views")
+        self.image_shape = self._check_sizes()
+        logger.info("BlendedMVS set %s: %d scenes, %d samples", self.root, len(self.scenes), len(self.metas))
+
+    def image_path(self, scene: str, vid: int) -> Path:
+        return self.root / scene / "blended_images" / f"{vid:08d}.jpg"
+
+    def cam_path(self, scene: str, vid: int) -> Path:
+        return self.root / scene / "cams" / f"{vid:08d}_cam.txt"
+
+    def depth_path(self, scene: str, vid: int) -> Path:
+        return self.root / scene / "rendered_depth_maps" / f"{vid:08d}.pfm"
+
+    def _scene_metas(self, scene: str) -> List[Tuple[str, int, List[int]]]:
+        folder = self.root / scene
+        if not folder.is_dir():
+            raise DMVSNetError(f"{folder}: scene {scene!r} of the list not found")
+        pair_path = folder / "cams" / "pair.txt"
+        require_files([pair_path], "pair file")
+        metas = []
+        for p in read_pair(pair_path):
+            if len(p.srcs) < self.nviews - 1:  # as released: too few sources, not a sample
+                continue
+            metas.append((scene, p.ref, p.srcs[: self.nviews - 1]))
+        require_files((self.depth_path(scene, ref) for _, ref, _ in metas), "depth map")
+        views = sorted({v for _, ref, srcs in metas for v in [ref] + srcs})
+        require_files((self.image_path(scene, v) for v in views), "image")
+        require_files((self.cam_path(scene, v) for v in views), "camera file")
+        return metas
+
+    def _check_sizes(self) -> Tuple[int, int]:
+        shape = None
+        for scene in sorted({m[0] for m in self.metas}):
+            first = next(self.image_path(s, ref) for s, ref, _ in self.metas if s == scene)
+            size = image_size(first)
+            check_image_size(*size, first)
+            if shape is not None and size != shape:
+                raise FormatError(first, f"image is {size[1]}x{size[0]}, other scenes' are {shape[1]}x{shape[0]}")
+            shape = size
+        return shape
+
+    def __len__(self) -> int:
+        return len(self.metas)
+
+    def __getitem__(self, index: int) -> Dict:
+        scene, ref, srcs = self.metas[index]
+        rng = self.rng(index)
+        images, ks, es = [], [], []
+        depth_min = interval = None
+        for i, vid in enumerate([ref] + srcs):
+            path = self.image_path(scene, vid)
+            image = read_image(path)
+            if image.shape[:2] != self.image_shape:
+                raise FormatError(path, f"image is {image.shape[1]}x{image.shape[0]}, expected "
+                                        f"{self.image_shape[1]}x{self.image_shape[0]}")
+            images.append(self.augment(image, rng))
+            cam = read_cam(self.cam_path(scene, vid), require_depth_range=(i == 0))
+            ks.append(cam.intrinsic)
+            es.append(cam.extrinsic)
+            if i == 0:
+                depth_min, interval = cam.depth_min, cam.depth_interval * self.interval_scale
+        depth = read_pfm(self.depth_path(scene, ref))
+        mask = (depth >= depth_min).astype(np.float32)
+        planes = plane_sweep_depths(depth_min, interval, self.num_depth, inverse=False)
+        return make_sample(images, ks, es, planes, depth, mask, f"{scene}/view{ref:08d}")
+
+
+__all__ = ["BlendedMVSDataset"]

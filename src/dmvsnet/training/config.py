@@ -1,0 +1,161 @@
+"""Training settings with the presets of the paper's runs (and a tiny one for CPU)."""
+from __future__ import annotations
+
+import dataclasses
+import logging
+from dataclasses import dataclass, field, replace
+from typing import Any, Dict, Optional, Tuple
+
+from dmvsnet.errors import DMVSNetError
+from dmvsnet.model.options import ModelOptions
+
+logger = logging.getLogger(__name__)
+
+DATASETS = ("dtu", "blendedmvs")
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Everything a training run depends on; stored in its checkpoints so ``--resume`` continues it.
+
+    dataset: training layout (``dtu`` also reads synthetic dtu-train folders); data: its root folder;
+    train_list / val_list: scan lists (file, packaged name, or ``all``; val_list None: no validation);
+    output: checkpoint and TensorBoard folder. model: network options (``model.variant`` picks the
+    ablation variant). views / val_views: views per sample; lights: DTU light conditions (None: all 7).
+    batch_size: samples per process per step; accumulate: micro-batches per optimizer step.
+    Optimiser: Adam(lr, weight_decay); LR: warm-up over ``warmup`` epochs from lr/3, then x lr_decay at
+    each milestone epoch. stage_weights: loss weight per stage. augment: photometric augmentation of
+    training images. sync_bn: SyncBatchNorm when distributed on GPUs; amp: mixed precision.
+    init: weights to start from (fine-tuning; the optimiser starts fresh). checkpoint_every: also
+    checkpoint every so many steps within an epoch (0: epoch ends only); summary_every: TensorBoard
+    interval in steps; val_every: validate every so many epochs; max_steps: stop (with a checkpoint)
+    after this many optimizer steps in total. device: None picks CUDA when available.
+    """
+
+    dataset: str = "dtu"
+    data: str = ""
+    train_list: str = "train"
+    val_list: Optional[str] = "test"
+    output: str = "checkpoints"
+    model: ModelOptions = field(default_factory=ModelOptions.dtu)
+    views: int = 5
+    val_views: int = 5
+    lights: Optional[Tuple[int, ...]] = None
+    batch_size: int = 2
+    accumulate: int = 1
+    epochs: int = 16
+    lr: float = 1e-3
+    weight_decay: float = 0.0
+    warmup: float = 0.2
+    milestones: Tuple[float, ...] = (10, 12, 14)
+    lr_decay: float = 0.5
+    stage_weights: Tuple[float, ...] = (0.5, 1.0, 2.0)
+    augment: bool = False
+    seed: int = 0
+    workers: int = 4
+    sync_bn: bool = True
+    amp: bool = False
+    init: Optional[str] = None
+    checkpoint_every: int = 500
+    summary_every: int = 50
+    val_every: int = 1
+    max_steps: Optional[int] = None
+    device: Optional[str] = None
+
+    def __post_init__(self):
+        if self.dataset not in DATASETS:
+            raise DMVSNetError(f"unknown dataset {self.dataset!r}; choose from {DATASETS}")
+        for name in ("views", "val_views", "batch_size", "accumulate", "epochs", "val_every"):
+            if getattr(self, name) < (2 if "views" in name else 1):
+                raise DMVSNetError(f"{name} must be at least {2 if 'views' in name else 1}, got {getattr(self, name)}")
+        if self.lr <= 0 or self.lr_decay <= 0 or self.warmup < 0:
+            raise DMVSNetError(f"lr ({self.lr}) and lr_decay ({self.lr_decay}) must be positive, warmup "
+                               f"({self.warmup}) not negative")
+        if len(self.stage_weights) != len(self.model.ndepths):
+            raise DMVSNetError(f"{len(self.stage_weights)} stage weights for {len(self.model.ndepths)} stages")
+        if self.workers < 0 or self.checkpoint_every < 0 or self.summary_every < 0:
+            raise DMVSNetError("workers, checkpoint_every and summary_every must not be negative")
+
+    # --- presets --------------------------------------------------------------------------------
+    @classmethod
+    def dtu(cls, **changes) -> "TrainConfig":
+        """The paper's DTU training: 5 views at 512x640, 192 inverse-depth planes, batch 2 per GPU,
+        Adam 1e-3 for 16 epochs, warm-up 0.2 epoch, x0.5 at epochs 10, 12, 14, SyncBN."""
+        return replace(cls(), **changes)
+
+    @classmethod
+    def blendedmvs(cls, **changes) -> "TrainConfig":
+        """The paper's BlendedMVS fine-tuning (start from DTU weights with ``init``): 7 views at 576x768,
+        128 uniform planes, batch 1, Adam 1e-4 for 10 epochs, x0.5 at epochs 6 and 8, augmentation."""
+        base = cls(dataset="blendedmvs", val_list="val", model=ModelOptions.blendedmvs(), views=7, val_views=7,
+                   batch_size=1, epochs=10, lr=1e-4, milestones=(6, 8), augment=True)
+        return replace(base, **changes)
+
+    @classmethod
+    def synthetic(cls, **changes) -> "TrainConfig":
+        """Small CPU runs on synthetic dtu-train scenes: the DTU recipe with batch 1, no workers,
+        frequent checkpoints, the schedule scaled to 16 epochs."""
+        base = cls(val_list=None, batch_size=1, workers=0, checkpoint_every=50, summary_every=10)
+        return replace(base, **changes)
+
+    def with_(self, **changes) -> "TrainConfig":
+        return replace(self, **changes)
+
+    # --- (de)serialisation ----------------------------------------------------------------------
+    def to_dict(self) -> Dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: Dict[str, Any]) -> "TrainConfig":
+        """Inverse of :meth:`to_dict` (lists become tuples; unknown keys are ignored with a warning)."""
+        fields = {f.name for f in dataclasses.fields(cls)}
+        model_fields = {f.name for f in dataclasses.fields(ModelOptions)}
+        unknown = sorted(set(data) - fields)
+        if unknown:
+            logger.warning("ignoring unknown training settings %s", unknown)
+
+        def tup(v):
+            return tuple(v) if isinstance(v, list) else v
+
+        values = {k: tup(v) for k, v in data.items() if k in fields and k != "model"}
+        model = data.get("model") or {}
+        values["model"] = ModelOptions(**{k: tup(v) for k, v in model.items() if k in model_fields})
+        return cls(**values)
+
+
+PRESETS = {"dtu": TrainConfig.dtu, "blendedmvs": TrainConfig.blendedmvs, "synthetic": TrainConfig.synthetic}
+
+# settings a resumed run may change: where things are and how often it reports, not what it computes
+RUNTIME_FIELDS = frozenset({"data", "output", "workers", "checkpoint_every", "summary_every", "val_every",
+                            "epochs", "max_steps", "device"})
+
+
+def apply_overrides(config: TrainConfig, changes: Dict[str, Any], model_changes: Dict[str, Any]) -> TrainConfig:
+    """``config`` with training fields ``changes`` and network fields ``model_changes`` replaced."""
+    try:
+        model = config.model.with_(**model_changes) if model_changes else config.model
+    except (TypeError, ValueError) as e:
+        raise DMVSNetError(f"invalid network settings: {e}") from None
+    return replace(config, model=model, **changes)
+
+
+def resumed_config(stored: TrainConfig, changes: Dict[str, Any], model_changes: Dict[str, Any]) -> TrainConfig:
+    """The settings of a resumed run: the stored ones, with only :data:`RUNTIME_FIELDS` changeable.
+
+    Raises:
+        DMVSNetError: naming each setting that differs from the checkpoint's (the variant first).
+    """
+    if "variant" in model_changes and model_changes["variant"] != stored.model.variant:
+        raise DMVSNetError(f"the checkpoint is of variant {stored.model.variant!r}, not "
+                           f"{model_changes['variant']!r}: a resumed run keeps its variant")
+    conflicts = [f"{k}={v!r} (checkpoint: {getattr(stored, k)!r})" for k, v in changes.items()
+                 if k not in RUNTIME_FIELDS and v != getattr(stored, k)]
+    conflicts += [f"{k}={v!r} (checkpoint: {getattr(stored.model, k)!r})" for k, v in model_changes.items()
+                  if v != getattr(stored.model, k)]
+    if conflicts:
+        raise DMVSNetError("a resumed run keeps the settings it was started with; these differ: "
+                           + ", ".join(conflicts))
+    return replace(stored, **{k: v for k, v in changes.items() if k in RUNTIME_FIELDS})
+
+
+__all__ = ["TrainConfig", "PRESETS", "DATASETS", "RUNTIME_FIELDS", "apply_overrides", "resumed_config"]
