@@ -1,0 +1,89 @@
+"""Ablation variants: construction, forward/backward, parameter counts, detection from weights."""
+import pytest
+import torch
+
+from dmvsnet.errors import FormatError
+from dmvsnet.losses import dmvsnet_loss
+from dmvsnet.model import DMVSNet, ModelOptions, count_parameters, save_checkpoint
+from dmvsnet.model.checkpoint import infer_options, load_model, load_weights
+from dmvsnet.model.hypotheses import plane_sweep_depths
+from dmvsnet.model.options import VARIANTS
+from dmvsnet.model.variants import select_depth
+
+TINY = ModelOptions(ndepths=(8, 8, 8), num_depth=32)
+PAPER_MILLIONS = {"single-depth": 0.94, "no-cascade": 1.80, "full": 2.67}  # Table in the supplement
+
+
+def tiny_inputs(b=1, v=3, h=32, w=64):
+    torch.manual_seed(0)
+    k = torch.tensor([[0.9 * w, 0, w / 2], [0, 0.9 * w, h / 2], [0, 0, 1]]).expand(b, v, 3, 3).clone()
+    e = torch.eye(4).expand(b, v, 4, 4).clone()
+    e[:, 1, 0, 3], e[:, 2, 0, 3] = -30.0, 30.0
+    planes = torch.from_numpy(plane_sweep_depths(500.0, 200 / 32 * 1.06, 32, False)).expand(b, 32).clone()
+    return torch.rand(b, v, 3, h, w), k, e, planes
+
+
+@pytest.mark.parametrize("variant", VARIANTS)
+def test_variant_trains_every_parameter(variant):
+    model = DMVSNet(TINY.with_(variant=variant)).train()
+    out = model(*tiny_inputs())
+    gts = [torch.full(s.depth.shape, 600.0) for s in out.stages]
+    loss = dmvsnet_loss(out.stages, gts, [torch.ones_like(g) for g in gts],
+                        geometry=model.options.spec.geometry_loss)
+    loss.total.backward()
+    assert torch.isfinite(loss.total)
+    unused = [n for n, p in model.named_parameters() if p.grad is None or not torch.any(p.grad != 0)]
+    assert not unused  # DDP needs every parameter in the graph
+    spec = model.options.spec
+    assert out.stages[-1].dual.shape[1] == (4 if spec.dual_branch else 2 if spec.dual_depth else 1)
+    assert (out.stages[-1].dual_refined is not None) == spec.cascade
+    assert (loss.int.item() > 0) == spec.geometry_loss
+
+
+def test_parameter_counts_against_the_paper():
+    counts = {v: count_parameters(DMVSNet(ModelOptions(variant=v))) for v in VARIANTS}
+    assert counts["full"] == 2_673_048 and counts["no-geometry-loss"] == counts["full"]
+    for variant, millions in PAPER_MILLIONS.items():
+        assert abs(counts[variant] / 1e6 - millions) < 0.02, (variant, counts[variant])
+    assert counts["single-depth"] < counts["single-branch"] < counts["no-cascade"] < counts["full"]
+
+
+def test_full_model_still_loads_the_released_layout(parity_dir):
+    model = DMVSNet(ModelOptions.dtu())
+    load_weights(model, parity_dir / "checkpoint.ckpt")  # strict: same keys and shapes as the release
+    assert infer_options(model.state_dict()).variant == "full"
+
+
+@pytest.mark.parametrize("variant", VARIANTS)
+def test_infer_options_and_load_model_recover_the_variant(tmp_path, variant):
+    model = DMVSNet(ModelOptions(variant=variant, base_channels=8))
+    hint = variant if variant == "no-geometry-loss" else None
+    assert infer_options(model.state_dict(), variant=hint).variant == variant
+    path = tmp_path / "v.ckpt"
+    save_checkpoint(path, model, 0, extra={"variant": variant})
+    loaded, _ = load_model(path, TINY)
+    assert loaded.variant == variant and loaded.options.ndepths == TINY.ndepths
+    model.eval()
+    loaded.eval()
+    model.options = loaded.options  # same sampling settings: same output
+    with torch.no_grad():
+        assert torch.equal(model(*tiny_inputs()).depth, loaded(*tiny_inputs()).depth)
+
+
+def test_contradicting_variant_name_is_rejected():
+    sd = DMVSNet(ModelOptions(variant="single-depth")).state_dict()
+    with pytest.raises(FormatError, match="'single-depth' network"):
+        infer_options(sd, variant="full")
+
+
+def test_selection_strategies():
+    dual = torch.stack([torch.full((1, 2, 2), 1.0), torch.full((1, 2, 2), 3.0)], 1)
+    assert select_depth(dual, "checkerboard")[0].tolist() == [[1.0, 3.0], [3.0, 1.0]]
+    assert select_depth(dual, "min")[0].tolist() == [[1.0, 1.0], [1.0, 1.0]]
+    four = torch.cat([dual, dual + 10], 1)
+    assert select_depth(four, "checkerboard")[0].tolist() == [[1.0, 3.0], [13.0, 11.0]]
+    model = DMVSNet(TINY.with_(selection="min")).eval()
+    with torch.no_grad():
+        out = model(*tiny_inputs())
+    refined = out.stages[-1].dual_refined
+    assert torch.equal(out.depth[:, 0::2], refined[:, 0:2].min(1)[0][:, 0::2])
