@@ -1,0 +1,112 @@
+"""Geometric consistency between a reference depth map and source depth maps.
+
+A reference pixel is lifted to 3-D with its depth, projected into a source view, the source depth is
+interpolated there and lifted back, and the point is projected into the reference view again
+(paper Fig. 2). The reprojection distance (pixels) and relative depth difference decide consistency.
+"""
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass
+
+import torch
+
+from dmvsnet.fusion.sampling import sample_bilinear
+
+
+@dataclass
+class Reprojection:
+    """Per source view ``(S, N)`` for the N reference pixels: reprojected depth and pixel position,
+    and the pixel's position in the source view."""
+
+    depth: torch.Tensor
+    x: torch.Tensor
+    y: torch.Tensor
+    x_src: torch.Tensor
+    y_src: torch.Tensor
+
+
+@functools.lru_cache(maxsize=4)
+def pixel_grid(height: int, width: int, device=None, dtype=torch.float32) -> torch.Tensor:
+    """``(3, H*W)`` homogeneous pixel coordinates ``(x, y, 1)``, row-major (cached: treat as read-only)."""
+    y, x = torch.meshgrid(torch.arange(height, device=device, dtype=dtype),
+                          torch.arange(width, device=device, dtype=dtype), indexing="ij")
+    return torch.stack((x.reshape(-1), y.reshape(-1), torch.ones(height * width, device=device, dtype=dtype)))
+
+
+def _affine(m: torch.Tensor, t: torch.Tensor, points: torch.Tensor, scale: torch.Tensor) -> torch.Tensor:
+    """``m @ points * scale + t`` for ``m`` (S, 3, 3), points (3, N), scale (S or 1, 1, N)."""
+    return torch.matmul(m, points).mul_(scale).add_(t)
+
+
+def _affine_xy(m: torch.Tensor, t: torch.Tensor, x: torch.Tensor, y: torch.Tensor, scale: torch.Tensor
+               ) -> torch.Tensor:
+    """``m @ (x, y, 1) * scale + t`` for per-view points ``x``, ``y`` (S, N) -> (S, 3, N)."""
+    out = m[:, :, 0:1] * x.unsqueeze(1)
+    out.addcmul_(m[:, :, 1:2], y.unsqueeze(1)).add_(m[:, :, 2:3])
+    return out.mul_(scale).add_(t)
+
+
+def reproject(depth_ref: torch.Tensor, k_ref: torch.Tensor, e_ref: torch.Tensor, depth_src: torch.Tensor,
+              k_src: torch.Tensor, e_src: torch.Tensor, quantize: bool = False) -> Reprojection:
+    """Reference -> source -> reference round trip.
+
+    Args:
+        depth_ref: ``(H, W)``; k_ref ``(3, 3)``, e_ref ``(4, 4)`` (world-to-camera);
+        depth_src: ``(S, Hs, Ws)``; k_src ``(S, 3, 3)``; e_src ``(S, 4, 4)``.
+        quantize: sample source depths at 1/32-pixel positions (OpenCV remap), see :mod:`.sampling`.
+    """
+    dtype, dev = depth_ref.dtype, depth_ref.device
+    h, w = depth_ref.shape
+    # Both legs as one 3x3 map and a translation per source view, composed in float64 so only the
+    # per-pixel arithmetic runs in float32:  p_src ~ A p_ref d + a,   q_ref = B p_src d_src + b
+    k_ref64, e_ref64, k_src64, e_src64 = k_ref.double(), e_ref.double(), k_src.double(), e_src.double()
+    ref_to_src = e_src64 @ torch.inverse(e_ref64)
+    src_to_ref = e_ref64 @ torch.inverse(e_src64)
+    a = (k_src64 @ ref_to_src[:, :3, :3] @ torch.inverse(k_ref64)).to(dtype)
+    a_t = (k_src64 @ ref_to_src[:, :3, 3:4]).to(dtype)
+    b = (k_ref64 @ src_to_ref[:, :3, :3] @ torch.inverse(k_src64)).to(dtype)
+    b_t = (k_ref64 @ src_to_ref[:, :3, 3:4]).to(dtype)
+
+    pix = pixel_grid(h, w, dev, dtype)
+    proj = _affine(a, a_t, pix, depth_ref.reshape(1, 1, -1))
+    inv_z = torch.reciprocal(proj[:, 2])
+    x_src, y_src = proj[:, 0].mul_(inv_z), proj[:, 1].mul_(inv_z)
+    sampled = sample_bilinear(depth_src.to(dtype), x_src, y_src, quantize)
+    back = _affine_xy(b, b_t, x_src, y_src, sampled.unsqueeze(1))
+    z = back[:, 2]  # K_ref's last row is (0, 0, 1): the projective depth is the camera depth
+    # z == 0 gives non-finite positions, which fail every distance test below, as intended
+    inv_z = torch.reciprocal(z)
+    return Reprojection(z, back[:, 0].mul_(inv_z), back[:, 1].mul_(inv_z), x_src, y_src)
+
+
+def reprojection_errors(rep: Reprojection, depth_ref: torch.Tensor):
+    """``(dist2, depth_diff)`` ``(S, N)``: squared reprojection distance (px^2) and absolute depth
+    difference. Tests are written as ``dist2 < t^2`` and ``diff < r * d_ref`` (no square roots or
+    divisions per pixel; equivalent for d_ref > 0, and pixels with d_ref <= 0 are never kept)."""
+    h, w = depth_ref.shape
+    pix = pixel_grid(h, w, depth_ref.device, rep.x.dtype)
+    dx = rep.x - pix[0]
+    dy = rep.y - pix[1]
+    dist2 = dx.mul_(dx).addcmul_(dy, dy)
+    diff = (rep.depth - depth_ref.reshape(1, -1)).abs_()
+    return dist2, diff
+
+
+def vanilla_consistency(dist2: torch.Tensor, diff: torch.Tensor, depth_ref: torch.Tensor,
+                        pix_thresh: float = 1.0, rel_thresh: float = 0.01) -> torch.Tensor:
+    """MVSNet's check: reprojection error < 1 px and relative depth difference < 0.01 -> ``(S, N)`` bool."""
+    d = depth_ref.reshape(1, -1)
+    return (dist2 < pix_thresh ** 2) & (diff < rel_thresh * d)
+
+
+def dynamic_levels(dist2: torch.Tensor, diff: torch.Tensor, depth_ref: torch.Tensor, dist_base: float = 0.25,
+                   rel_base: float = 1 / 1300, levels=range(2, 11)) -> torch.Tensor:
+    """Dynamic check levels (D2HC-RMVSNet): level i passes when dist < i*dist_base and
+    rel < i*rel_base. Returns ``(L, S, N)`` bool for levels i = 2..10."""
+    d = depth_ref.reshape(1, -1)
+    return torch.stack([(dist2 < (i * dist_base) ** 2) & (diff < (i * rel_base) * d) for i in levels])
+
+
+__all__ = ["Reprojection", "pixel_grid", "reproject", "reprojection_errors", "vanilla_consistency",
+           "dynamic_levels"]
