@@ -87,3 +87,14 @@ def test_selection_strategies():
         out = model(*tiny_inputs())
     refined = out.stages[-1].dual_refined
     assert torch.equal(out.depth[:, 0::2], refined[:, 0:2].min(1)[0][:, 0::2])
+
+
+@pytest.mark.parametrize("variant", VARIANTS)
+def test_fast_inference_path_handles_every_variant(variant):
+    from dmvsnet.model.fast import prepare_for_inference
+
+    model = DMVSNet(TINY.with_(variant=variant)).eval()
+    with torch.no_grad():
+        plain = model(*tiny_inputs()).depth
+        fast = prepare_for_inference(model)(*tiny_inputs()).depth
+    assert torch.allclose(plain, fast, rtol=1e-5)

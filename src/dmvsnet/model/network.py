@@ -14,7 +14,7 @@ from dmvsnet.model.dual_depth import depth_regression, interval_confidence
 from dmvsnet.model.features import FeaturePyramid
 from dmvsnet.model.hypotheses import cascade_hypotheses, initial_hypotheses, refinement_hypotheses
 from dmvsnet.model.options import ModelOptions
-from dmvsnet.model.regularization import CostRegNet3d, DualBranch, RefineRegNet
+from dmvsnet.model.regularization import CostRegNet3d, DualBranch, RefineRegNet, SingleBranch
 from dmvsnet.model.variants import (as_two_branches, centred_cascade_hypotheses, centred_initial_hypotheses,
                                     photometric_confidence, select_depth)
 
@@ -62,12 +62,12 @@ class DMVSNet(nn.Module):
         spec = o.spec
         # the second half of the doubled features only feeds the cascade dual-depth pass
         self.feature = FeaturePyramid(o.base_channels, doubled=spec.cascade)
+        branches = DualBranch if spec.dual_branch else SingleBranch
         self.cost_regularization = nn.ModuleList(
-            [DualBranch(CostRegNet3d, o.groups, o.base_channels, spec.depths_per_branch, spec.num_branches)
-             for _ in o.ndepths])
-        if spec.cascade:
-            self.cost_regularization_refine = nn.ModuleList(
-                [DualBranch(RefineRegNet, o.groups, o.base_channels, 2, spec.num_branches) for _ in o.ndepths])
+            [branches(CostRegNet3d, o.groups, o.base_channels, spec.depths_per_branch) for _ in o.ndepths])
+        # empty (no weights) for the variants without cascade dual-depths
+        self.cost_regularization_refine = nn.ModuleList(
+            [branches(RefineRegNet, o.groups, o.base_channels, 2) for _ in o.ndepths] if spec.cascade else [])
         self.depth_chunk = 0  # >0 warps that many hypotheses at a time (inference memory bound)
 
     @property

@@ -3,7 +3,8 @@
 ``CostRegNet3d`` is the first-pass network (a 3-level 3-D U-Net); ``RefineRegNet`` is the one of the
 cascade dual-depth pass, whose volume has only 4 hypotheses: after two strided 3-D convolutions its
 depth axis is 1, so the bottom level runs as 2-D convolutions. ``DualBranch`` holds the two branches
-(``cosR_small``, ``cosR_huge``) whose outputs are concatenated along channels.
+(``cosR_small``, ``cosR_huge``) whose outputs are concatenated along channels; ``SingleBranch`` the one
+branch of the single-branch variants.
 """
 from __future__ import annotations
 
@@ -73,23 +74,27 @@ class RefineRegNet(nn.Module):
 
 
 class DualBranch(nn.Module):
-    """Two regularisation branches on the same volume; outputs concatenated: ``(B, 2K, D, H, W)``.
+    """Two regularisation branches on the same volume; outputs concatenated: ``(B, 2K, D, H, W)``."""
 
-    ``num_branches=1`` keeps only ``cosR_small`` (the single-branch variants): ``(B, K, D, H, W)``.
-    """
-
-    def __init__(self, net_cls, in_channels: int = 2, base_channels: int = 8, out_channels: int = 2,
-                 num_branches: int = 2):
+    def __init__(self, net_cls, in_channels: int = 2, base_channels: int = 8, out_channels: int = 2):
         super().__init__()
-        if num_branches not in (1, 2):
-            raise ValueError(f"1 or 2 branches, got {num_branches}")
         self.cosR_small = net_cls(in_channels, base_channels, out_channels)
-        self.cosR_huge = net_cls(in_channels, base_channels, out_channels) if num_branches == 2 else None
+        self.cosR_huge = net_cls(in_channels, base_channels, out_channels)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        if self.cosR_huge is None:
-            return self.cosR_small(x)
         return torch.cat((self.cosR_small(x), self.cosR_huge(x)), dim=1)
 
 
-__all__ = ["CostRegNet3d", "RefineRegNet", "DualBranch"]
+class SingleBranch(nn.Module):
+    """One regularisation branch (the single-branch variants), under the first branch's key
+    ``cosR_small`` so its weights are named as in the dual-branch network: ``(B, K, D, H, W)``."""
+
+    def __init__(self, net_cls, in_channels: int = 2, base_channels: int = 8, out_channels: int = 2):
+        super().__init__()
+        self.cosR_small = net_cls(in_channels, base_channels, out_channels)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.cosR_small(x)
+
+
+__all__ = ["CostRegNet3d", "RefineRegNet", "DualBranch", "SingleBranch"]
