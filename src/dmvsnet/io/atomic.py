@@ -6,11 +6,13 @@ from __future__ import annotations
 
 import contextlib
 import os
+import shutil
 import tempfile
+import uuid
 from pathlib import Path
 from typing import IO, Iterator
 
-from dmvsnet.errors import PathLike
+from dmvsnet.errors import DMVSNetError, PathLike
 
 
 @contextlib.contextmanager
@@ -39,3 +41,45 @@ def atomic_open(path: PathLike, mode: str = "wb") -> Iterator[IO]:
     with atomic_path(path) as tmp:
         with open(tmp, mode) as f:
             yield f
+
+
+def _remove(path: Path) -> None:
+    if path.is_dir() and not path.is_symlink():
+        shutil.rmtree(path)
+    else:
+        path.unlink()
+
+
+@contextlib.contextmanager
+def atomic_dir(path: PathLike, overwrite: bool = False) -> Iterator[Path]:
+    """Yield an empty temporary folder beside ``path`` that becomes ``path`` only on success.
+
+    For outputs made of many files: a failure removes the temporary folder and leaves ``path`` as it
+    was. With ``overwrite`` an existing ``path`` is replaced after the new one is complete.
+
+    Raises:
+        DMVSNetError: before anything is written, when ``path`` exists and ``overwrite`` is False.
+    """
+    path = Path(path)
+    if path.exists() and not overwrite:
+        raise DMVSNetError(f"{path} already exists: choose another output or use --overwrite to replace it")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent))
+    try:
+        yield tmp
+        if path.exists():
+            # Move the old output aside first so the new one lands by a single rename.
+            old = path.with_name(f".{path.name}.{uuid.uuid4().hex[:8]}.old")
+            os.replace(path, old)
+            try:
+                os.replace(tmp, path)
+            except BaseException:
+                os.replace(old, path)
+                raise
+            _remove(old)
+        else:
+            os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            _remove(tmp)
+        raise

@@ -1,0 +1,25 @@
+"""COLMAP's own (glog) log output, tied to the level of a Python logger.
+
+COLMAP logs every step at INFO to stderr; dmvsnet shows it only when debug logging is on (``-v``).
+"""
+from __future__ import annotations
+
+import contextlib
+import logging
+from typing import Iterator
+
+import pycolmap
+
+
+@contextlib.contextmanager
+def colmap_logging(logger: logging.Logger) -> Iterator[None]:
+    """Within the block, COLMAP logs INFO when ``logger`` is at DEBUG, else only warnings and errors."""
+    previous = pycolmap.logging.minloglevel
+    pycolmap.logging.minloglevel = 0 if logger.isEnabledFor(logging.DEBUG) else 1
+    try:
+        yield
+    finally:
+        pycolmap.logging.minloglevel = previous
+
+
+__all__ = ["colmap_logging"]
