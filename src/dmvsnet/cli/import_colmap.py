@@ -21,6 +21,9 @@ def register(subparsers) -> None:
                    help="shrink images so the longer side is at most this many pixels")
     p.add_argument("--num-depth", type=int, default=192, help="depth planes the depth interval is for")
     p.add_argument("--num-src", type=int, default=10, help="source views per view in pair.txt")
+    p.add_argument("--median-depth", type=float, default=None,
+                   help="scale the world so the views' median point depth is this (600: DTU-like "
+                        "millimetres, for models in arbitrary units); default: keep the model's units")
     p.add_argument("--overwrite", action="store_true", help="replace an existing scene folder")
     p.set_defaults(func=run)
 
@@ -32,7 +35,8 @@ def print_summary(result) -> None:
     print(f"scene      {result.scene}")
     print(f"views      {len(result.image_names)} views at {w}x{h}"
           f"{' (undistorted)' if result.undistorted else ''}")
-    print(f"points     {result.num_points} sparse points")
+    print(f"points     {result.num_points} sparse points"
+          f"{f' (world scaled by {result.world_scale:.4g})' if result.world_scale != 1.0 else ''}")
     print(f"depths     {d[:, 0].min():.4g} .. {(d[:, 0] + d[:, 1] * 191).max():.4g}")
 
 
@@ -40,7 +44,7 @@ def run(args: argparse.Namespace) -> int:
     from dmvsnet.data.colmap_import import ImportOptions, import_colmap
 
     options = ImportOptions(num_depth=args.num_depth, num_src=args.num_src, max_size=args.max_size,
-                            overwrite=args.overwrite)
+                            median_depth=args.median_depth, overwrite=args.overwrite)
     log.info("importing %s with images from %s", args.model, args.images)
     result = import_colmap(args.model, args.images, args.out, options)
     print_summary(result)

@@ -57,11 +57,13 @@ class ImportOptions:
         max_size: shrink images so their longer side is at most this many pixels (None: keep).
         aspect_tolerance: relative aspect-ratio difference up to which images of different sizes are
             resized to one size; beyond it the import is refused.
-        min_view_points: a view observing fewer sparse points takes its depth range from all sparse
-            points inside its frustum instead.
+        min_view_points: registered images observing fewer sparse points are left out (their pose
+            rests on too little, and their depth range would be a guess).
         max_pair_elements: bound on views x points for the view-selection score; points are subsampled
             (fixed seed) beyond it to bound memory.
         jpeg_quality: quality of the images that have to be re-encoded (others are copied).
+        median_depth: scale the world so the median depth of the sparse points the views observe is
+            this (600 puts a scene in DTU-like millimetres); None keeps the model's units.
         overwrite: replace an existing output scene.
         num_threads: threads for COLMAP's undistorter (-1: all).
     """
@@ -70,9 +72,10 @@ class ImportOptions:
     num_src: int = 10
     max_size: Optional[int] = None
     aspect_tolerance: float = 0.01
-    min_view_points: int = 20
+    min_view_points: int = 10
     max_pair_elements: int = 20_000_000
     jpeg_quality: int = 95
+    median_depth: Optional[float] = None
     overwrite: bool = False
     num_threads: int = -1
 
@@ -99,6 +102,7 @@ class ImportResult:
         num_points: sparse points used.
         undistorted: whether COLMAP's undistorter ran.
         pairs: the view selection written to ``pair.txt``.
+        world_scale: factor the model's world was scaled by (``options.median_depth``).
     """
 
     scene: Path
@@ -108,6 +112,7 @@ class ImportResult:
     num_points: int
     undistorted: bool
     pairs: List[ViewPair]
+    world_scale: float = 1.0
 
 
 def _check_binary_lengths(model_dir: Path) -> None:
@@ -146,13 +151,14 @@ def read_model(model_dir: PathLike) -> pycolmap.Reconstruction:
     return rec
 
 
-def registered_images(rec: pycolmap.Reconstruction) -> List[pycolmap.Image]:
-    """The model's images that have a pose, sorted by name (view id order)."""
-    return sorted((im for im in rec.images.values() if im.has_pose), key=lambda im: im.name)
+def registered_images(rec: pycolmap.Reconstruction, min_points: int = 0) -> List[pycolmap.Image]:
+    """The model's images that have a pose and observe at least ``min_points`` sparse points, by name."""
+    return sorted((im for im in rec.images.values() if im.has_pose and im.num_points3D >= min_points),
+                  key=lambda im: im.name)
 
 
 def _check_images(rec: pycolmap.Reconstruction, views: Sequence[pycolmap.Image], images_dir: Path) -> None:
-    """Every view's image exists, reads, and has its camera's size; cameras can become pinhole."""
+    """Every view's image exists, reads, and has its camera's size."""
     if not images_dir.is_dir():
         raise DMVSNetError(f"{images_dir}: no such folder (give the folder COLMAP read the images from)")
     for im in views:
@@ -165,9 +171,28 @@ def _check_images(rec: pycolmap.Reconstruction, views: Sequence[pycolmap.Image],
         if (h, w) != (cam.height, cam.width):
             raise FormatError(path, f"is {w}x{h} but its camera in the model is {cam.width}x{cam.height}: "
                                     f"give the images COLMAP was run on")
+
+
+def _choose_views(rec: pycolmap.Reconstruction, options: ImportOptions) -> List[pycolmap.Image]:
+    """The registered images that observe enough points; refuses cameras with no pinhole equivalent."""
+    views = registered_images(rec)
+    for cam in {im.camera_id: rec.cameras[im.camera_id] for im in views}.values():
         if cam.model_name not in PINHOLE_MODELS and not cam.is_perspective():
-            raise DMVSNetError(f"camera {im.camera_id} is {cam.model_name}, which has no pinhole "
+            raise DMVSNetError(f"camera {cam.camera_id} is {cam.model_name}, which has no pinhole "
                                f"equivalent; reconstruct with a perspective model (e.g. OPENCV, RADIAL)")
+    if rec.num_points3D() == 0:
+        raise DMVSNetError("the model has no 3-D points, so depth ranges and view pairs cannot be "
+                           "derived: triangulate points first (COLMAP point_triangulator)")
+    weak = [im.name for im in views if im.num_points3D < options.min_view_points]
+    if weak:
+        log.warning("left out %d image(s) observing fewer than %d sparse points: %s", len(weak),
+                    options.min_view_points, ", ".join(weak))
+    views = [im for im in views if im.num_points3D >= options.min_view_points]
+    if len(views) < 2:
+        raise DMVSNetError(f"the model has {len(views)} registered image(s) observing {options.min_view_points} "
+                           f"or more sparse points; a scene needs at least 2 (reconstruct with more "
+                           f"overlapping photos)")
+    return views
 
 
 def _undistort(rec: pycolmap.Reconstruction, views: Sequence[pycolmap.Image], images_dir: Path, work: Path,
@@ -222,27 +247,31 @@ def sparse_visibility(rec: pycolmap.Reconstruction, views: Sequence[pycolmap.Ima
     return points, vis
 
 
-def view_depth_range(points: np.ndarray, seen: np.ndarray, E: np.ndarray, K: np.ndarray, size: Size,
-                     name: str, options: ImportOptions) -> Tuple[float, float]:
-    """``(depth_min, depth_interval)`` of one view from the sparse points it observes.
+def view_depth_range(points: np.ndarray, seen: np.ndarray, E: np.ndarray, num_depth: int = 192
+                     ) -> Tuple[float, float]:
+    """``(depth_min, depth_interval)`` of one view from the depths of the sparse points it observes.
 
-    Falls back to every sparse point in the view's frustum when it observes fewer than
-    ``options.min_view_points`` (a documented variant of the colmap2mvsnet rule).
+    Args:
+        points: (P, 3) world points; seen: (P,) bool, the view's observations; E: (4, 4) world-to-camera.
     """
-    cam = points @ E[:3, :3].T + E[:3, 3]
-    z = cam[seen, 2]
-    if np.count_nonzero(z > 0) < options.min_view_points:
-        uv = cam @ K.T
-        front = cam[:, 2] > 0
-        u, v = (uv[front, :2] / uv[front, 2:]).T
-        inside = (u >= -0.5) & (u < size[1] - 0.5) & (v >= -0.5) & (v < size[0] - 0.5)
-        log.warning("view %s observes %d sparse points; its depth range comes from the %d points in its "
-                    "frustum", name, np.count_nonzero(z > 0), np.count_nonzero(inside))
-        z = cam[front, 2][inside]
-        if z.size == 0:
-            raise DMVSNetError(f"image {name!r} sees no sparse points, so it has no depth range: remove it "
-                               f"from the model or reconstruct with more overlapping photos")
-    return depth_range_from_depths(z, num_depth=options.num_depth)
+    z = points[seen] @ E[2, :3] + E[2, 3]
+    return depth_range_from_depths(z, num_depth=num_depth)
+
+
+def rescale_to_median_depth(rec: pycolmap.Reconstruction, median_depth: float, min_points: int = 0) -> float:
+    """Scale ``rec``'s world in place (about the origin) so the median over views of each view's median
+    observed point depth is ``median_depth``; returns the factor."""
+    views = registered_images(rec, max(1, min_points))
+    if not views:
+        raise DMVSNetError("no registered image observes a sparse point: the model cannot be scaled")
+    points, vis = sparse_visibility(rec, views)
+    depth_row = [colmap_extrinsic(im)[2] for im in views]  # z = row . [x, 1]
+    per_view = [np.median(points[vis[v]] @ row[:3] + row[3]) for v, row in enumerate(depth_row)]
+    scale = float(median_depth / np.median(per_view))
+    if not np.isfinite(scale) or scale <= 0:
+        raise DMVSNetError(f"the model's points lie behind its cameras (median depth {np.median(per_view)})")
+    rec.transform(pycolmap.Sim3d(scale, pycolmap.Rotation3d(), np.zeros(3)))
+    return scale
 
 
 def pair_views(points: np.ndarray, vis: np.ndarray, centers: np.ndarray, options: ImportOptions
@@ -272,20 +301,14 @@ def write_scene(rec: pycolmap.Reconstruction, images_dir: PathLike, scene: PathL
     """
     options = options or ImportOptions()
     images_dir, scene = Path(images_dir), Path(scene)
-    views = registered_images(rec)
-    if len(views) < 2:
-        raise DMVSNetError(f"the model has {len(views)} registered image(s); a scene needs at least 2 "
-                           f"(reconstruct with more overlapping photos)")
+    views = _choose_views(rec, options)
     _check_images(rec, views, images_dir)
-    if rec.num_points3D() == 0:
-        raise DMVSNetError("the model has no 3-D points, so depth ranges and view pairs cannot be "
-                           "derived: triangulate points first (COLMAP point_triangulator)")
     names = [im.name for im in views]
     work = scene / "_undistort"
     undistorted = any(rec.cameras[im.camera_id].model_name not in PINHOLE_MODELS for im in views)
     if undistorted:
         rec, images_dir = _undistort(rec, views, images_dir, work, options)
-        views = registered_images(rec)
+        views = registered_images(rec, options.min_view_points)
         if [im.name for im in views] != names:
             raise DMVSNetError("COLMAP's undistorter dropped images: " + ", ".join(
                 sorted(set(names) - {im.name for im in views})))
@@ -298,7 +321,7 @@ def write_scene(rec: pycolmap.Reconstruction, images_dir: PathLike, scene: PathL
     cams = []
     for v, (im, camera) in enumerate(zip(views, cameras)):
         E, K = colmap_extrinsic(im), colmap_intrinsic(camera, size)
-        dmin, dint = view_depth_range(points, vis[v], E, K, size, im.name, options)
+        dmin, dint = view_depth_range(points, vis[v], E, options.num_depth)
         cams.append(CamFile(extrinsic=E, intrinsic=K, depth_min=dmin, depth_interval=dint))
     centers = np.array([im.projection_center() for im in views])
     pairs = pair_views(points, vis, centers, options)
@@ -332,8 +355,10 @@ def import_colmap(model_dir: PathLike, images_dir: PathLike, out_scene: PathLike
     options = options or ImportOptions()
     rec = read_model(model_dir)
     with atomic_dir(out_scene, overwrite=options.overwrite) as tmp:
+        scale = (rescale_to_median_depth(rec, options.median_depth, options.min_view_points)
+                 if options.median_depth else 1.0)
         result = write_scene(rec, images_dir, tmp, options)
-    result.scene = Path(out_scene)
+    result.scene, result.world_scale = Path(out_scene), scale
     return result
 
 
@@ -354,5 +379,5 @@ def read_image_names(scene: PathLike) -> List[str]:
 
 
 __all__ = ["ImportOptions", "ImportResult", "read_model", "registered_images", "colmap_intrinsic",
-           "colmap_extrinsic", "sparse_visibility", "view_depth_range", "pair_views", "write_scene",
+           "colmap_extrinsic", "sparse_visibility", "view_depth_range", "rescale_to_median_depth", "pair_views", "write_scene",
            "import_colmap", "read_image_names", "PINHOLE_MODELS", "NAMES_FILE"]

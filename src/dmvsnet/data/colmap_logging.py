@@ -1,6 +1,7 @@
 """COLMAP's own (glog) log output, tied to the level of a Python logger.
 
-COLMAP logs every step at INFO to stderr; dmvsnet shows it only when debug logging is on (``-v``).
+COLMAP logs every step at INFO to stderr; dmvsnet shows all of it with debug logging (``-v``) and
+otherwise only COLMAP's errors (its warnings repeat what dmvsnet's own messages say).
 """
 from __future__ import annotations
 
@@ -13,9 +14,9 @@ import pycolmap
 
 @contextlib.contextmanager
 def colmap_logging(logger: logging.Logger) -> Iterator[None]:
-    """Within the block, COLMAP logs INFO when ``logger`` is at DEBUG, else only warnings and errors."""
+    """Within the block, COLMAP logs everything when ``logger`` is at DEBUG, else only errors."""
     previous = pycolmap.logging.minloglevel
-    pycolmap.logging.minloglevel = 0 if logger.isEnabledFor(logging.DEBUG) else 1
+    pycolmap.logging.minloglevel = 0 if logger.isEnabledFor(logging.DEBUG) else 2
     try:
         yield
     finally:

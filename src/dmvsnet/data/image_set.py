@@ -7,16 +7,17 @@ than stretched.
 """
 from __future__ import annotations
 
+import contextlib
 from collections import Counter
 from pathlib import Path
-from typing import Dict, List, Optional, Sequence, Tuple
+from typing import Dict, Iterator, List, Optional, Sequence, Tuple
 
 import cv2
 import numpy as np
 from PIL import Image, UnidentifiedImageError
 
 from dmvsnet.errors import DMVSNetError, FormatError, PathLike
-from dmvsnet.io.images import IMAGE_SUFFIXES, image_size
+from dmvsnet.io.images import IMAGE_SUFFIXES
 
 Size = Tuple[int, int]  # (height, width)
 
@@ -38,9 +39,37 @@ def list_images(folder: PathLike) -> List[str]:
     return names
 
 
-def read_sizes(folder: PathLike, names: Sequence[str]) -> List[Size]:
-    """``(height, width)`` of each named image under ``folder``; FormatError names a missing/unreadable one."""
-    return [image_size(Path(folder) / name) for name in names]
+@contextlib.contextmanager
+def _decoded(path: PathLike) -> Iterator[Image.Image]:
+    """A fully decoded Pillow image; a missing or broken file becomes a FormatError naming it."""
+    try:
+        with Image.open(path) as img:
+            img.load()
+            yield img
+    except FileNotFoundError:
+        raise FormatError(path, "image not found") from None
+    except (UnidentifiedImageError, OSError, SyntaxError) as e:
+        raise FormatError(path, f"not a readable image: {e}") from None
+
+
+def verify_images(folder: PathLike, names: Sequence[str]) -> List[Size]:
+    """Decode every named image fully (a truncated file fails here, not later): their ``(h, w)``."""
+    sizes = []
+    for name in names:
+        with _decoded(Path(folder) / name) as img:
+            sizes.append((img.height, img.width))
+    return sizes
+
+
+def exif_camera(path: PathLike) -> Tuple[Optional[str], Optional[str], Optional[float]]:
+    """``(make, model, focal length in mm)`` from a photo's EXIF; None for what is missing."""
+    try:
+        with Image.open(path) as img:
+            exif = img.getexif()
+            focal = exif.get_ifd(0x8769).get(37386)  # Exif IFD, FocalLength
+            return exif.get(271), exif.get(272), float(focal) if focal is not None else None
+    except (OSError, ValueError, TypeError, ZeroDivisionError):
+        return None, None, None
 
 
 def scaled_size(size: Size, max_size: Optional[int]) -> Size:
@@ -88,13 +117,8 @@ def common_size(sizes: Sequence[Size], names: Sequence[str], aspect_tolerance: f
 
 def read_rgb8(path: PathLike) -> np.ndarray:
     """Decode an image as uint8 ``(H, W, 3)`` RGB (Pillow, as :func:`dmvsnet.io.read_image` decodes)."""
-    try:
-        with Image.open(path) as img:
-            return np.array(img.convert("RGB"), dtype=np.uint8)
-    except FileNotFoundError:
-        raise FormatError(path, "image not found") from None
-    except (UnidentifiedImageError, OSError, SyntaxError) as e:
-        raise FormatError(path, f"not a readable image: {e}") from None
+    with _decoded(path) as img:
+        return np.array(img.convert("RGB"), dtype=np.uint8)
 
 
 def resize_rgb8(image: np.ndarray, size: Size) -> np.ndarray:
@@ -109,4 +133,4 @@ def resize_rgb8(image: np.ndarray, size: Size) -> np.ndarray:
     return cv2.resize(image, (w, h), interpolation=cv2.INTER_AREA if shrink else cv2.INTER_LINEAR)
 
 
-__all__ = ["Size", "list_images", "read_sizes", "scaled_size", "common_size", "read_rgb8", "resize_rgb8"]
+__all__ = ["Size", "list_images", "verify_images", "exif_camera", "scaled_size", "common_size", "read_rgb8", "resize_rgb8"]

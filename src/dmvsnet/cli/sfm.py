@@ -1,0 +1,65 @@
+"""``dmvsnet sfm``: photos -> COLMAP structure from motion (CPU) -> MVSNet test scene."""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import logging
+
+log = logging.getLogger(__name__)
+
+PRESETS = ("photos", "video", "synthetic")
+
+
+def register(subparsers) -> None:
+    from dmvsnet.data.sfm import MATCHERS
+
+    p = subparsers.add_parser(
+        "sfm", help="photos -> camera poses (COLMAP, CPU) -> MVSNet scene",
+        description="Recover the cameras of a folder of photos with COLMAP (SIFT features, matching, "
+                    "incremental mapping, all on the CPU) and write an MVSNet test scene (undistorted "
+                    "images, cams, pair.txt, and the COLMAP model in sparse/) for 'dmvsnet predict'.")
+    p.add_argument("--images", required=True, help="folder of photos (.jpg, .png, ...) of one scene")
+    p.add_argument("--out", required=True, help="scene folder to write (must not exist unless --overwrite)")
+    p.add_argument("--preset", choices=PRESETS, default="photos",
+                   help="photos: hand-held photos; video: frames in name order (sequential matching); "
+                        "synthetic: rendered distortion-free views")
+    p.add_argument("--matcher", choices=MATCHERS, default=None,
+                   help="override the preset's matcher (auto: exhaustive up to 50 photos, else sequential)")
+    p.add_argument("--camera-model", default=None, help="COLMAP camera model, e.g. SIMPLE_RADIAL, OPENCV, PINHOLE")
+    p.add_argument("--shared-camera", choices=("auto", "yes", "no"), default=None,
+                   help="one camera for all photos (auto: when sizes and EXIF camera agree)")
+    p.add_argument("--max-size", type=int, default=None,
+                   help="shrink the scene's images so the longer side is at most this many pixels")
+    p.add_argument("--threads", type=int, default=-1, help="CPU threads for COLMAP (-1: all)")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing scene folder")
+    p.set_defaults(func=run)
+
+
+def options_from_args(args: argparse.Namespace):
+    """The preset with the command line's overrides applied."""
+    from dmvsnet.data.sfm import SfmOptions
+
+    options = getattr(SfmOptions, args.preset)()
+    changes = {"num_threads": args.threads}
+    if args.matcher is not None:
+        changes["matcher"] = args.matcher
+    if args.camera_model is not None:
+        changes["camera_model"] = args.camera_model
+    if args.shared_camera is not None:
+        changes["shared_camera"] = {"auto": None, "yes": True, "no": False}[args.shared_camera]
+    changes["import_options"] = dataclasses.replace(
+        options.import_options, max_size=args.max_size, overwrite=args.overwrite, num_threads=args.threads)
+    return dataclasses.replace(options, **changes)
+
+
+def run(args: argparse.Namespace) -> int:
+    from dmvsnet.cli.import_colmap import print_summary
+    from dmvsnet.data.sfm import run_sfm
+
+    result = run_sfm(args.images, args.out, options_from_args(args))
+    print(f"photos     {len(result.photos) - len(result.unregistered)} of {len(result.photos)} placed "
+          f"({result.matcher} matching, reprojection error {result.mean_reprojection_error:.2f} px)")
+    if result.unregistered:
+        print(f"left out   {', '.join(result.unregistered)}")
+    print_summary(result.scene_import)
+    return 0

@@ -1,0 +1,259 @@
+"""Structure from motion with COLMAP on the CPU: a folder of photos -> sparse model -> MVSNet scene.
+
+SIFT features, matching (exhaustive for small sets, sequential for large ones or videos, spatial with
+GPS priors), incremental mapping; the largest model is written as the scene by
+:func:`dmvsnet.data.colmap_import.write_scene`, and kept as ``SCENE/sparse`` (COLMAP binary, the
+original cameras) for inspection in COLMAP.
+"""
+from __future__ import annotations
+
+import logging
+import math
+import shutil
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Dict, List, Optional, Sequence, Tuple
+
+import pycolmap
+from tqdm import tqdm
+
+from dmvsnet.data.colmap_import import (ImportOptions, ImportResult, registered_images,
+                                        rescale_to_median_depth, write_scene)
+from dmvsnet.data.colmap_logging import colmap_logging
+from dmvsnet.data.image_set import common_size, exif_camera, list_images, verify_images
+from dmvsnet.errors import DMVSNetError, PathLike
+from dmvsnet.io.atomic import atomic_dir
+
+log = logging.getLogger(__name__)
+
+MATCHERS = ("auto", "exhaustive", "sequential", "spatial")
+MIN_PHOTOS = 3
+SPARSE_DIR = "sparse"
+# SfM knows no units: scenes are scaled so views see their points at a median depth of 600, as on DTU
+# (millimetres), so DTU-tuned settings (fusion, depth planes) apply to them unchanged.
+SFM_MEDIAN_DEPTH = 600.0
+
+
+@dataclass
+class SfmOptions:
+    """How photos become a sparse model.
+
+    Attributes:
+        matcher: "exhaustive" (every pair), "sequential" (each photo with the next ``sequential_overlap``
+            in name order: videos, walks), "spatial" (neighbours by EXIF GPS), or "auto": exhaustive up
+            to ``exhaustive_max_images`` photos, sequential beyond.
+        camera_model: COLMAP camera model estimated (SIMPLE_RADIAL suits most photos; the import
+            undistorts to pinhole).
+        shared_camera: one camera for all photos; None: shared when all photos have the same size and
+            the same EXIF make, model and focal length.
+        max_image_size: photos are shrunk to this longer side for feature extraction.
+        max_num_features: SIFT features per photo.
+        min_registered, min_registered_fraction: fewer registered photos than either is a failure.
+        num_threads: CPU threads for COLMAP (-1: all).
+        seed: COLMAP's random seed, for repeatable models.
+        import_options: how the model is written as a scene (by default scaled to DTU-like units,
+            see :data:`SFM_MEDIAN_DEPTH`; the written ``sparse/`` model is scaled the same way).
+    """
+
+    matcher: str = "auto"
+    exhaustive_max_images: int = 50
+    sequential_overlap: int = 10
+    camera_model: str = "SIMPLE_RADIAL"
+    shared_camera: Optional[bool] = None
+    max_image_size: int = 3200
+    max_num_features: int = 8192
+    min_registered: int = MIN_PHOTOS
+    min_registered_fraction: float = 0.5
+    num_threads: int = -1
+    seed: int = 0
+    import_options: ImportOptions = field(default_factory=lambda: ImportOptions(median_depth=SFM_MEDIAN_DEPTH))
+
+    @classmethod
+    def photos(cls) -> "SfmOptions":
+        """Hand-held photos: radial distortion, matcher by count."""
+        return cls()
+
+    @classmethod
+    def video(cls) -> "SfmOptions":
+        """Frames of a video or a walk in name order: sequential matching."""
+        return cls(matcher="sequential")
+
+    @classmethod
+    def synthetic(cls) -> "SfmOptions":
+        """Rendered views: one distortion-free pinhole camera."""
+        return cls(camera_model="SIMPLE_PINHOLE", shared_camera=True)
+
+
+@dataclass
+class SfmResult:
+    """What :func:`run_sfm` made.
+
+    Attributes:
+        scene: the scene folder (MVSNet layout plus ``sparse/``).
+        photos: every photo found, sorted by name.
+        unregistered: photos the model does not contain.
+        matcher: the matcher that ran.
+        num_points: sparse points of the model.
+        mean_reprojection_error: pixels.
+        scene_import: what the scene writer wrote (view ids follow ``scene_import.image_names``).
+    """
+
+    scene: Path
+    photos: List[str]
+    unregistered: List[str]
+    matcher: str
+    num_points: int
+    mean_reprojection_error: float
+    scene_import: ImportResult
+
+
+def choose_matcher(options: SfmOptions, num_images: int) -> str:
+    if options.matcher not in MATCHERS:
+        raise DMVSNetError(f"unknown matcher {options.matcher!r}: choose one of {', '.join(MATCHERS)}")
+    if options.matcher != "auto":
+        return options.matcher
+    return "exhaustive" if num_images <= options.exhaustive_max_images else "sequential"
+
+
+def check_photos(images_dir: PathLike, options: SfmOptions) -> Tuple[List[str], bool]:
+    """Validate a photo folder before any work: ``(names, shared_camera)``.
+
+    Raises:
+        DMVSNetError / FormatError: no folder, no photos, fewer than 3, an unreadable photo, photos of
+            different shapes.
+    """
+    names = list_images(images_dir)
+    if len(names) < MIN_PHOTOS:
+        raise DMVSNetError(f"{images_dir}: {len(names)} photo(s); structure from motion needs at least "
+                           f"{MIN_PHOTOS} overlapping photos (10-50 work well, each part of the scene in 3 or more)")
+    sizes = verify_images(images_dir, names)
+    common_size(sizes, names, options.import_options.aspect_tolerance)
+    shared = options.shared_camera
+    if shared is None:
+        shared = len(set(sizes)) == 1 and len({exif_camera(Path(images_dir) / n) for n in names}) == 1
+    return names, shared
+
+
+def _pycolmap_options(options: SfmOptions):
+    reader = pycolmap.ImageReaderOptions()
+    reader.camera_model = options.camera_model
+    extraction = pycolmap.FeatureExtractionOptions()
+    extraction.num_threads = options.num_threads
+    extraction.max_image_size = options.max_image_size
+    extraction.sift.max_num_features = options.max_num_features
+    matching = pycolmap.FeatureMatchingOptions()
+    matching.num_threads = options.num_threads
+    mapping = pycolmap.IncrementalPipelineOptions()
+    mapping.num_threads = options.num_threads
+    mapping.random_seed = options.seed
+    return reader, extraction, matching, mapping
+
+
+def _match(database: Path, matcher: str, matching, options: SfmOptions) -> None:
+    cpu = pycolmap.Device.cpu
+    if matcher == "exhaustive":
+        pycolmap.match_exhaustive(database, matching_options=matching, device=cpu)
+    elif matcher == "sequential":
+        pairing = pycolmap.SequentialPairingOptions()
+        pairing.overlap = options.sequential_overlap
+        pairing.loop_detection = False  # needs a vocabulary tree
+        pycolmap.match_sequential(database, matching_options=matching, pairing_options=pairing, device=cpu)
+    else:
+        pycolmap.match_spatial(database, matching_options=matching, device=cpu)
+
+
+def sparse_reconstruction(images_dir: PathLike, names: Sequence[str], work: PathLike, shared_camera: bool,
+                          options: SfmOptions) -> Tuple[Optional[pycolmap.Reconstruction], str]:
+    """Features, matches and incremental mapping in ``work``; the largest model (None: no model)."""
+    images_dir, work = Path(images_dir), Path(work)
+    (work / "models").mkdir(parents=True, exist_ok=True)
+    database = work / "database.db"
+    matcher = choose_matcher(options, len(names))
+    reader, extraction, matching, mapping = _pycolmap_options(options)
+    mode = pycolmap.CameraMode.SINGLE if shared_camera else pycolmap.CameraMode.AUTO
+    with colmap_logging(log):
+        log.info("extracting SIFT features from %d photos (%s camera%s)", len(names), options.camera_model,
+                 ", shared" if shared_camera else "s")
+        pycolmap.extract_features(database, images_dir, image_names=list(names), camera_mode=mode,
+                                  reader_options=reader, extraction_options=extraction,
+                                  device=pycolmap.Device.cpu)
+        log.info("matching features (%s)", matcher)
+        _match(database, matcher, matching, options)
+        log.info("incremental mapping")
+        with tqdm(total=len(names), desc="registering photos", unit="photo", disable=None) as bar:
+            models = pycolmap.incremental_mapping(database, images_dir, work / "models", options=mapping,
+                                                  next_image_callback=lambda: bar.update(1))
+    best = max(models.values(), key=lambda r: r.num_reg_images(), default=None)
+    return best, matcher
+
+
+def _match_counts(database: Path, min_inliers: int = 15) -> Tuple[Dict[str, int], Dict[str, int]]:
+    """Per photo name: SIFT features, and photos it has a verified match (>= ``min_inliers``) with."""
+    db = pycolmap.Database.open(database)
+    try:
+        images = {im.image_id: im.name for im in db.read_all_images()}
+        features = {name: db.num_keypoints_for_image(iid) for iid, name in images.items()}
+        partners = dict.fromkeys(images.values(), 0)
+        for pair_id, inliers in zip(*db.read_two_view_geometry_num_inliers()):
+            if inliers >= min_inliers:
+                for iid in pycolmap.pair_id_to_image_pair(pair_id):
+                    partners[images[iid]] += 1
+    finally:
+        db.close()
+    return features, partners
+
+
+def registration_failure(names: Sequence[str], registered: Sequence[str], database: Path,
+                         options: SfmOptions) -> Optional[str]:
+    """The message for a failed reconstruction, or None when enough photos registered."""
+    need = max(options.min_registered, options.min_registered_fraction * len(names))
+    if len(registered) >= need:
+        return None
+    features, partners = _match_counts(database)
+    failed = [n for n in names if n not in set(registered)]
+    shown = ", ".join(f"{n} ({features.get(n, 0)} features, matched with {partners.get(n, 0)} photos)"
+                      for n in failed[:10]) + (", ..." if len(failed) > 10 else "")
+    return (f"only {len(registered)} of {len(names)} photos could be placed (need {math.ceil(need)}); not "
+            f"placed: {shown}. Take photos with more overlap (neighbouring photos 10-20 degrees apart, each "
+            f"part of the scene in 3 or more), of surfaces with texture (not blank, shiny or transparent), "
+            f"without motion blur")
+
+
+def run_sfm(images_dir: PathLike, out_scene: PathLike, options: Optional[SfmOptions] = None) -> SfmResult:
+    """Photos in ``images_dir`` -> MVSNet test scene at ``out_scene`` (complete or not at all).
+
+    Raises:
+        DMVSNetError / FormatError: see :func:`check_photos`; too few photos registered (names them,
+            says what to do); an existing output without ``options.import_options.overwrite``.
+    """
+    options = options or SfmOptions()
+    images_dir = Path(images_dir)
+    names, shared = check_photos(images_dir, options)
+    with atomic_dir(out_scene, overwrite=options.import_options.overwrite) as tmp:
+        work = tmp / "_sfm"
+        rec, matcher = sparse_reconstruction(images_dir, names, work, shared, options)
+        registered = ([im.name for im in registered_images(rec, options.import_options.min_view_points)]
+                      if rec is not None else [])
+        failure = registration_failure(names, registered, work / "database.db", options)
+        if failure:
+            raise DMVSNetError(f"{images_dir}: {failure}")
+        unregistered = [n for n in names if n not in set(registered)]
+        if unregistered:
+            log.warning("%d photo(s) could not be placed and are left out: %s", len(unregistered),
+                        ", ".join(unregistered))
+        log.info("model: %d photos, %d points, mean reprojection error %.2f px", len(registered),
+                 rec.num_points3D(), rec.compute_mean_reprojection_error())
+        imp = options.import_options
+        scale = rescale_to_median_depth(rec, imp.median_depth, imp.min_view_points) if imp.median_depth else 1.0
+        (tmp / SPARSE_DIR).mkdir()
+        rec.write(tmp / SPARSE_DIR)
+        scene_import = write_scene(rec, images_dir, tmp, imp)
+        shutil.rmtree(work)
+    scene_import.scene, scene_import.world_scale = Path(out_scene), scale
+    return SfmResult(scene=Path(out_scene), photos=names, unregistered=unregistered, matcher=matcher,
+                     num_points=rec.num_points3D(), mean_reprojection_error=rec.compute_mean_reprojection_error(),
+                     scene_import=scene_import)
+
+
+__all__ = ["SfmOptions", "SfmResult", "MATCHERS", "choose_matcher", "check_photos", "sparse_reconstruction",
+           "registration_failure", "run_sfm"]
