@@ -11,6 +11,13 @@ from dmvsnet.errors import DMVSNetError, FormatError
 from dmvsnet.io import image_size, read_cam, read_image, read_pair
 
 
+VGA_HALF = ("PINHOLE", 320, 240, (500.0, 500.0, 160.0, 120.0))
+
+
+def five_views(cameras, seen_counts=(400, 300, 200, 100, 50)):
+    return ModelSpec(["a.png", "b.png", "c.png", "d.png", "e.png"], ring_cameras(), cameras, seen_counts)
+
+
 @pytest.fixture
 def ring(tmp_path):
     spec = ring_spec()
@@ -25,7 +32,7 @@ def scene_files(scene):
 
 @pytest.mark.parametrize("binary", [True, False], ids=["bin", "txt"])
 def test_cams_are_the_models_cameras(tmp_path, ring, binary):
-    spec, rec, _ = ring
+    _, rec, _ = ring
     model = write_model(rec, tmp_path / "sparse", binary=binary)
     result = import_colmap(model, tmp_path / "images", tmp_path / "scene")
     assert result.image_names == ["a.png", "b.jpg", "c.png", "d.jpg", "e.png"]
@@ -37,7 +44,8 @@ def test_cams_are_the_models_cameras(tmp_path, ring, binary):
         np.testing.assert_array_equal(cam.extrinsic[:3], np.float32(im.cam_from_world().matrix()))
         np.testing.assert_array_equal(cam.extrinsic[3], [0, 0, 0, 1])
         # COLMAP's pixel centres are at +0.5, dmvsnet's at integers.
-        np.testing.assert_array_equal(cam.intrinsic, np.float32([[fx, 0, cx - 0.5], [0, fy, cy - 0.5], [0, 0, 1]]))
+        expected = np.float32([[fx, 0, cx - 0.5], [0, fy, cy - 0.5], [0, 0, 1]])
+        np.testing.assert_array_equal(cam.intrinsic, expected)
 
 
 def test_binary_and_text_models_give_the_same_scene(tmp_path, ring):
@@ -74,7 +82,7 @@ def test_projection_matches_colmap(tmp_path, ring):
 
 
 def test_depth_ranges_cover_the_points_each_view_sees(tmp_path, ring):
-    spec, rec, _ = ring
+    _, rec, _ = ring
     result = import_colmap(write_model(rec, tmp_path / "sparse"), tmp_path / "images", tmp_path / "scene")
     for v, name in enumerate(result.image_names):
         cam = read_cam(tmp_path / "scene" / "cams" / f"{v:08d}_cam.txt", require_depth_range=True)
@@ -99,7 +107,7 @@ def test_pairs_rank_views_sharing_more_points_higher(tmp_path, ring):
 
 
 def test_images_are_written_as_jpg_at_model_size(tmp_path, ring):
-    spec, rec, images = ring
+    _, rec, images = ring
     result = import_colmap(write_model(rec, tmp_path / "sparse"), tmp_path / "images", tmp_path / "scene")
     for v, name in enumerate(result.image_names):
         out = tmp_path / "scene" / "images" / f"{v:08d}.jpg"
@@ -133,8 +141,7 @@ def test_non_pinhole_cameras_are_undistorted(tmp_path):
 
 
 def test_sizes_of_one_shape_are_resized_to_one(tmp_path):
-    cams = [("PINHOLE", 320, 240, (500.0, 500.0, 160.0, 120.0))] * 4 + [("PINHOLE", 640, 480, (1000.0, 1000.0, 320.0, 240.0))]
-    spec = ModelSpec(["a.png", "b.png", "c.png", "d.png", "e.png"], ring_cameras(), cams, [400, 300, 200, 100, 50])
+    spec = five_views([VGA_HALF] * 4 + [("PINHOLE", 640, 480, (1000.0, 1000.0, 320.0, 240.0))])
     rec = build_model(spec)
     write_images(spec, tmp_path / "images")
     result = import_colmap(write_model(rec, tmp_path / "sparse"), tmp_path / "images", tmp_path / "scene")
@@ -155,17 +162,16 @@ def test_max_size_shrinks_with_intrinsics(tmp_path, ring):
 
 
 def test_portrait_and_landscape_are_refused(tmp_path):
-    cams = [("PINHOLE", 320, 240, (500.0, 500.0, 160.0, 120.0))] * 4 + [("PINHOLE", 240, 320, (500.0, 500.0, 120.0, 160.0))]
-    spec = ModelSpec(["a.png", "b.png", "c.png", "d.png", "e.png"], ring_cameras(), cams, [400, 300, 200, 100, 50])
+    spec = five_views([VGA_HALF] * 4 + [("PINHOLE", 240, 320, (500.0, 500.0, 120.0, 160.0))])
     write_images(spec, tmp_path / "images")
+    model = write_model(build_model(spec), tmp_path / "sparse")
     with pytest.raises(DMVSNetError, match=r"different shapes: 320x240 \(4: .*240x320 \(1: e.png\)"):
-        import_colmap(write_model(build_model(spec), tmp_path / "sparse"), tmp_path / "images", tmp_path / "scene")
+        import_colmap(model, tmp_path / "images", tmp_path / "scene")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["images", "sparse"]
 
 
 def test_spherical_camera_is_refused(tmp_path):
-    cams = [("EQUIRECTANGULAR", 640, 320, ())] * 5
-    spec = ModelSpec(["a.png", "b.png", "c.png", "d.png", "e.png"], ring_cameras(), cams, [0] * 5)
+    spec = five_views([("EQUIRECTANGULAR", 640, 320, ())] * 5, [0] * 5)
     # No points or keypoints: the import must stop at the camera model before it needs them.
     rec = pycolmap.Reconstruction()
     cam = pycolmap.Camera.create_from_model_name(1, "EQUIRECTANGULAR", 1.0, 640, 320)
@@ -235,3 +241,46 @@ def test_cli_import_colmap(tmp_path, ring, capsys):
     assert main(argv) == 2  # exists: refused, logged
     assert main(argv[:-1] + [str(tmp_path / "s2"), "--max-size", "100"]) == 0
     assert image_size(tmp_path / "s2" / "images" / "00000000.jpg") == (75, 100)
+
+
+def test_views_observing_few_points_are_left_out(tmp_path, caplog):
+    spec = five_views([VGA_HALF] * 5, [400, 300, 200, 100, 5])
+    rec = build_model(spec)
+    write_images(spec, tmp_path / "images")
+    result = import_colmap(write_model(rec, tmp_path / "sparse"), tmp_path / "images", tmp_path / "scene")
+    assert result.image_names == ["a.png", "b.png", "c.png", "d.png"]
+    assert "fewer than 10 sparse points: e.png" in caplog.text
+    assert sorted(p.name for p in (tmp_path / "scene" / "cams").iterdir())[-1] == "00000003_cam.txt"
+
+
+def test_median_depth_scales_the_world(tmp_path, ring):
+    _, rec, _ = ring
+    model = write_model(rec, tmp_path / "sparse")
+    plain = import_colmap(model, tmp_path / "images", tmp_path / "s1")
+    scaled = import_colmap(model, tmp_path / "images", tmp_path / "s2", ImportOptions(median_depth=60.0))
+    # Every view sees the points around the origin from 600 away: the factor is close to 1/10.
+    assert scaled.world_scale == pytest.approx(0.1, rel=0.05)
+    np.testing.assert_allclose(scaled.depth_ranges, plain.depth_ranges * scaled.world_scale, rtol=1e-9)
+    for v in range(5):
+        a, b = (read_cam(tmp_path / s / "cams" / f"{v:08d}_cam.txt") for s in ("s1", "s2"))
+        np.testing.assert_allclose(b.extrinsic[:3, :3], a.extrinsic[:3, :3], atol=1e-6)
+        np.testing.assert_allclose(b.extrinsic[:3, 3], a.extrinsic[:3, 3] * scaled.world_scale, rtol=1e-5)
+        np.testing.assert_array_equal(b.intrinsic, a.intrinsic)
+    assert [p.srcs for p in read_pair(tmp_path / "s1" / "pair.txt")] == \
+        [p.srcs for p in read_pair(tmp_path / "s2" / "pair.txt")]
+
+
+def test_rotated_jpeg_is_written_without_its_orientation_tag(tmp_path, ring):
+    """COLMAP and Pillow read stored pixels; a copied EXIF rotation would make OpenCV readers turn it."""
+    from PIL import Image
+    _, rec, images = ring
+    exif = Image.Exif()
+    exif[274] = 6
+    Image.fromarray(images["b.jpg"]).save(tmp_path / "images" / "b.jpg", exif=exif.tobytes(), quality=95)
+    import_colmap(write_model(rec, tmp_path / "sparse"), tmp_path / "images", tmp_path / "scene")
+    out = tmp_path / "scene" / "images" / "00000001.jpg"
+    with Image.open(out) as img:
+        assert img.getexif().get(274, 1) == 1 and img.size == (320, 240)
+    assert np.abs(read_image(out) * 255 - images["b.jpg"]).mean() < 3.0
+    assert (tmp_path / "scene" / "images" / "00000003.jpg").read_bytes() == \
+        (tmp_path / "images" / "d.jpg").read_bytes()

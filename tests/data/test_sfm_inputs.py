@@ -91,6 +91,18 @@ def test_common_size_prefers_the_most_common_and_shrinks():
         common_size(sizes + [(240, 400)], ["a", "b", "c", "d"])
 
 
+def test_unknown_camera_model_and_spatial_without_gps(tmp_path):
+    for i in range(3):
+        save(tmp_path / "photos", f"{i}.png", skimage.data.astronaut()[::4, ::4])
+    with pytest.raises(DMVSNetError, match="unknown camera model 'FISH'"):
+        run_sfm(tmp_path / "photos", tmp_path / "scene", SfmOptions(camera_model="FISH"))
+    with pytest.raises(DMVSNetError, match="EQUIRECTANGULAR has no pinhole equivalent"):
+        run_sfm(tmp_path / "photos", tmp_path / "scene", SfmOptions(camera_model="EQUIRECTANGULAR"))
+    with pytest.raises(DMVSNetError, match="spatial matching needs the photos' positions"):
+        run_sfm(tmp_path / "photos", tmp_path / "scene", SfmOptions(matcher="spatial", num_threads=1))
+    assert_nothing_written(tmp_path)
+
+
 def test_matcher_choice():
     assert choose_matcher(SfmOptions(), 50) == "exhaustive"
     assert choose_matcher(SfmOptions(), 51) == "sequential"

@@ -25,7 +25,8 @@ def register(subparsers) -> None:
                         "synthetic: rendered distortion-free views")
     p.add_argument("--matcher", choices=MATCHERS, default=None,
                    help="override the preset's matcher (auto: exhaustive up to 50 photos, else sequential)")
-    p.add_argument("--camera-model", default=None, help="COLMAP camera model, e.g. SIMPLE_RADIAL, OPENCV, PINHOLE")
+    p.add_argument("--camera-model", default=None,
+                   help="COLMAP camera model, e.g. SIMPLE_RADIAL, OPENCV, SIMPLE_PINHOLE")
     p.add_argument("--shared-camera", choices=("auto", "yes", "no"), default=None,
                    help="one camera for all photos (auto: when sizes and EXIF camera agree)")
     p.add_argument("--max-size", type=int, default=None,

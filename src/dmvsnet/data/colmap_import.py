@@ -27,7 +27,7 @@ import pycolmap
 from tqdm import tqdm
 
 from dmvsnet.data.colmap_logging import colmap_logging
-from dmvsnet.data.image_set import Size, common_size, read_rgb8, resize_rgb8
+from dmvsnet.data.image_set import Size, common_size, plain_jpeg, read_rgb8, resize_rgb8
 from dmvsnet.errors import DMVSNetError, FormatError, PathLike
 from dmvsnet.geometry.view_selection import depth_range_from_depths, select_views, view_selection_scores
 from dmvsnet.io.atomic import atomic_dir, atomic_open
@@ -43,7 +43,8 @@ _MODEL_FILES = ("cameras", "images", "points3D")
 # Smallest record of each binary file (count header excluded): camera id, model, width, height;
 # image id, quaternion, translation, camera id, empty name, point count; point id, xyz, rgb, error,
 # track length.
-_MIN_RECORD_BYTES = {"cameras": 4 + 4 + 8 + 8, "images": 4 + 32 + 24 + 4 + 1 + 8, "points3D": 8 + 24 + 3 + 8 + 8}
+_MIN_RECORD_BYTES = {"cameras": 4 + 4 + 8 + 8, "images": 4 + 32 + 24 + 4 + 1 + 8,
+                     "points3D": 8 + 24 + 3 + 8 + 8}
 
 
 @dataclass
@@ -189,9 +190,9 @@ def _choose_views(rec: pycolmap.Reconstruction, options: ImportOptions) -> List[
                     options.min_view_points, ", ".join(weak))
     views = [im for im in views if im.num_points3D >= options.min_view_points]
     if len(views) < 2:
-        raise DMVSNetError(f"the model has {len(views)} registered image(s) observing {options.min_view_points} "
-                           f"or more sparse points; a scene needs at least 2 (reconstruct with more "
-                           f"overlapping photos)")
+        raise DMVSNetError(f"the model has {len(views)} registered image(s) observing "
+                           f"{options.min_view_points} or more sparse points; a scene needs at least 2 "
+                           f"(reconstruct with more overlapping photos)")
     return views
 
 
@@ -286,7 +287,7 @@ def pair_views(points: np.ndarray, vis: np.ndarray, centers: np.ndarray, options
 
 
 def _write_image(src: Path, dst: Path, size: Size, jpeg_quality: int) -> None:
-    if src.suffix.lower() in (".jpg", ".jpeg") and image_size(src) == size:
+    if plain_jpeg(src, size):
         shutil.copyfile(src, dst)  # already right: no second JPEG compression
         return
     write_image(dst, resize_rgb8(read_rgb8(src), size), jpeg_quality=jpeg_quality)
@@ -379,5 +380,6 @@ def read_image_names(scene: PathLike) -> List[str]:
 
 
 __all__ = ["ImportOptions", "ImportResult", "read_model", "registered_images", "colmap_intrinsic",
-           "colmap_extrinsic", "sparse_visibility", "view_depth_range", "rescale_to_median_depth", "pair_views", "write_scene",
+           "colmap_extrinsic", "sparse_visibility", "view_depth_range", "rescale_to_median_depth",
+           "pair_views", "write_scene",
            "import_colmap", "read_image_names", "PINHOLE_MODELS", "NAMES_FILE"]

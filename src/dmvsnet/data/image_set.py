@@ -20,6 +20,7 @@ from dmvsnet.errors import DMVSNetError, FormatError, PathLike
 from dmvsnet.io.images import IMAGE_SUFFIXES
 
 Size = Tuple[int, int]  # (height, width)
+_ORIENTATION = 274  # EXIF tag
 
 
 def list_images(folder: PathLike) -> List[str]:
@@ -70,6 +71,17 @@ def exif_camera(path: PathLike) -> Tuple[Optional[str], Optional[str], Optional[
             return exif.get(271), exif.get(272), float(focal) if focal is not None else None
     except (OSError, ValueError, TypeError, ZeroDivisionError):
         return None, None, None
+
+
+def plain_jpeg(path: PathLike, size: Size) -> bool:
+    """Whether ``path`` is an RGB or grey JPEG of ``size`` that no reader would rotate.
+
+    Such a file can be copied into a scene as is. One with an EXIF orientation other than 1 cannot:
+    Pillow and COLMAP read its stored pixels, OpenCV would turn it.
+    """
+    with _decoded(path) as img:
+        return (img.format == "JPEG" and (img.height, img.width) == tuple(size) and img.mode in ("RGB", "L")
+                and img.getexif().get(_ORIENTATION, 1) == 1)
 
 
 def scaled_size(size: Size, max_size: Optional[int]) -> Size:
@@ -133,4 +145,5 @@ def resize_rgb8(image: np.ndarray, size: Size) -> np.ndarray:
     return cv2.resize(image, (w, h), interpolation=cv2.INTER_AREA if shrink else cv2.INTER_LINEAR)
 
 
-__all__ = ["Size", "list_images", "verify_images", "exif_camera", "scaled_size", "common_size", "read_rgb8", "resize_rgb8"]
+__all__ = ["Size", "list_images", "verify_images", "exif_camera", "plain_jpeg", "scaled_size", "common_size", "read_rgb8",
+           "resize_rgb8"]

@@ -66,7 +66,8 @@ class SfmOptions:
     min_registered_fraction: float = 0.5
     num_threads: int = -1
     seed: int = 0
-    import_options: ImportOptions = field(default_factory=lambda: ImportOptions(median_depth=SFM_MEDIAN_DEPTH))
+    import_options: ImportOptions = field(
+        default_factory=lambda: ImportOptions(median_depth=SFM_MEDIAN_DEPTH))
 
     @classmethod
     def photos(cls) -> "SfmOptions":
@@ -115,17 +116,30 @@ def choose_matcher(options: SfmOptions, num_images: int) -> str:
     return "exhaustive" if num_images <= options.exhaustive_max_images else "sequential"
 
 
+def check_camera_model(name: str) -> None:
+    """Refuse camera models COLMAP does not know or that have no pinhole equivalent."""
+    models = [m for m in pycolmap.CameraModelId.__members__ if m != "INVALID"]
+    if name not in models:
+        raise DMVSNetError(f"unknown camera model {name!r}: choose one of {', '.join(models)}")
+    if not pycolmap.Camera.create_from_model_name(1, name, 1.0, 2, 2).is_perspective():
+        raise DMVSNetError(f"camera model {name} has no pinhole equivalent: choose a perspective model "
+                           f"(SIMPLE_RADIAL, OPENCV, ...)")
+
+
 def check_photos(images_dir: PathLike, options: SfmOptions) -> Tuple[List[str], bool]:
-    """Validate a photo folder before any work: ``(names, shared_camera)``.
+    """Validate options and a photo folder before any work: ``(names, shared_camera)``.
 
     Raises:
-        DMVSNetError / FormatError: no folder, no photos, fewer than 3, an unreadable photo, photos of
-            different shapes.
+        DMVSNetError / FormatError: unknown matcher or camera model, no folder, no photos, fewer than 3,
+            an unreadable photo, photos of different shapes.
     """
+    check_camera_model(options.camera_model)
     names = list_images(images_dir)
+    choose_matcher(options, len(names))
     if len(names) < MIN_PHOTOS:
         raise DMVSNetError(f"{images_dir}: {len(names)} photo(s); structure from motion needs at least "
-                           f"{MIN_PHOTOS} overlapping photos (10-50 work well, each part of the scene in 3 or more)")
+                           f"{MIN_PHOTOS} overlapping photos (10-50 work well, each part of the scene in "
+                           f"3 or more)")
     sizes = verify_images(images_dir, names)
     common_size(sizes, names, options.import_options.aspect_tolerance)
     shared = options.shared_camera
@@ -159,6 +173,14 @@ def _match(database: Path, matcher: str, matching, options: SfmOptions) -> None:
         pairing.loop_detection = False  # needs a vocabulary tree
         pycolmap.match_sequential(database, matching_options=matching, pairing_options=pairing, device=cpu)
     else:
+        db = pycolmap.Database.open(database)
+        try:
+            located = db.num_pose_priors()
+        finally:
+            db.close()
+        if located == 0:
+            raise DMVSNetError("spatial matching needs the photos' positions (EXIF GPS), and these photos "
+                               "have none: use the exhaustive or sequential matcher")
         pycolmap.match_spatial(database, matching_options=matching, device=cpu)
 
 
@@ -244,16 +266,18 @@ def run_sfm(images_dir: PathLike, out_scene: PathLike, options: Optional[SfmOpti
         log.info("model: %d photos, %d points, mean reprojection error %.2f px", len(registered),
                  rec.num_points3D(), rec.compute_mean_reprojection_error())
         imp = options.import_options
-        scale = rescale_to_median_depth(rec, imp.median_depth, imp.min_view_points) if imp.median_depth else 1.0
+        scale = (rescale_to_median_depth(rec, imp.median_depth, imp.min_view_points)
+                 if imp.median_depth else 1.0)
         (tmp / SPARSE_DIR).mkdir()
         rec.write(tmp / SPARSE_DIR)
         scene_import = write_scene(rec, images_dir, tmp, imp)
         shutil.rmtree(work)
     scene_import.scene, scene_import.world_scale = Path(out_scene), scale
     return SfmResult(scene=Path(out_scene), photos=names, unregistered=unregistered, matcher=matcher,
-                     num_points=rec.num_points3D(), mean_reprojection_error=rec.compute_mean_reprojection_error(),
+                     num_points=rec.num_points3D(),
+                     mean_reprojection_error=rec.compute_mean_reprojection_error(),
                      scene_import=scene_import)
 
 
-__all__ = ["SfmOptions", "SfmResult", "MATCHERS", "choose_matcher", "check_photos", "sparse_reconstruction",
-           "registration_failure", "run_sfm"]
+__all__ = ["SfmOptions", "SfmResult", "MATCHERS", "choose_matcher", "check_camera_model", "check_photos",
+           "sparse_reconstruction", "registration_failure", "run_sfm"]

@@ -7,7 +7,8 @@ from typing import Tuple
 import numpy as np
 
 
-def umeyama(src: np.ndarray, dst: np.ndarray, with_scale: bool = True) -> Tuple[float, np.ndarray, np.ndarray]:
+def umeyama(src: np.ndarray, dst: np.ndarray, with_scale: bool = True
+            ) -> Tuple[float, np.ndarray, np.ndarray]:
     """Least-squares ``(s, R, t)`` with ``dst ~ s * R @ src + t`` (Umeyama 1991, eqs. 40-42).
 
     Args:
