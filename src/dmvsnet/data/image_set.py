@@ -145,5 +145,5 @@ def resize_rgb8(image: np.ndarray, size: Size) -> np.ndarray:
     return cv2.resize(image, (w, h), interpolation=cv2.INTER_AREA if shrink else cv2.INTER_LINEAR)
 
 
-__all__ = ["Size", "list_images", "verify_images", "exif_camera", "plain_jpeg", "scaled_size", "common_size", "read_rgb8",
-           "resize_rgb8"]
+__all__ = ["Size", "list_images", "verify_images", "exif_camera", "plain_jpeg", "scaled_size", "common_size",
+           "read_rgb8", "resize_rgb8"]
