@@ -4,6 +4,7 @@ The photos come from a small ray-cast renderer kept in this file (a box textured
 sample pictures) until the synthetic scene generator is available to the tests.
 """
 import dataclasses
+import shutil
 
 import numpy as np
 import pytest
@@ -16,8 +17,9 @@ from dmvsnet.cli.main import main
 from dmvsnet.data.colmap_import import read_image_names
 from dmvsnet.data.mvs_folder import MVSFolderScene
 from dmvsnet.data.sfm import SfmOptions, run_sfm
+from dmvsnet.fusion import FusionOptions, fuse_scene
 from dmvsnet.geometry.similarity import apply_similarity, rotation_angle_deg, umeyama
-from dmvsnet.io import read_cam
+from dmvsnet.io import read_cam, read_ply, write_cam, write_pfm
 
 H, W, F = 480, 640, 700.0
 BOX = 200.0  # mm
@@ -69,6 +71,14 @@ def box_photos(tmp_path_factory):
     return folder, poses, depths
 
 
+@pytest.fixture(scope="module")
+def box_scene(box_photos, tmp_path_factory):
+    """``dmvsnet sfm`` (synthetic preset, one thread) on the rendered photos."""
+    scene = tmp_path_factory.mktemp("sfm") / "box"
+    result = run_sfm(box_photos[0], scene, dataclasses.replace(SfmOptions.synthetic(), num_threads=1))
+    return scene, result
+
+
 def scene_cameras(scene):
     names = read_image_names(scene)
     cams = [read_cam(scene / "cams" / f"{v:08d}_cam.txt", require_depth_range=True)
@@ -76,18 +86,34 @@ def scene_cameras(scene):
     return names, cams
 
 
-def test_recovered_cameras_match_the_true_ones(box_photos, tmp_path):
-    folder, poses, depths = box_photos
-    result = run_sfm(folder, tmp_path / "scene", dataclasses.replace(SfmOptions.synthetic(), num_threads=1))
-    assert result.unregistered == [] and result.matcher == "exhaustive"
-    names, cams = scene_cameras(tmp_path / "scene")
-    assert names == [f"view_{i:02d}.png" for i in range(NUM_VIEWS)]
+def centre(cam):
+    return -np.float64(cam.extrinsic[:3, :3]).T @ np.float64(cam.extrinsic[:3, 3])
+
+
+def align_to_truth(scene, poses):
+    """Scene cameras, the true poses in the same order, and ``(s, R, t)`` with true = s R est + t."""
+    names, cams = scene_cameras(scene)
     truth = [poses[int(n[5:7])] for n in names]
-    est_c = np.array([-np.float64(c.extrinsic[:3, :3]).T @ c.extrinsic[:3, 3] for c in cams])
+    s, R, t = umeyama(np.array([centre(c) for c in cams]), np.array([-p[:, :3].T @ p[:, 3] for p in truth]))
+    return names, cams, truth, (s, R, t)
+
+
+def box_distance(points):
+    """Unsigned distance (N,) of points to the surface of the rendered box."""
+    q = np.abs(points) - BOX / 2
+    outside = np.linalg.norm(np.maximum(q, 0), axis=1)
+    return np.abs(outside + np.minimum(q.max(axis=1), 0))
+
+
+def test_recovered_cameras_match_the_true_ones(box_photos, box_scene):
+    folder, poses, depths = box_photos
+    scene, result = box_scene
+    assert result.unregistered == [] and result.matcher == "exhaustive"
+    names, cams, truth, (s, R, t) = align_to_truth(scene, poses)
+    assert names == [f"view_{i:02d}.png" for i in range(NUM_VIEWS)]
     true_c = np.array([-p[:, :3].T @ p[:, 3] for p in truth])
-    s, R, t = umeyama(est_c, true_c)
     scene_size = np.linalg.norm(np.ptp(np.vstack([true_c, [[-BOX / 2] * 3, [BOX / 2] * 3]]), axis=0))
-    centre_err = np.linalg.norm(apply_similarity(s, R, t, est_c) - true_c, axis=1)
+    centre_err = np.linalg.norm(apply_similarity(s, R, t, np.array([centre(c) for c in cams])) - true_c, axis=1)
     assert centre_err.max() < 0.01 * scene_size, (centre_err, scene_size)
     # world_true = s R world_est + t, so cam_from_world_true = cam_from_world_est R^T
     angles = [rotation_angle_deg(np.float64(c.extrinsic[:3, :3]) @ R.T @ p[:, :3].T)
@@ -102,6 +128,42 @@ def test_recovered_cameras_match_the_true_ones(box_photos, tmp_path):
         z_true = z[z > 0]
         d_min, d_max = (np.array([c.depth_min, c.depth_min + 191 * c.depth_interval]) * s)
         assert d_min <= np.percentile(z_true, 1) and np.percentile(z_true, 99) <= d_max, (v, d_min, d_max)
+
+
+def test_true_depths_fuse_onto_the_true_surface(box_photos, box_scene, tmp_path):
+    """The scene's cams and pairs are consistent with fusion: the rendered depths, in the scene's units,
+    fuse into a cloud on the box once mapped back by the similarity."""
+    _, poses, depths = box_photos
+    scene, _ = box_scene
+    names, cams, _, (s, R, t) = align_to_truth(scene, poses)
+    pred = tmp_path / "depths" / "box"
+    for sub in ("depth_est", "confidence", "cams", "images"):
+        (pred / sub).mkdir(parents=True)
+    for v, n in enumerate(names):
+        z = depths[int(n[5:7])] / s
+        write_pfm(pred / "depth_est" / f"{v:08d}.pfm", z.astype(np.float32))
+        write_pfm(pred / "confidence" / f"{v:08d}.pfm", (z > 0).astype(np.float32))
+        write_cam(pred / "cams" / f"{v:08d}_cam.txt", cams[v])
+        shutil.copy(scene / "images" / f"{v:08d}.jpg", pred / "images" / f"{v:08d}.jpg")
+    result = fuse_scene(scene / "pair.txt", pred, None,
+                        FusionOptions.dtu(conf=(0.0, 0.0, 0.5), min_views=2), progress=False)
+    dist = box_distance(apply_similarity(s, R, t, result.cloud.points.astype(np.float64)))
+    print(f"{len(dist)} fused points, distance to the box: median {np.median(dist):.3f}, "
+          f"95% {np.percentile(dist, 95):.3f} mm")
+    assert len(dist) > 0.5 * NUM_VIEWS * np.count_nonzero(depths[0] > 0)
+    assert np.median(dist) < 0.5 and np.percentile(dist, 95) < 2.0
+
+
+def test_predict_and_fuse_run_on_the_scene(box_scene, parity_dir, tmp_path):
+    """`dmvsnet predict` and `dmvsnet fuse` take the scene unchanged (random weights: no accuracy)."""
+    scene, _ = box_scene
+    assert main(["-q", "predict", "--data", str(scene), "--out", str(tmp_path / "out"), "--checkpoint",
+                 str(parity_dir / "checkpoint.ckpt"), "--num-views", "3", "--max-h", "128", "--max-w", "160",
+                 "--threads", "1"]) == 0
+    assert len(list((tmp_path / "out" / "box" / "depth_est").glob("*.pfm"))) == NUM_VIEWS
+    assert main(["-q", "fuse", "--data", str(scene.parent), "--depths", str(tmp_path / "out"), "--out",
+                 str(tmp_path / "ply"), "--conf", "0.0", "--min-views", "1"]) == 0
+    assert len(read_ply(tmp_path / "ply" / "box.ply")) > 0
 
 
 def test_cli_photos_preset_undistorts_and_the_scene_loads(box_photos, tmp_path, capsys):

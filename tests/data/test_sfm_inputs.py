@@ -20,22 +20,24 @@ def assert_nothing_written(tmp_path):
     assert not [p.name for p in tmp_path.iterdir() if p.name.startswith(".")]
 
 
+def assert_refused(tmp_path, match, error=DMVSNetError, options=None, photos="photos"):
+    """run_sfm on ``tmp_path/photos`` raises ``error`` matching ``match`` and writes nothing."""
+    with pytest.raises(error, match=match):
+        run_sfm(tmp_path / photos, tmp_path / "scene", options)
+    assert_nothing_written(tmp_path)
+
+
 def test_empty_and_missing_folders(tmp_path):
     (tmp_path / "photos").mkdir()
     (tmp_path / "photos" / "notes.txt").write_text("not a photo")
-    with pytest.raises(DMVSNetError, match="photos: no images found"):
-        run_sfm(tmp_path / "photos", tmp_path / "scene")
-    with pytest.raises(DMVSNetError, match="nothere: no such folder"):
-        run_sfm(tmp_path / "nothere", tmp_path / "scene")
-    assert_nothing_written(tmp_path)
+    assert_refused(tmp_path, "photos: no images found")
+    assert_refused(tmp_path, "nothere: no such folder", photos="nothere")
 
 
 def test_too_few_photos(tmp_path):
     for i in range(2):
         save(tmp_path / "photos", f"{i}.png", skimage.data.astronaut()[::4, ::4])
-    with pytest.raises(DMVSNetError, match="2 photo\\(s\\); structure from motion needs at least 3"):
-        run_sfm(tmp_path / "photos", tmp_path / "scene")
-    assert_nothing_written(tmp_path)
+    assert_refused(tmp_path, r"2 photo\(s\); structure from motion needs at least 3")
 
 
 def test_unreadable_photo_is_named(tmp_path):
@@ -43,9 +45,7 @@ def test_unreadable_photo_is_named(tmp_path):
         save(tmp_path / "photos", f"{i}.png", skimage.data.astronaut()[::4, ::4])
     data = (tmp_path / "photos" / "1.png").read_bytes()
     (tmp_path / "photos" / "1.png").write_bytes(data[: len(data) // 2])  # truncated
-    with pytest.raises(FormatError, match="1.png: not a readable image"):
-        run_sfm(tmp_path / "photos", tmp_path / "scene")
-    assert_nothing_written(tmp_path)
+    assert_refused(tmp_path, "1.png: not a readable image", error=FormatError)
 
 
 def test_portrait_mixed_with_landscape(tmp_path):
@@ -53,9 +53,7 @@ def test_portrait_mixed_with_landscape(tmp_path):
     for i in range(3):
         save(tmp_path / "photos", f"l{i}.png", img)
     save(tmp_path / "photos", "p.png", img.transpose(1, 0, 2).copy())
-    with pytest.raises(DMVSNetError, match=r"different shapes: 96x128 \(3: .*\); 128x96 \(1: p.png\)"):
-        run_sfm(tmp_path / "photos", tmp_path / "scene")
-    assert_nothing_written(tmp_path)
+    assert_refused(tmp_path, r"different shapes: 96x128 \(3: .*\); 128x96 \(1: p.png\)")
 
 
 def test_photos_that_do_not_overlap(tmp_path):
@@ -63,12 +61,9 @@ def test_photos_that_do_not_overlap(tmp_path):
     for name in ("astronaut", "coffee", "chelsea", "rocket"):
         img = getattr(skimage.data, name)()
         save(tmp_path / "photos", f"{name}.png", np.ascontiguousarray(img[:240, :320]))
-    options = SfmOptions(num_threads=1)
-    with pytest.raises(DMVSNetError, match=r"only \d of 4 photos could be placed \(need 3\); not placed: "
-                                           r".*astronaut.png \(\d+ features, matched with \d photos\).*"
-                                           r"more overlap"):
-        run_sfm(tmp_path / "photos", tmp_path / "scene", options)
-    assert_nothing_written(tmp_path)
+    assert_refused(tmp_path, r"only \d of 4 photos could be placed \(need 3\); not placed: "
+                             r".*astronaut.png \(\d+ features, matched with \d photos\).*more overlap",
+                   options=SfmOptions(num_threads=1))
 
 
 def test_cli_reports_bad_input_with_exit_code_2(tmp_path):
@@ -94,13 +89,11 @@ def test_common_size_prefers_the_most_common_and_shrinks():
 def test_unknown_camera_model_and_spatial_without_gps(tmp_path):
     for i in range(3):
         save(tmp_path / "photos", f"{i}.png", skimage.data.astronaut()[::4, ::4])
-    with pytest.raises(DMVSNetError, match="unknown camera model 'FISH'"):
-        run_sfm(tmp_path / "photos", tmp_path / "scene", SfmOptions(camera_model="FISH"))
-    with pytest.raises(DMVSNetError, match="EQUIRECTANGULAR has no pinhole equivalent"):
-        run_sfm(tmp_path / "photos", tmp_path / "scene", SfmOptions(camera_model="EQUIRECTANGULAR"))
-    with pytest.raises(DMVSNetError, match="spatial matching needs the photos' positions"):
-        run_sfm(tmp_path / "photos", tmp_path / "scene", SfmOptions(matcher="spatial", num_threads=1))
-    assert_nothing_written(tmp_path)
+    assert_refused(tmp_path, "unknown camera model 'FISH'", options=SfmOptions(camera_model="FISH"))
+    assert_refused(tmp_path, "EQUIRECTANGULAR has no pinhole equivalent",
+                   options=SfmOptions(camera_model="EQUIRECTANGULAR"))
+    assert_refused(tmp_path, "spatial matching needs the photos' positions",
+                   options=SfmOptions(matcher="spatial", num_threads=1))
 
 
 def test_matcher_choice():
