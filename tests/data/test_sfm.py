@@ -113,7 +113,8 @@ def test_recovered_cameras_match_the_true_ones(box_photos, box_scene):
     assert names == [f"view_{i:02d}.png" for i in range(NUM_VIEWS)]
     true_c = np.array([-p[:, :3].T @ p[:, 3] for p in truth])
     scene_size = np.linalg.norm(np.ptp(np.vstack([true_c, [[-BOX / 2] * 3, [BOX / 2] * 3]]), axis=0))
-    centre_err = np.linalg.norm(apply_similarity(s, R, t, np.array([centre(c) for c in cams])) - true_c, axis=1)
+    est_c = np.array([centre(c) for c in cams])
+    centre_err = np.linalg.norm(apply_similarity(s, R, t, est_c) - true_c, axis=1)
     assert centre_err.max() < 0.01 * scene_size, (centre_err, scene_size)
     # world_true = s R world_est + t, so cam_from_world_true = cam_from_world_est R^T
     angles = [rotation_angle_deg(np.float64(c.extrinsic[:3, :3]) @ R.T @ p[:, :3].T)
