@@ -37,7 +37,7 @@ def print_summary(result) -> None:
           f"{' (undistorted)' if result.undistorted else ''}")
     print(f"points     {result.num_points} sparse points"
           f"{f' (world scaled by {result.world_scale:.4g})' if result.world_scale != 1.0 else ''}")
-    print(f"depths     {d[:, 0].min():.4g} .. {(d[:, 0] + d[:, 1] * 191).max():.4g}")
+    print(f"depths     {d[:, 0].min():.4g} .. {(d[:, 0] + d[:, 1] * (result.num_depth - 1)).max():.4g}")
 
 
 def run(args: argparse.Namespace) -> int:

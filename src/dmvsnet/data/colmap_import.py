@@ -74,7 +74,7 @@ class ImportOptions:
     max_size: Optional[int] = None
     aspect_tolerance: float = 0.01
     min_view_points: int = 10
-    max_pair_elements: int = 20_000_000
+    max_pair_elements: int = 10_000_000
     jpeg_quality: int = 95
     median_depth: Optional[float] = None
     overwrite: bool = False
@@ -99,7 +99,8 @@ class ImportResult:
         scene: the scene folder.
         image_names: name in the COLMAP model of each view, indexed by view id.
         size: ``(height, width)`` of every written image.
-        depth_ranges: (V, 2) ``depth_min, depth_interval`` per view.
+        depth_ranges: (V, 2) ``depth_min, depth_interval`` per view, the interval for ``num_depth``
+            planes (depth_max = depth_min + interval * (num_depth - 1)).
         num_points: sparse points used.
         undistorted: whether COLMAP's undistorter ran.
         pairs: the view selection written to ``pair.txt``.
@@ -113,6 +114,7 @@ class ImportResult:
     num_points: int
     undistorted: bool
     pairs: List[ViewPair]
+    num_depth: int = 192
     world_scale: float = 1.0
 
 
@@ -341,7 +343,8 @@ def write_scene(rec: pycolmap.Reconstruction, images_dir: PathLike, scene: PathL
     shutil.rmtree(work, ignore_errors=True)
     return ImportResult(scene=scene, image_names=names, size=size,
                         depth_ranges=np.array([[c.depth_min, c.depth_interval] for c in cams]),
-                        num_points=len(points), undistorted=undistorted, pairs=pairs)
+                        num_points=len(points), undistorted=undistorted, pairs=pairs,
+                        num_depth=options.num_depth)
 
 
 def import_colmap(model_dir: PathLike, images_dir: PathLike, out_scene: PathLike,
