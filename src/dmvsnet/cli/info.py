@@ -7,8 +7,9 @@ import json
 
 from dmvsnet.errors import DMVSNetError
 from dmvsnet.inference.model import default_checkpoint
-from dmvsnet.model import DMVSNet, ModelOptions
-from dmvsnet.model.checkpoint import describe_state_dict, extract_state_dict, read_checkpoint
+from dmvsnet.model import DMVSNet
+from dmvsnet.model.checkpoint import (describe_state_dict, extract_state_dict, options_from_checkpoint,
+                                      read_checkpoint)
 from dmvsnet.model.macs import count_macs
 
 
@@ -29,19 +30,15 @@ def run(args: argparse.Namespace) -> int:
     ckpt = read_checkpoint(path)
     sd = extract_state_dict(ckpt, path)
     params, implied = describe_state_dict(sd)
-    opts = ModelOptions()
-    try:
-        from dmvsnet.model.checkpoint import infer_options
-        opts = infer_options(sd, opts)
-    except ImportError:
-        pass
+    opts = options_from_checkpoint(ckpt, path)
     model = DMVSNet(opts)
     model.load_state_dict({k: v.float() for k, v in sd.items()}, strict=False)
     macs = count_macs(model.eval(), args.height, args.width, args.views)
     macs_thop = count_macs(model, args.height, args.width, args.views, convention="thop")
     info = {"checkpoint": str(path), "epoch": ckpt.get("epoch"), "parameters": params,
             "macs_G": round(macs / 1e9, 1), "macs_thop_G": round(macs_thop / 1e9, 1), "mac_size": f"{args.width}x{args.height}x{args.views}",
-            "implied": implied, "dtypes": sorted({str(v.dtype).replace("torch.", "") for v in sd.values()}),
+            "variant": opts.variant, "ndepths": list(opts.ndepths), "interval_ratios": list(opts.interval_ratios),
+            "num_depth": opts.num_depth, "inverse_depth": opts.inverse_depth, "implied": implied, "dtypes": sorted({str(v.dtype).replace("torch.", "") for v in sd.values()}),
             "extra": {k: v for k, v in ckpt.items() if k not in ("model", "optimizer", "lr_scheduler", "state_dict")
                       and isinstance(v, (int, float, str, list, dict))}}
     if args.json:
@@ -51,6 +48,8 @@ def run(args: argparse.Namespace) -> int:
         print(f"parameters   {params:,} ({params / 1e6:.2f} M)")
         print(f"MACs         {info['macs_G']} G at {info['mac_size']} (width x height x views); "
               f"{info['macs_thop_G']} G as thop counts them (the paper's Table 8 convention)")
+        print(f"variant      {opts.variant}; hypotheses {list(opts.ndepths)}, ratios "
+              f"{list(opts.interval_ratios)}, {opts.num_depth} planes, inverse depth {opts.inverse_depth}")
         for k, v in implied.items():
             print(f"{k:<12} {v}")
         for k, v in info["extra"].items():

@@ -20,9 +20,13 @@ def register(sub) -> None:
     p.add_argument("--checkpoint", help="checkpoint (.ckpt/.pt); default: the weights shipped with dmvsnet "
                                         "(trained on synthetic scenes only)")
     p.add_argument("--out", required=True, help="output folder")
-    p.add_argument("--preset", choices=sorted(PREDICT_PRESETS), default="dtu",
+    p.add_argument("--preset", choices=sorted(PREDICT_PRESETS),
                    help="dtu: 5 views, 864x1152, 48/32/8 planes, inverse depth; tanks: 11 views, per-scene "
-                        "size, 64/32/8 planes (default: dtu)")
+                        "size, 64/32/8 planes (default: dtu, with the depth sampling a checkpoint written by "
+                        "`dmvsnet train` stores)")
+    p.add_argument("--selection", choices=["checkerboard", "min"], default="checkerboard",
+                   help="final depth from the dual depths: the checkerboard (default) or the minimum "
+                        "(paper Table 4)")
     p.add_argument("--num-views", type=int, help="reference + source views (preset: 5 dtu, 11 tanks)")
     p.add_argument("--max-h", type=int, help="maximum image height (preset)")
     p.add_argument("--max-w", type=int, help="maximum image width (preset)")
@@ -34,8 +38,9 @@ def register(sub) -> None:
 
 
 def options_from_args(args):
-    opts = PREDICT_PRESETS[args.preset](device=args.device, overwrite=args.overwrite, amp=args.amp,
-                                        fast=not args.no_fast)
+    opts = PREDICT_PRESETS[args.preset or "dtu"](device=args.device, overwrite=args.overwrite, amp=args.amp,
+                                                 fast=not args.no_fast)
+    opts = opts.with_(model=opts.model.with_(selection=args.selection))
     changes = {k: v for k, v in (("num_views", args.num_views), ("max_h", args.max_h), ("max_w", args.max_w))
                if v is not None}
     if changes:
@@ -50,7 +55,7 @@ def run(args: argparse.Namespace) -> int:
     device = resolve_device(args)
     opts = options_from_args(args)
     scenes = list_scenes(args.data, args.scenes)
-    model, opts = build_model(args.checkpoint, opts, device)
+    model, opts = build_model(args.checkpoint, opts, device, prefer_stored=args.preset is None)
     total_views, total_s = 0, 0.0
     for scene in scenes:
         r = predict_scene(model, scene, args.out, opts, device)

@@ -9,45 +9,42 @@ import torch
 from dmvsnet.errors import DMVSNetError, PathLike
 from dmvsnet.inference.options import PredictOptions
 from dmvsnet.model import DMVSNet
-from dmvsnet.model.checkpoint import check_compatible, extract_state_dict, read_checkpoint
+from dmvsnet.model.checkpoint import (check_compatible, default_weights_path, extract_state_dict,
+                                      options_from_checkpoint, read_checkpoint)
+from dmvsnet.model.fast import prepare_for_inference
 
 logger = logging.getLogger(__name__)
 
 
 def default_checkpoint() -> Optional[str]:
     """Path of the weights shipped in the package, or None if this build has none."""
-    try:
-        from dmvsnet.model.checkpoint import default_weights_path  # provided with the shipped weights
-    except ImportError:
-        return None
     path = default_weights_path()
-    return str(path) if path is not None and path.exists() else None
+    return str(path) if path.exists() else None
 
 
-def build_model(checkpoint: Optional[PathLike], options: PredictOptions, device: torch.device
-                ) -> Tuple[torch.nn.Module, PredictOptions]:
-    """Network in eval mode on ``device`` with the checkpoint's weights (strict).
+def build_model(checkpoint: Optional[PathLike], options: PredictOptions, device: torch.device,
+                prefer_stored: bool = False) -> Tuple[torch.nn.Module, PredictOptions]:
+    """Network in eval mode on ``device`` with the checkpoint's weights (strict key/shape check).
 
-    The architecture variant is read from the checkpoint when it says; the options returned carry it."""
+    The architecture variant comes from the weights (and the checkpoint's stored variant name). Depth
+    sampling comes from ``options.model``, or, with ``prefer_stored``, from the settings a checkpoint
+    written by ``dmvsnet train`` stores. The options returned carry what was used.
+    """
     path = checkpoint or default_checkpoint()
     if path is None:
         raise DMVSNetError("no --checkpoint given and this installation ships no default weights")
     ckpt = read_checkpoint(path)
-    sd = extract_state_dict(ckpt, path)
-    try:
-        from dmvsnet.model.checkpoint import infer_options  # variant detection
-        model_opts = infer_options(sd, options.model)
-    except ImportError:
-        model_opts = options.model
+    base = None if prefer_stored and isinstance(ckpt.get("options"), dict) else options.model
+    model_opts = options_from_checkpoint(ckpt, path, base).with_(selection=options.model.selection)
     options = options.with_(model=model_opts)
+    sd = extract_state_dict(ckpt, path)
     model = DMVSNet(model_opts)
     check_compatible(model, sd, path)
     model.load_state_dict({k: v.float() for k, v in sd.items()}, strict=True)
     model.eval().to(device)
     if options.fast:
-        from dmvsnet.model.fast import prepare_for_inference
         model = prepare_for_inference(model)
-    logger.info("loaded %s (epoch %s)", path, ckpt.get("epoch", "?"))
+    logger.info("loaded %s (%s, epoch %s)", path, model_opts.variant, ckpt.get("epoch", "?"))
     return model, options
 
 

@@ -86,7 +86,7 @@ def run_demo(out: Path, options: DemoOptions, progress: bool = True) -> DemoResu
     device = torch.device(options.device)
     popts = PredictOptions.synthetic(num_views=options.num_views, max_h=options.height, max_w=options.width,
                                      device=options.device)
-    model, popts = build_model(options.checkpoint, popts, device)
+    model, popts = build_model(options.checkpoint, popts, device, prefer_stored=True)
     predict_scene(model, scan_dir, depths, popts, device, progress=progress)
     seconds["predict"] = time.perf_counter() - t
 
