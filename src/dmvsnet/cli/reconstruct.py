@@ -1,0 +1,38 @@
+"""``dmvsnet reconstruct``: photos in, point cloud and report out (sfm -> predict -> fuse -> report)."""
+from __future__ import annotations
+
+import argparse
+
+from dmvsnet.cli.common import add_device_arg, resolve_device
+
+
+def register(sub) -> None:
+    p = sub.add_parser("reconstruct", help="photos -> SfM -> depth maps -> fused cloud -> HTML report")
+    p.add_argument("--images", required=True, help="folder of photos (all of one size)")
+    p.add_argument("--out", required=True, help="output folder (scene/, depths/, report/)")
+    p.add_argument("--checkpoint", help="weights (default: the shipped synthetic-trained weights)")
+    p.add_argument("--max-h", type=int, default=864, help="inference image height limit (default 864)")
+    p.add_argument("--max-w", type=int, default=1152, help="inference image width limit (default 1152)")
+    p.add_argument("--num-views", type=int, default=5, help="views per prediction (default 5)")
+    p.add_argument("--min-views", type=int, default=3, help="consistent views a fused point needs (default 3)")
+    p.add_argument("--matcher", choices=["auto", "exhaustive", "sequential", "spatial"], default="auto")
+    add_device_arg(p)
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from dmvsnet.data.sfm import SfmOptions
+    from dmvsnet.fusion import FusionOptions
+    from dmvsnet.inference import PredictOptions
+    from dmvsnet.pipeline.reconstruct import ReconstructOptions, reconstruct
+
+    resolve_device(args)
+    opts = ReconstructOptions(
+        sfm=SfmOptions(matcher=args.matcher),
+        predict=PredictOptions.dtu(num_views=args.num_views, max_h=args.max_h, max_w=args.max_w, device=args.device),
+        fusion=FusionOptions.dtu(min_views=args.min_views, device=args.device),
+        checkpoint=args.checkpoint)
+    res = reconstruct(args.images, args.out, opts)
+    print(f"{res.registered}/{res.photos} photos registered, {res.points} points -> {res.ply}")
+    print(f"report: {res.report}")
+    return 0

@@ -1,0 +1,92 @@
+"""``dmvsnet reconstruct``: photos -> camera poses (SfM) -> depth maps -> fused cloud -> report."""
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Dict, Optional
+
+import torch
+
+from dmvsnet.data.sfm import SfmOptions, run_sfm
+from dmvsnet.fusion import FusionOptions, fuse_scene
+from dmvsnet.inference import PredictOptions, predict_scene
+from dmvsnet.inference.model import build_model
+from dmvsnet.pipeline.report_pages import cloud_section, view_section
+from dmvsnet.report import HtmlReport
+
+logger = logging.getLogger(__name__)
+
+
+@dataclass
+class ReconstructOptions:
+    sfm: SfmOptions = field(default_factory=SfmOptions.photos)
+    predict: PredictOptions = field(default_factory=lambda: PredictOptions.dtu(num_views=5))
+    fusion: FusionOptions = field(default_factory=lambda: FusionOptions.dtu(min_views=3))
+    checkpoint: Optional[str] = None
+
+
+@dataclass
+class ReconstructResult:
+    scene: Path
+    ply: Path
+    report: Path
+    points: int
+    registered: int
+    photos: int
+    seconds: Dict[str, float]
+
+
+def reconstruct(images: Path, out: Path, options: ReconstructOptions, progress: bool = True) -> ReconstructResult:
+    """Run the whole chain; every step's output is kept, and a rerun skips the steps already done."""
+    out = Path(out)
+    scene = out / "scene"
+    seconds: Dict[str, float] = {}
+    t = time.perf_counter()
+    if (scene / "pair.txt").exists():
+        logger.info("1/4 camera poses: reusing %s", scene)
+        photos = registered = len(list((scene / "images").iterdir()))
+    else:
+        logger.info("1/4 camera poses from %s (SfM)", images)
+        sfm = run_sfm(images, scene, options.sfm)
+        photos, registered = len(sfm.photos), len(sfm.photos) - len(sfm.unregistered)
+        if sfm.unregistered:
+            logger.warning("%d photo(s) did not register: %s", len(sfm.unregistered), ", ".join(sfm.unregistered[:10]))
+    seconds["sfm"] = time.perf_counter() - t
+
+    t = time.perf_counter()
+    logger.info("2/4 depth maps")
+    device = torch.device(options.predict.device)
+    model, popts = build_model(options.checkpoint, options.predict, device, prefer_stored=True)
+    predict_scene(model, scene, out / "depths", popts, device, progress=progress)
+    seconds["predict"] = time.perf_counter() - t
+
+    t = time.perf_counter()
+    logger.info("3/4 fusion")
+    report_dir = out / "report"
+    ply = report_dir / "scene.ply"
+    fused = fuse_scene(scene / "pair.txt", out / "depths" / "scene", ply, options.fusion, progress=progress)
+    seconds["fuse"] = time.perf_counter() - t
+
+    t = time.perf_counter()
+    logger.info("4/4 report")
+    r = HtmlReport("dmvsnet reconstruction")
+    r.text(f"{registered} of {photos} photos registered; {len(fused.cloud)} fused points "
+           f"({options.fusion.method} check, confidence > {options.fusion.conf[2]}, at least "
+           f"{options.fusion.min_views} consistent views).")
+    r.heading("Depth maps")
+    n = len(list((out / "depths" / "scene" / "depth_est").glob("*.pfm")))
+    view_section(r, out / "depths" / "scene", sorted({0, n // 2, n - 1}))
+    r.heading("Fused point cloud")
+    cloud_section(r, fused.cloud, up=None)
+    r.raw('<p>The cloud: <a href="scene.ply">scene.ply</a>.</p>')
+    r.table([{"view": v, **{k: round(x, 3) for k, x in s.items()}} for v, s in sorted(fused.views.items())])
+    seconds["report"] = time.perf_counter() - t
+    r.heading("Time (s)")
+    r.table([seconds], digits=1)
+    r.write(report_dir / "index.html")
+    return ReconstructResult(scene, ply, report_dir / "index.html", len(fused.cloud), registered, photos, seconds)
+
+
+__all__ = ["ReconstructOptions", "ReconstructResult", "reconstruct"]
