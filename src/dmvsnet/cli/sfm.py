@@ -31,6 +31,8 @@ def register(subparsers) -> None:
                    help="one camera for all photos (auto: when sizes and EXIF camera agree)")
     p.add_argument("--max-size", type=int, default=None,
                    help="shrink the scene's images so the longer side is at most this many pixels")
+    p.add_argument("--max-features", type=int, default=None,
+                   help="SIFT features per photo (default 8192; fewer is faster, less complete)")
     p.add_argument("--threads", type=int, default=-1, help="CPU threads for COLMAP (-1: all)")
     p.add_argument("--overwrite", action="store_true", help="replace an existing scene folder")
     p.set_defaults(func=run)
@@ -44,6 +46,8 @@ def options_from_args(args: argparse.Namespace):
     changes = {"num_threads": args.threads}
     if args.matcher is not None:
         changes["matcher"] = args.matcher
+    if args.max_features is not None:
+        changes["max_num_features"] = args.max_features
     if args.camera_model is not None:
         changes["camera_model"] = args.camera_model
     if args.shared_camera is not None:

@@ -46,6 +46,8 @@ class SfmOptions:
             undistorts to pinhole).
         shared_camera: one camera for all photos; None: shared when all photos have the same size and
             the same EXIF make, model and focal length.
+        refine_principal_point: let bundle adjustment move the principal point from the image centre
+            (COLMAP's default keeps it: refining it is ill-posed for most photo sets).
         max_image_size: photos are shrunk to this longer side for feature extraction.
         max_num_features: SIFT features per photo.
         min_registered, min_registered_fraction: fewer registered photos than either is a failure.
@@ -60,6 +62,7 @@ class SfmOptions:
     sequential_overlap: int = 10
     camera_model: str = "SIMPLE_RADIAL"
     shared_camera: Optional[bool] = None
+    refine_principal_point: bool = False
     max_image_size: int = 3200
     max_num_features: int = 8192
     min_registered: int = MIN_PHOTOS
@@ -81,8 +84,9 @@ class SfmOptions:
 
     @classmethod
     def synthetic(cls) -> "SfmOptions":
-        """Rendered views: one distortion-free pinhole camera."""
-        return cls(camera_model="SIMPLE_PINHOLE", shared_camera=True)
+        """Rendered views: one distortion-free pinhole camera, its principal point refined (renderers
+        need not put it at the image centre, and one camera seen by many points pins it down)."""
+        return cls(camera_model="SIMPLE_PINHOLE", shared_camera=True, refine_principal_point=True)
 
 
 @dataclass
@@ -160,6 +164,7 @@ def _pycolmap_options(options: SfmOptions):
     mapping = pycolmap.IncrementalPipelineOptions()
     mapping.num_threads = options.num_threads
     mapping.random_seed = options.seed
+    mapping.ba_refine_principal_point = options.refine_principal_point
     return reader, extraction, matching, mapping
 
 
