@@ -3,6 +3,7 @@ import dataclasses
 import shutil
 
 import numpy as np
+import pycolmap
 import pytest
 from scipy.spatial import cKDTree
 
@@ -59,6 +60,7 @@ def test_recovered_cameras_match_the_true_ones(synthetic, sfm_scene):
     scene, _ = synthetic
     out, result = sfm_scene
     assert result.unregistered == [] and result.matcher == "exhaustive"
+    assert pycolmap.Reconstruction(result.sparse_dir).num_reg_images() == NUM_VIEWS
     names, cams, truth, (s, R, t) = align_to_truth(out, scene)
     assert names == [f"view_{v:02d}.png" for v in range(NUM_VIEWS)]
     true_c = np.array([c.center for c in truth])

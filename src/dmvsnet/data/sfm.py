@@ -111,6 +111,11 @@ class SfmResult:
     mean_reprojection_error: float
     scene_import: ImportResult
 
+    @property
+    def sparse_dir(self) -> Path:
+        """The COLMAP model (binary, original cameras, scaled like the scene) kept in the scene."""
+        return self.scene / SPARSE_DIR
+
 
 def choose_matcher(options: SfmOptions, num_images: int) -> str:
     if options.matcher not in MATCHERS:
