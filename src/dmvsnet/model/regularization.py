@@ -14,10 +14,11 @@ import torch.nn as nn
 from dmvsnet.model.layers import ConvBNReLU2d, ConvBNReLU3d, DeconvBNReLU2d, DeconvBNReLU3d
 
 
-class CostRegNet3d(nn.Module):
-    """``(B, G, D, H, W)`` similarity volume -> ``(B, K, D, H, W)`` logits; D, H, W divisible by 8."""
+class _UNet(nn.Module):
+    """The shared shape of both U-Nets: a 3-D encoder of two strided levels (conv0-conv4), a bottom
+    level, and 3-D decoder levels with skip connections; subclasses build the bottom level."""
 
-    def __init__(self, in_channels: int = 2, base_channels: int = 8, out_channels: int = 2):
+    def __init__(self, in_channels: int, base_channels: int, out_channels: int):
         super().__init__()
         c = base_channels
         self.conv0 = ConvBNReLU3d(in_channels, c)
@@ -25,12 +26,25 @@ class CostRegNet3d(nn.Module):
         self.conv2 = ConvBNReLU3d(2 * c, 2 * c)
         self.conv3 = ConvBNReLU3d(2 * c, 4 * c, stride=2)
         self.conv4 = ConvBNReLU3d(4 * c, 4 * c)
-        self.conv5 = ConvBNReLU3d(4 * c, 8 * c, stride=2)
-        self.conv6 = ConvBNReLU3d(8 * c, 8 * c)
-        self.conv7 = DeconvBNReLU3d(8 * c, 4 * c, stride=2, output_padding=1)
+        self._build_bottom(c)
         self.conv9 = DeconvBNReLU3d(4 * c, 2 * c, stride=2, output_padding=1)
         self.conv11 = DeconvBNReLU3d(2 * c, c, stride=2, output_padding=1)
         self.prob = nn.Conv3d(c, out_channels, 3, stride=1, padding=1, bias=False)
+
+    def _build_bottom(self, c: int) -> None:
+        raise NotImplementedError
+
+
+class CostRegNet3d(_UNet):
+    """``(B, G, D, H, W)`` similarity volume -> ``(B, K, D, H, W)`` logits; D, H, W divisible by 8."""
+
+    def __init__(self, in_channels: int = 2, base_channels: int = 8, out_channels: int = 2):
+        super().__init__(in_channels, base_channels, out_channels)
+
+    def _build_bottom(self, c: int) -> None:
+        self.conv5 = ConvBNReLU3d(4 * c, 8 * c, stride=2)
+        self.conv6 = ConvBNReLU3d(8 * c, 8 * c)
+        self.conv7 = DeconvBNReLU3d(8 * c, 4 * c, stride=2, output_padding=1)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         conv0 = self.conv0(x)
@@ -43,23 +57,17 @@ class CostRegNet3d(nn.Module):
         return self.prob(x)
 
 
-class RefineRegNet(nn.Module):
+class RefineRegNet(_UNet):
     """``(B, G, 4, H, W)`` volume of the 4 refinement hypotheses -> ``(B, K, 4, H, W)`` logits."""
 
     def __init__(self, in_channels: int = 2, base_channels: int = 8, out_channels: int = 2):
-        super().__init__()
-        c = base_channels
-        self.conv0 = ConvBNReLU3d(in_channels, c)
-        self.conv1 = ConvBNReLU3d(c, 2 * c, stride=2)
-        self.conv2 = ConvBNReLU3d(2 * c, 2 * c)
-        self.conv3 = ConvBNReLU3d(2 * c, 4 * c, stride=2)
-        self.conv4 = ConvBNReLU3d(4 * c, 4 * c)
+        super().__init__(in_channels, base_channels, out_channels)
+
+    def _build_bottom(self, c: int) -> None:
+        # the depth axis is 1 at this level: 2-D convolutions
         self.conv5 = ConvBNReLU2d(4 * c, 8 * c, 3, stride=2, padding=1)
         self.conv6 = ConvBNReLU2d(8 * c, 8 * c, 3, padding=1)
         self.conv7 = DeconvBNReLU2d(8 * c, 4 * c, 3, stride=2, padding=1, output_padding=1)
-        self.conv9 = DeconvBNReLU3d(4 * c, 2 * c, stride=2, output_padding=1)
-        self.conv11 = DeconvBNReLU3d(2 * c, c, stride=2, output_padding=1)
-        self.prob = nn.Conv3d(c, out_channels, 3, stride=1, padding=1, bias=False)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         if x.shape[2] != 4:
