@@ -2,7 +2,6 @@
 import shutil
 
 import numpy as np
-import pytest
 from PIL import Image
 
 from dmvsnet.cli.main import main
