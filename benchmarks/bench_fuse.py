@@ -1,10 +1,13 @@
 """Fusion time: ``dmvsnet.fusion`` (vanilla) vs the reference 'pcd' fusion on the same depth maps.
 
     python benchmarks/bench_fuse.py --reference /path/to/DMVSNet-release [--scale 4 --threads 2]
+    python benchmarks/bench_fuse.py --reference ... --synthetic 16 --height 864 --width 1152
 
-Depth maps, confidences, cameras and images are the parity fixture's fusion input, upsampled by
-``--scale`` (cameras scaled to match), so both run on identical files. Each implementation runs in
-its own process; the point counts of both outputs are reported beside the times.
+Default input: the parity fixture's fusion input (4 views, 3 sources each) upsampled by ``--scale``
+(cameras scaled to match). With ``--synthetic V``: a V-view synthetic DTU-like scene at the given
+size whose depth maps are the exact depth with 0.2% multiplicative noise (confidence 1 where valid)
+and whose pair file lists 10 sources per view, like a DTU scan. Both implementations read identical
+files, each in its own process; the point counts of both outputs are reported beside the times.
 """
 from __future__ import annotations
 
@@ -17,6 +20,7 @@ import tempfile
 from pathlib import Path
 
 import cv2
+import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 FIXTURE = ROOT.parent / "shared" / "fixtures" / "official-parity"
@@ -41,6 +45,25 @@ def build_scene(dst: Path, scale: int) -> None:
         write_cam(dst / f"cams/{v:08d}_cam.txt", cam)
 
 
+def build_synthetic(dst: Path, views: int, height: int, width: int) -> Path:
+    """A synthetic scene's exact depth with 0.2% noise in the prediction layout; returns its pair file."""
+    from dmvsnet.data.synthetic import SynthOptions, write_dtu_test_scene
+    from dmvsnet.io import read_cam, read_pfm, write_cam, write_pfm
+    scan = write_dtu_test_scene(dst / "data", SynthOptions.dtu(height=height, width=width, num_views=views,
+                                                                eval_assets=False), seed=5)
+    rng = np.random.default_rng(0)
+    for sub in ("depth_est", "confidence", "cams", "images"):
+        (dst / "scene" / sub).mkdir(parents=True)
+    for v in range(views):
+        gt = read_pfm(scan / f"depth_gt/{v:08d}.pfm")
+        noisy = (gt * (1 + 0.002 * rng.standard_normal(gt.shape))).astype(np.float32)
+        write_pfm(dst / f"scene/depth_est/{v:08d}.pfm", np.where(gt > 0, noisy, 0).astype(np.float32))
+        write_pfm(dst / f"scene/confidence/{v:08d}.pfm", (gt > 0).astype(np.float32))
+        write_cam(dst / f"scene/cams/{v:08d}_cam.txt", read_cam(scan / f"cams/{v:08d}_cam.txt"))
+        shutil.copy(scan / f"images/{v:08d}.jpg", dst / f"scene/images/{v:08d}.jpg")
+    return scan / "pair.txt"
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--reference", required=True)
@@ -48,10 +71,18 @@ def main() -> None:
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--min-views", type=int, default=2)
     ap.add_argument("--repeats", type=int, default=3, help="alternating runs of each; the best is kept")
+    ap.add_argument("--synthetic", type=int, default=0, metavar="V", help="use a V-view synthetic scene")
+    ap.add_argument("--height", type=int, default=512)
+    ap.add_argument("--width", type=int, default=640)
     args = ap.parse_args()
     tmp = Path(tempfile.mkdtemp(prefix="bench_fuse_"))
-    build_scene(tmp / "scene", args.scale)
-    shutil.copy(FIXTURE / "data/scan1/pair.txt", tmp / "pair.txt")
+    if args.synthetic:
+        shutil.copy(build_synthetic(tmp, args.synthetic, args.height, args.width), tmp / "pair.txt")
+        views, (h, w) = args.synthetic, (args.height, args.width)
+    else:
+        build_scene(tmp / "scene", args.scale)
+        shutil.copy(FIXTURE / "data/scan1/pair.txt", tmp / "pair.txt")
+        views, (h, w) = 4, (128 * args.scale, 160 * args.scale)
     res = {}
     for impl in ("reference", "dmvsnet") * args.repeats:
         cfg = {"impl": impl, "reference": args.reference, "threads": args.threads, "pair_dir": str(tmp),
@@ -65,8 +96,7 @@ def main() -> None:
         res[impl] = min(t, res.get(impl, float("inf")))
     from dmvsnet.io import read_ply
     n_ref, n_ours = len(read_ply(tmp / "reference.ply")), len(read_ply(tmp / "dmvsnet.ply"))
-    h, w = 128 * args.scale, 160 * args.scale
-    print(f"4 views at {w}x{h}, {args.threads} threads, best of {args.repeats}")
+    print(f"{views} views at {w}x{h}, {args.threads} threads, best of {args.repeats}")
     print(f"reference pcd  {res['reference']:7.2f} s  {n_ref} points")
     print(f"dmvsnet fuse   {res['dmvsnet']:7.2f} s  {n_ours} points  time x{res['dmvsnet'] / res['reference']:.3f}")
     shutil.rmtree(tmp)

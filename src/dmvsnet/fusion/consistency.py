@@ -47,17 +47,19 @@ def _affine_xy(m: torch.Tensor, t: torch.Tensor, x: torch.Tensor, y: torch.Tenso
     return out.mul_(scale).add_(t)
 
 
-def reproject(depth_ref: torch.Tensor, k_ref: torch.Tensor, e_ref: torch.Tensor, depth_src: torch.Tensor,
-              k_src: torch.Tensor, e_src: torch.Tensor, quantize: bool = False) -> Reprojection:
-    """Reference -> source -> reference round trip.
+def reproject(pix: torch.Tensor, depth_ref: torch.Tensor, k_ref: torch.Tensor, e_ref: torch.Tensor,
+              depth_src: torch.Tensor, k_src: torch.Tensor, e_src: torch.Tensor, quantize: bool = False
+              ) -> Reprojection:
+    """Reference -> source -> reference round trip of N reference pixels.
 
     Args:
-        depth_ref: ``(H, W)``; k_ref ``(3, 3)``, e_ref ``(4, 4)`` (world-to-camera);
+        pix: ``(3, N)`` homogeneous pixel coordinates (x, y, 1) in the reference view (see
+            :func:`pixel_grid`); depth_ref: ``(N,)`` their depths;
+        k_ref ``(3, 3)``, e_ref ``(4, 4)`` (world-to-camera);
         depth_src: ``(S, Hs, Ws)``; k_src ``(S, 3, 3)``; e_src ``(S, 4, 4)``.
         quantize: sample source depths at 1/32-pixel positions (OpenCV remap), see :mod:`.sampling`.
     """
-    dtype, dev = depth_ref.dtype, depth_ref.device
-    h, w = depth_ref.shape
+    dtype = depth_ref.dtype
     # Both legs as one 3x3 map and a translation per source view, composed in float64 so only the
     # per-pixel arithmetic runs in float32:  p_src ~ A p_ref d + a,   q_ref = B p_src d_src + b
     k_ref64, e_ref64, k_src64, e_src64 = k_ref.double(), e_ref.double(), k_src.double(), e_src.double()
@@ -68,7 +70,6 @@ def reproject(depth_ref: torch.Tensor, k_ref: torch.Tensor, e_ref: torch.Tensor,
     b = (k_ref64 @ src_to_ref[:, :3, :3] @ torch.inverse(k_src64)).to(dtype)
     b_t = (k_ref64 @ src_to_ref[:, :3, 3:4]).to(dtype)
 
-    pix = pixel_grid(h, w, dev, dtype)
     proj = _affine(a, a_t, pix, depth_ref.reshape(1, 1, -1))
     inv_z = torch.reciprocal(proj[:, 2])
     x_src, y_src = proj[:, 0].mul_(inv_z), proj[:, 1].mul_(inv_z)
@@ -80,12 +81,10 @@ def reproject(depth_ref: torch.Tensor, k_ref: torch.Tensor, e_ref: torch.Tensor,
     return Reprojection(z, back[:, 0].mul_(inv_z), back[:, 1].mul_(inv_z), x_src, y_src)
 
 
-def reprojection_errors(rep: Reprojection, depth_ref: torch.Tensor):
+def reprojection_errors(rep: Reprojection, pix: torch.Tensor, depth_ref: torch.Tensor):
     """``(dist2, depth_diff)`` ``(S, N)``: squared reprojection distance (px^2) and absolute depth
     difference. Tests are written as ``dist2 < t^2`` and ``diff < r * d_ref`` (no square roots or
     divisions per pixel; equivalent for d_ref > 0, and pixels with d_ref <= 0 are never kept)."""
-    h, w = depth_ref.shape
-    pix = pixel_grid(h, w, depth_ref.device, rep.x.dtype)
     dx = rep.x - pix[0]
     dy = rep.y - pix[1]
     dist2 = dx.mul_(dx).addcmul_(dy, dy)

@@ -16,7 +16,8 @@ import torch
 from tqdm import tqdm
 
 from dmvsnet.errors import DMVSNetError, PathLike
-from dmvsnet.fusion.consistency import (dynamic_levels, reprojection_errors, reproject, vanilla_consistency)
+from dmvsnet.fusion.consistency import (dynamic_levels, pixel_grid, reprojection_errors, reproject,
+                                         vanilla_consistency)
 from dmvsnet.fusion.options import FusionOptions
 from dmvsnet.fusion.views import FusionView, ViewStore
 from dmvsnet.io import PointCloud, ViewPair, read_pair, write_ply
@@ -47,23 +48,33 @@ def photo_mask(view: FusionView, conf) -> np.ndarray:
 
 def fuse_reference(ref: FusionView, srcs: List[FusionView], options: FusionOptions,
                    device: torch.device) -> ViewFusion:
-    """Consistency masks and averaged depth of one reference view."""
+    """Consistency masks and averaged depth of one reference view.
+
+    Only candidate pixels (confidence above the thresholds and positive depth) are reprojected: the
+    others can never be kept, so skipping them changes no output. ``geo`` and ``depth`` are therefore
+    only meaningful on the candidates (False / the reference depth elsewhere).
+    """
     dtype = torch.float32
     h, w = ref.depth.shape
-    depth = torch.from_numpy(np.ascontiguousarray(ref.depth)).to(device, dtype)
+    photo = photo_mask(ref, options.conf)
+    candidates = np.flatnonzero(photo.reshape(-1) & (ref.depth.reshape(-1) > 0))
+    idx = torch.from_numpy(candidates).to(device)
+    depth = torch.from_numpy(np.ascontiguousarray(ref.depth)).to(device, dtype).reshape(-1)[idx]
+    pix = pixel_grid(h, w, device, dtype)[:, idx]
     k_ref = torch.from_numpy(np.asarray(ref.intrinsic)).to(device)
     e_ref = torch.from_numpy(np.asarray(ref.extrinsic)).to(device)
     dynamic = options.method == "dynamic"
-    count = torch.zeros(h * w, device=device, dtype=torch.int32)
-    level_counts = torch.zeros(9, h * w, device=device, dtype=torch.int32) if dynamic else None
-    depth_sum = depth.reshape(-1).clone()
-    for b0 in range(0, len(srcs), max(1, options.src_batch)):
+    n = len(candidates)
+    count = torch.zeros(n, device=device, dtype=torch.int32)
+    level_counts = torch.zeros(9, n, device=device, dtype=torch.int32) if dynamic else None
+    depth_sum = depth.clone()
+    for b0 in range(0, len(srcs) if n else 0, max(1, options.src_batch)):
         batch = srcs[b0:b0 + options.src_batch]
         d_src = torch.stack([torch.from_numpy(np.ascontiguousarray(s.depth)) for s in batch]).to(device, dtype)
         k_src = torch.stack([torch.from_numpy(np.asarray(s.intrinsic)) for s in batch]).to(device)
         e_src = torch.stack([torch.from_numpy(np.asarray(s.extrinsic)) for s in batch]).to(device)
-        rep = reproject(depth, k_ref, e_ref, d_src, k_src, e_src, quantize=dynamic)
-        dist2, diff = reprojection_errors(rep, depth)
+        rep = reproject(pix, depth, k_ref, e_ref, d_src, k_src, e_src, quantize=dynamic)
+        dist2, diff = reprojection_errors(rep, pix, depth)
         if dynamic:
             levels = dynamic_levels(dist2, diff, depth, options.dist_base, options.rel_diff_base)
             level_counts += levels.sum(1, dtype=torch.int32)
@@ -75,17 +86,17 @@ def fuse_reference(ref: FusionView, srcs: List[FusionView], options: FusionOptio
     averaged = depth_sum / (count + 1).to(dtype)
     if dynamic:
         # consistent at level i in at least i source views, for some i in 2..number of sources
-        geo = torch.zeros(h * w, dtype=torch.bool, device=device)
+        geo_c = torch.zeros(n, dtype=torch.bool, device=device)
         for i in range(2, len(srcs) + 1):
-            geo |= level_counts[i - 2] >= i
+            geo_c |= level_counts[i - 2] >= i
     else:
-        geo = count >= options.min_views
-    valid = depth.reshape(-1) > 0
-    photo = torch.from_numpy(photo_mask(ref, options.conf).reshape(-1)).to(device)
-    final = photo & geo & valid
-    shape = (h, w)
-    return ViewFusion(photo.reshape(shape).cpu().numpy(), geo.reshape(shape).cpu().numpy(),
-                      final.reshape(shape).cpu().numpy(), averaged.reshape(shape).cpu().numpy())
+        geo_c = count >= options.min_views
+    geo = np.zeros(h * w, dtype=bool)
+    geo[candidates] = geo_c.cpu().numpy()
+    out_depth = ref.depth.astype(np.float32).reshape(-1).copy()
+    out_depth[candidates] = averaged.cpu().numpy()
+    geo = geo.reshape(h, w)
+    return ViewFusion(photo, geo, photo & geo, out_depth.reshape(h, w))
 
 
 def lift(view: FusionView, fused: ViewFusion):

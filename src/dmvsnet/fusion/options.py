@@ -29,7 +29,7 @@ class FusionOptions:
     dist_base: float = 1 / 4
     rel_diff_base: float = 1 / 1300
     max_src_views: Optional[int] = None
-    src_batch: int = 4
+    src_batch: int = 2
     device: str = "cpu"
     per_scene_conf: bool = False
 
