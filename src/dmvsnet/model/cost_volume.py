@@ -25,12 +25,16 @@ def group_correlation(ref: torch.Tensor, warped: torch.Tensor, groups: int = 2) 
 
 
 def group_correlation_(ref: torch.Tensor, warped: torch.Tensor, groups: int = 2) -> torch.Tensor:
-    """:func:`group_correlation` computed in the memory of ``warped`` (which it overwrites):
-    no temporary as large as the warped volume. Inference only (not differentiable)."""
+    """:func:`group_correlation` without the product temporary: a running multiply-add over the
+    channels of each group (one pass over ``warped``, which is left unchanged). Inference only."""
     b, c, d, h, w = warped.shape
-    prod = warped.view(b, c // groups, groups, d, h, w)
-    prod.mul_(ref.view(b, c // groups, groups, 1, h, w))
-    return prod.mean(1)
+    k = c // groups
+    wv = warped.view(b, k, groups, d, h * w)
+    rv = ref.reshape(b, k, groups, 1, h * w)
+    out = wv[:, 0] * rv[:, 0]
+    for i in range(1, k):
+        out.addcmul_(wv[:, i], rv[:, i])
+    return out.div_(k).view(b, groups, d, h, w)
 
 
 def correlation_volume(ref_feature: torch.Tensor, src_features: Sequence[torch.Tensor],
