@@ -3,8 +3,8 @@ import pytest
 import torch
 import torch.nn.functional as F
 
-from dmvsnet.losses import (checkerboard_maps, dmvsnet_loss, estimation_loss, half_pixel_average, interval_loss,
-                            pass_loss, regression_loss, subpixel_loss)
+from dmvsnet.losses import (checkerboard_maps, dmvsnet_loss, estimation_loss, half_pixel_average,
+                            interval_loss, pass_loss, regression_loss, subpixel_loss)
 from dmvsnet.model.network import StageOutput
 
 
@@ -36,8 +36,9 @@ def test_estimation_loss_sums_every_depth_channel():
     per_depth = [smooth_l1(o) for o in (0.5, -0.5, 2.0, 0.0)]
     assert estimation_loss(depths, gt, valid, 0.5).item() == pytest.approx(0.5 * sum(per_depth))
     # the release's form: 2 x masked mean over each branch's two depths
-    two_means = 2 * regression_loss(depths[:, :2], gt.unsqueeze(1).expand(1, 2, 2, 2), valid.unsqueeze(1).expand(1, 2, 2, 2), 0.5) \
-        + 2 * regression_loss(depths[:, 2:], gt.unsqueeze(1).expand(1, 2, 2, 2), valid.unsqueeze(1).expand(1, 2, 2, 2), 0.5)
+    gt2, valid2 = gt.unsqueeze(1).expand(1, 2, 2, 2), valid.unsqueeze(1).expand(1, 2, 2, 2)
+    two_means = 2 * regression_loss(depths[:, :2], gt2, valid2, 0.5) \
+        + 2 * regression_loss(depths[:, 2:], gt2, valid2, 0.5)
     assert estimation_loss(depths, gt, valid, 0.5).item() == pytest.approx(two_means.item())
 
 

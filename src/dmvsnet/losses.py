@@ -36,7 +36,8 @@ def regression_loss(est: torch.Tensor, gt: torch.Tensor, mask: torch.Tensor, wei
     return (F.smooth_l1_loss(est[mask], gt[mask], reduction="none") * weight).mean()
 
 
-def estimation_loss(depths: torch.Tensor, gt: torch.Tensor, valid: torch.Tensor, weight: float) -> torch.Tensor:
+def estimation_loss(depths: torch.Tensor, gt: torch.Tensor, valid: torch.Tensor,
+                    weight: float) -> torch.Tensor:
     """L_est (eq. 4) on every predicted depth: the sum over the K depth channels of their masked mean
     smooth-L1 (the release's ``2 * mean`` over each branch's two depths).
 
@@ -155,7 +156,8 @@ def dmvsnet_loss(stages, depths: Sequence[torch.Tensor], masks: Sequence[torch.T
     parts = []
     for stage, gt, mask, w in zip(stages, depths, masks, stage_weights):
         if gt.shape != stage.depth.shape:
-            raise ValueError(f"ground truth {tuple(gt.shape)} does not match the stage's {tuple(stage.depth.shape)}")
+            raise ValueError(f"ground truth {tuple(gt.shape)} does not match the stage's "
+                             f"{tuple(stage.depth.shape)}")
         valid = mask > 0.5
         for depth_pass in (stage.dual, stage.dual_refined):
             if depth_pass is not None:

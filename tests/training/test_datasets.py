@@ -92,7 +92,8 @@ def test_blendedmvs_samples_masks_and_skipped_views(tiny_blendedmvs):
 
 
 def test_augmentation_is_reproducible_per_epoch_and_index(tiny_blendedmvs):
-    ds = BlendedMVSDataset(tiny_blendedmvs, "all", nviews=3, num_depth=32, augmentation=Augmentation(), seed=3)
+    ds = BlendedMVSDataset(tiny_blendedmvs, "all", nviews=3, num_depth=32, augmentation=Augmentation(),
+                           seed=3)
     plain = BlendedMVSDataset(tiny_blendedmvs, "all", nviews=3, num_depth=32)
     a, b = ds[2]["images"], ds[2]["images"]
     assert np.array_equal(a, b) and not np.allclose(a, plain[2]["images"])

@@ -19,8 +19,8 @@ TINY = ModelOptions(ndepths=(8, 8, 8), num_depth=32)
 
 def _config(data, output, accumulate):
     return TrainConfig.synthetic(data=str(data), train_list="all", lights=(0,), model=TINY, views=3,
-                                 batch_size=1, accumulate=accumulate, epochs=1, max_steps=2, output=str(output),
-                                 checkpoint_every=0, summary_every=0, device="cpu")
+                                 batch_size=1, accumulate=accumulate, epochs=1, max_steps=2,
+                                 output=str(output), checkpoint_every=0, summary_every=0, device="cpu")
 
 
 def _gradient(model, sample):
@@ -64,7 +64,8 @@ def test_two_process_gloo_matches_single_process(small_dtu, tmp_path):
         ddp = torch.load(tmp_path / f"grad{rank}.pt")
         for name, p in model.named_parameters():
             expected = p.grad / 2
-            assert torch.allclose(ddp[name], expected, rtol=1e-4, atol=1e-6 * float(expected.abs().max())), name
+            atol = 1e-6 * float(expected.abs().max())
+            assert torch.allclose(ddp[name], expected, rtol=1e-4, atol=atol), name
 
     # a few steps of the training loop: same losses as one process accumulating 2 micro-batches of 1
     single = Trainer(_config(small_dtu, tmp_path / "single", 2)).run()

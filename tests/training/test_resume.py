@@ -24,8 +24,9 @@ STEPS = 4
 
 def config(data, output, **changes):
     base = TrainConfig.synthetic(data=str(data), train_list=["scan1"], lights=(0,), views=3, epochs=EPOCHS,
-                                 model=ModelOptions(ndepths=(8, 8, 8), num_depth=32), output=str(output),
-                                 checkpoint_every=1, summary_every=0, milestones=(1,), device="cpu")
+                                 batch_size=1, model=ModelOptions(ndepths=(8, 8, 8), num_depth=32),
+                                 output=str(output), checkpoint_every=1, summary_every=0, milestones=(1,),
+                                 device="cpu")
     return base.with_(**changes)
 
 
@@ -67,9 +68,10 @@ def test_killed_run_resumes_exactly(small_dtu, tmp_path, uninterrupted):
     scans = tmp_path / "scans.txt"
     scans.write_text("scan1\n")
     cmd = [sys.executable, "-m", "dmvsnet", "-q", "train", "--preset", "synthetic", "--data", str(small_dtu),
-           "--train-list", str(scans), "--lights", "0", "--views", "3", "--epochs", str(EPOCHS), "--ndepths", "8", "8",
-           "8", "--num-depth", "32", "--milestones", "1", "--checkpoint-every", "1", "--summary-every", "0",
-           "--device", "cpu", "--threads", "1", "--out", str(out)]
+           "--train-list", str(scans), "--lights", "0", "--views", "3", "--batch-size", "1",
+           "--epochs", str(EPOCHS),
+           "--ndepths", "8", "8", "8", "--num-depth", "32", "--milestones", "1", "--checkpoint-every", "1",
+           "--summary-every", "0", "--device", "cpu", "--threads", "1", "--out", str(out)]
     env = {**os.environ, "PYTHONPATH": str(SRC)}
     proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     killed_at = None

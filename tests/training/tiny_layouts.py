@@ -26,7 +26,8 @@ def _depth(u: np.ndarray, v: np.ndarray, centre: np.ndarray, f: float, cx: float
 
 
 def _texture(x: np.ndarray, y: np.ndarray, phase: float) -> np.ndarray:
-    r = 0.5 + 0.25 * np.sin(0.21 * x + phase) * np.cos(0.17 * y) + 0.2 * np.sin(0.05 * (x + 2 * y) + 2 * phase)
+    r = 0.5 + 0.25 * np.sin(0.21 * x + phase) * np.cos(0.17 * y) \
+        + 0.2 * np.sin(0.05 * (x + 2 * y) + 2 * phase)
     g = 0.5 + 0.3 * np.cos(0.13 * x - 0.11 * y + phase)
     b = 0.5 + 0.3 * np.sin(0.29 * y + 0.07 * x)
     return np.clip(np.stack([r, g, b], -1), 0, 1)
@@ -57,7 +58,8 @@ def _render(centre, f, cx, cy, h, w, plane, phase, light=0):
 
 
 def write_tiny_dtu(root: Path, scans: Sequence[str] = ("scan1", "scan2"), views: int = 4,
-                   lights: Sequence[int] = (0, 1), size: Tuple[int, int] = (64, 96), hole: bool = True) -> Path:
+                   lights: Sequence[int] = (0, 1), size: Tuple[int, int] = (64, 96),
+                   hole: bool = True) -> Path:
     """Write ``root`` with Cameras/, Rectified/, Depths_raw/; returns root.
 
     Depth is invalid (visibility 0) inside a disc of each reference map when ``hole``.
@@ -68,7 +70,8 @@ def write_tiny_dtu(root: Path, scans: Sequence[str] = ("scan1", "scan2"), views:
     centres = _camera_centres(views)
     for vid, c in enumerate(centres):
         k = np.array([[f, 0, cx], [0, f, cy], [0, 0, 1]]) / np.array([[4], [4], [1]])
-        write_cam(root / "Cameras" / "train" / f"{vid:08d}_cam.txt", CamFile(_extrinsic(c), k, 500.0, 200.0 / 32))
+        write_cam(root / "Cameras" / "train" / f"{vid:08d}_cam.txt",
+                  CamFile(_extrinsic(c), k, 500.0, 200.0 / 32))
     write_pair(root / "Cameras" / "pair.txt", _pairs(centres))
     rh, rw = 2 * (h + 2 * BORDER), 2 * (w + 2 * BORDER)
     rv, ru = np.mgrid[0:rh, 0:rw].astype(np.float64)
@@ -77,7 +80,8 @@ def write_tiny_dtu(root: Path, scans: Sequence[str] = ("scan1", "scan2"), views:
         for vid, c in enumerate(centres):
             for light in lights:
                 _, image = _render(c, f, cx, cy, h, w, plane, 0.7 * i, light)
-                write_image(root / "Rectified" / f"{scan}_train" / f"rect_{vid + 1:03d}_{light}_r5000.png", image)
+                name = f"rect_{vid + 1:03d}_{light}_r5000.png"
+                write_image(root / "Rectified" / f"{scan}_train" / name, image)
             raw = _depth(ru / 2 - BORDER, rv / 2 - BORDER, c, f, cx, cy, plane).astype(np.float32)
             visual = np.full((rh, rw), 200, np.uint8)
             if hole:

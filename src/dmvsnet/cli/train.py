@@ -27,7 +27,8 @@ def register(subparsers) -> None:
     from dmvsnet.training.config import PRESETS
 
     p = subparsers.add_parser("train", help="train the network (DTU, BlendedMVS, synthetic; DDP via torchrun)",
-                              description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+                              description=__doc__,
+                              formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--preset", choices=sorted(PRESETS), default="dtu",
                    help="the paper's DTU training, BlendedMVS fine-tuning, or small synthetic CPU runs")
     p.add_argument("--data", help="dataset root (DTU/synthetic dtu-train layout, or BlendedMVS low-res)")
@@ -41,7 +42,8 @@ def register(subparsers) -> None:
     p.add_argument("--lr", type=float)
     p.add_argument("--weight-decay", type=float)
     p.add_argument("--warmup", type=float, help="warm-up length in epochs")
-    p.add_argument("--milestones", type=float, nargs="+", help="epochs at which the LR is multiplied by --lr-decay")
+    p.add_argument("--milestones", type=float, nargs="+",
+                   help="epochs at which the LR is multiplied by --lr-decay")
     p.add_argument("--lr-decay", type=float)
     p.add_argument("--batch-size", type=int, help="samples per process per step")
     p.add_argument("--accumulate", type=int, help="micro-batches per optimizer step")
@@ -67,6 +69,15 @@ def register(subparsers) -> None:
     p.add_argument("--device", choices=("cpu", "cuda"), help="default: CUDA when available")
     p.add_argument("--threads", type=int, help="CPU threads per process (torch.set_num_threads)")
     p.set_defaults(func=run)
+
+    e = subparsers.add_parser("export-weights", help="write a training checkpoint's weights for inference",
+                              description="Keep the model weights (fp16 by default), options and variant "
+                                          "of a training checkpoint; drop the optimizer state.")
+    e.add_argument("checkpoint", help="training checkpoint (e.g. RUN/last.ckpt)")
+    e.add_argument("--out", required=True, help="weights file to write")
+    e.add_argument("--fp32", action="store_true", help="keep float32 weights")
+    e.add_argument("--training", help="JSON file describing how the weights were made (stored with them)")
+    e.set_defaults(func=run_export)
 
 
 def _changes(args: argparse.Namespace):
@@ -112,4 +123,23 @@ def run(args: argparse.Namespace) -> int:
           f"(global step {result.progress.global_step}); checkpoint {result.checkpoint}")
     for k, v in result.val_metrics.items():
         print(f"  val {k:<18} {v:.4f}")
+    return 0
+
+
+def run_export(args: argparse.Namespace) -> int:
+    import json
+
+    from dmvsnet.errors import FormatError
+    from dmvsnet.weights import export_weights
+
+    training = {}
+    if args.training:
+        try:
+            with open(args.training) as f:
+                training = json.load(f)
+        except (OSError, ValueError) as e:
+            raise FormatError(args.training, f"not a readable JSON file: {e}") from None
+    state = export_weights(args.checkpoint, args.out, half=not args.fp32, training=training)
+    print(f"wrote {args.out}: variant {state['variant']}, {len(state['model'])} tensors, "
+          f"{os.path.getsize(args.out) / 1e6:.1f} MB")
     return 0

@@ -20,7 +20,8 @@ def adjust_brightness(image: np.ndarray, factor: float) -> np.ndarray:
 
 
 def adjust_contrast(image: np.ndarray, factor: float) -> np.ndarray:
-    """Blend with the mean grey level (rounded, as an 8-bit image's mean is): ``clip(m + factor (image - m))``."""
+    """Blend with the mean grey level m (rounded, as an 8-bit image's mean is):
+    ``clip(m + factor (image - m))``."""
     mean = np.floor(float((image @ _LUMA).mean()) + 0.5)
     return np.clip(mean + factor * (image - mean), 0, 255)
 

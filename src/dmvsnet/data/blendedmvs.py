@@ -16,9 +16,10 @@ from typing import Dict, List, Optional, Tuple
 import numpy as np
 
 from dmvsnet.data.augment import Augmentation
-from dmvsnet.data.train_sample import ListSpec, TrainDataset, check_image_size, make_sample, read_scan_list, require_files
-from dmvsnet.errors import DMVSNetError, FormatError, PathLike
-from dmvsnet.io import image_size, read_cam, read_image, read_pair, read_pfm
+from dmvsnet.data.train_sample import (ListSpec, TrainDataset, common_image_size, make_sample, read_scan_list,
+                                       require_files)
+from dmvsnet.errors import DMVSNetError, PathLike
+from dmvsnet.io import read_cam, read_pair, read_pfm
 from dmvsnet.model.hypotheses import plane_sweep_depths
 
 logger = logging.getLogger(__name__)
@@ -51,7 +52,10 @@ class BlendedMVSDataset(TrainDataset):
         if not self.metas:
             raise DMVSNetError(f"{self.root}: no reference view of {len(self.scenes)} scenes has "
                                f"{nviews - 1} source views")
-        self.image_shape = self._check_sizes()
+        firsts = {}
+        for scene, ref, _ in self.metas:
+            firsts.setdefault(scene, self.image_path(scene, ref))
+        self.image_shape = common_image_size(firsts.values(), "scenes")
         logger.info("BlendedMVS set %s: %d scenes, %d samples", self.root, len(self.scenes), len(self.metas))
 
     def image_path(self, scene: str, vid: int) -> Path:
@@ -80,32 +84,13 @@ class BlendedMVSDataset(TrainDataset):
         require_files((self.cam_path(scene, v) for v in views), "camera file")
         return metas
 
-    def _check_sizes(self) -> Tuple[int, int]:
-        shape = None
-        for scene in sorted({m[0] for m in self.metas}):
-            first = next(self.image_path(s, ref) for s, ref, _ in self.metas if s == scene)
-            size = image_size(first)
-            check_image_size(*size, first)
-            if shape is not None and size != shape:
-                raise FormatError(first, f"image is {size[1]}x{size[0]}, other scenes' are {shape[1]}x{shape[0]}")
-            shape = size
-        return shape
-
-    def __len__(self) -> int:
-        return len(self.metas)
-
     def __getitem__(self, index: int) -> Dict:
         scene, ref, srcs = self.metas[index]
         rng = self.rng(index)
         images, ks, es = [], [], []
         depth_min = interval = None
         for i, vid in enumerate([ref] + srcs):
-            path = self.image_path(scene, vid)
-            image = read_image(path)
-            if image.shape[:2] != self.image_shape:
-                raise FormatError(path, f"image is {image.shape[1]}x{image.shape[0]}, expected "
-                                        f"{self.image_shape[1]}x{self.image_shape[0]}")
-            images.append(self.augment(image, rng))
+            images.append(self.load_image(self.image_path(scene, vid), rng))
             cam = read_cam(self.cam_path(scene, vid), require_depth_range=(i == 0))
             ks.append(cam.intrinsic)
             es.append(cam.extrinsic)

@@ -20,10 +20,10 @@ import cv2
 import numpy as np
 
 from dmvsnet.data.augment import Augmentation
-from dmvsnet.data.train_sample import (ListSpec, TrainDataset, check_image_size, make_sample, read_mask_image,
-                                       read_scan_list, require_files)
+from dmvsnet.data.train_sample import (ListSpec, TrainDataset, common_image_size, make_sample,
+                                       read_mask_image, read_scan_list, require_files)
 from dmvsnet.errors import DMVSNetError, FormatError, PathLike
-from dmvsnet.io import image_size, read_cam, read_image, read_pair, read_pfm
+from dmvsnet.io import read_cam, read_pair, read_pfm
 from dmvsnet.model.hypotheses import plane_sweep_depths
 
 logger = logging.getLogger(__name__)
@@ -38,7 +38,8 @@ def halve_and_crop(raw: np.ndarray, height: int, width: int, path: PathLike) -> 
     half = cv2.resize(raw, (w // 2, h // 2), interpolation=cv2.INTER_NEAREST)
     hh, ww = half.shape[:2]
     if hh < height or ww < width:
-        raise FormatError(path, f"map is {w}x{h}: its half ({ww}x{hh}) is smaller than the {width}x{height} images")
+        raise FormatError(path, f"map is {w}x{h}: its half ({ww}x{hh}) is smaller than the "
+                                f"{width}x{height} images")
     top, left = (hh - height) // 2, (ww - width) // 2
     return half[top:top + height, left:left + width]
 
@@ -73,7 +74,8 @@ class DTUTrainDataset(TrainDataset):
         self.pairs = self._read_pairs()
         self.cams = self._read_cams()
         self.metas: List[Tuple[str, int, int, List[int]]] = [
-            (scan, light, ref, srcs) for scan in self.scans for ref, srcs in self.pairs for light in self.lights]
+            (scan, light, ref, srcs)
+            for scan in self.scans for ref, srcs in self.pairs for light in self.lights]
         self.image_shape = self._check_files()
         logger.info("DTU training set %s: %d scans, %d samples", self.root, len(self.scans), len(self.metas))
 
@@ -101,8 +103,8 @@ class DTUTrainDataset(TrainDataset):
                 continue
             pairs.append((p.ref, p.srcs[: self.nviews - 1]))
         if skipped:
-            logger.warning("%s: %d reference views have fewer than %d source views; skipped", pair_path, skipped,
-                           self.nviews - 1)
+            logger.warning("%s: %d reference views have fewer than %d source views; skipped", pair_path,
+                           skipped, self.nviews - 1)
         if not pairs:
             raise FormatError(pair_path, f"no reference view has {self.nviews - 1} source views")
         return pairs
@@ -116,43 +118,30 @@ class DTUTrainDataset(TrainDataset):
             cam = read_cam(path, require_depth_range=any(ref == vid for ref, _ in self.pairs))
             k = cam.intrinsic.astype(np.float32).copy()
             k[:2, :] *= TRAIN_CAM_SCALE
-            cams[vid] = (k, cam.extrinsic.astype(np.float32), cam.depth_min, cam.depth_interval * self.interval_scale)
+            cams[vid] = (k, cam.extrinsic.astype(np.float32), cam.depth_min,
+                         cam.depth_interval * self.interval_scale)
         return cams
 
     def _check_files(self) -> Tuple[int, int]:
-        shape = None
         for scan in self.scans:
             if not (self.root / "Rectified" / f"{scan}_train").is_dir():
-                raise DMVSNetError(f"{self.root / 'Rectified' / (scan + '_train')}: scan {scan!r} of the list "
-                                   "has no image folder")
+                raise DMVSNetError(f"{self.root / 'Rectified' / (scan + '_train')}: scan {scan!r} of the "
+                                   "list has no image folder")
             for ref, srcs in self.pairs:
                 require_files([self.depth_path(scan, ref)], "depth map")
                 require_files([self.mask_path(scan, ref)], "visibility mask")
-                require_files((self.image_path(scan, v, light) for v in [ref] + srcs for light in self.lights),
-                              "image")
-            first = self.image_path(scan, self.pairs[0][0], self.lights[0])
-            size = image_size(first)
-            check_image_size(*size, first)
-            if shape is not None and size != shape:
-                raise FormatError(first, f"image is {size[1]}x{size[0]}, other scans' are {shape[1]}x{shape[0]}")
-            shape = size
-        return shape
+                require_files((self.image_path(scan, v, light)
+                               for v in [ref] + srcs for light in self.lights), "image")
+        ref = self.pairs[0][0]
+        return common_image_size(self.image_path(scan, ref, self.lights[0]) for scan in self.scans)
 
     # --- samples --------------------------------------------------------------------------------
-    def __len__(self) -> int:
-        return len(self.metas)
-
     def __getitem__(self, index: int) -> Dict:
         scan, light, ref, srcs = self.metas[index]
         rng = self.rng(index)
         images, ks, es = [], [], []
         for vid in [ref] + srcs:
-            path = self.image_path(scan, vid, light)
-            image = read_image(path)
-            if image.shape[:2] != self.image_shape:
-                raise FormatError(path, f"image is {image.shape[1]}x{image.shape[0]}, expected "
-                                        f"{self.image_shape[1]}x{self.image_shape[0]}")
-            images.append(self.augment(image, rng))
+            images.append(self.load_image(self.image_path(scan, vid, light), rng))
             k, e, _, _ = self.cams[vid]
             ks.append(k)
             es.append(e)

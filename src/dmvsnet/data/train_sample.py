@@ -16,7 +16,7 @@ from __future__ import annotations
 import logging
 import os
 from pathlib import Path
-from typing import Dict, Iterable, List, Optional, Sequence, Union
+from typing import Dict, Iterable, List, Optional, Sequence, Tuple, Union
 
 import cv2
 import numpy as np
@@ -25,6 +25,7 @@ from torch.utils.data import Dataset
 
 from dmvsnet.data.augment import Augmentation
 from dmvsnet.errors import DMVSNetError, FormatError, PathLike
+from dmvsnet.io import image_size, read_image
 
 logger = logging.getLogger(__name__)
 
@@ -110,8 +111,9 @@ def read_mask_image(path: PathLike, threshold: float = 10) -> np.ndarray:
     return mask.astype(np.float32)
 
 
-def make_sample(images: Sequence[np.ndarray], intrinsics: Sequence[np.ndarray], extrinsics: Sequence[np.ndarray],
-                planes: np.ndarray, depth: np.ndarray, mask: np.ndarray, sample_id: str) -> Dict:
+def make_sample(images: Sequence[np.ndarray], intrinsics: Sequence[np.ndarray],
+                extrinsics: Sequence[np.ndarray], planes: np.ndarray, depth: np.ndarray, mask: np.ndarray,
+                sample_id: str) -> Dict:
     """Assemble a training sample (see the module doc) from per-view ``(H, W, 3)`` images and 3x3 / 4x4
     cameras, and the reference view's full-resolution ``(H, W)`` depth and mask."""
     imgs = np.stack([np.ascontiguousarray(im.transpose(2, 0, 1)) for im in images]).astype(np.float32)
@@ -124,9 +126,20 @@ def make_sample(images: Sequence[np.ndarray], intrinsics: Sequence[np.ndarray], 
             "mask": [m.astype(np.float32) for m in stage_maps(mask)], "id": sample_id}
 
 
-def check_image_size(height: int, width: int, path: PathLike) -> None:
-    if height % 32 or width % 32:
-        raise FormatError(path, f"image is {width}x{height}; training needs both sides multiples of 32")
+def common_image_size(paths: Iterable[Path], what: str = "scans") -> Tuple[int, int]:
+    """``(H, W)`` shared by the images ``paths`` (one per scan); both sides must be multiples of 32."""
+    shape = None
+    for path in paths:
+        size = image_size(path)
+        if size[0] % 32 or size[1] % 32:
+            raise FormatError(path, f"image is {size[1]}x{size[0]}; training needs both sides multiples "
+                                    "of 32")
+        if shape is not None and size != shape:
+            raise FormatError(path, f"image is {size[1]}x{size[0]}, other {what}' are {shape[1]}x{shape[0]}")
+        shape = size
+    if shape is None:
+        raise DMVSNetError(f"no {what} to read")
+    return shape
 
 
 class TrainDataset(Dataset):
@@ -137,6 +150,11 @@ class TrainDataset(Dataset):
         self.augmentation = augmentation
         self.seed = int(seed)
         self.epoch = 0
+        self.metas: list = []
+        self.image_shape: Tuple[int, int] = (0, 0)
+
+    def __len__(self) -> int:
+        return len(self.metas)
 
     def set_epoch(self, epoch: int) -> None:
         self.epoch = int(epoch)
@@ -144,9 +162,14 @@ class TrainDataset(Dataset):
     def rng(self, index: int) -> np.random.Generator:
         return np.random.default_rng([self.seed, self.epoch, int(index)])
 
-    def augment(self, image: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    def load_image(self, path: Path, rng: np.random.Generator) -> np.ndarray:
+        """A view's image, checked against the dataset's size, augmented if enabled."""
+        image = read_image(path)
+        if image.shape[:2] != self.image_shape:
+            raise FormatError(path, f"image is {image.shape[1]}x{image.shape[0]}, expected "
+                                    f"{self.image_shape[1]}x{self.image_shape[0]}")
         return image if self.augmentation is None else self.augmentation(image, rng)
 
 
 __all__ = ["LISTS_DIR", "NUM_STAGES", "packaged_lists", "read_scan_list", "require_files", "stage_maps",
-           "read_mask_image", "make_sample", "check_image_size", "TrainDataset"]
+           "read_mask_image", "make_sample", "common_image_size", "TrainDataset"]

@@ -6,7 +6,7 @@ from dmvsnet.model.dual_depth import (checkerboard_mask, checkerboard_select, de
 from dmvsnet.model.network import DMVSNet, DMVSNetOutput, StageOutput, count_parameters
 from dmvsnet.model.options import PRESETS, VARIANTS, ModelOptions
 
-__all__ = ["DMVSNet", "DMVSNetOutput", "StageOutput", "ModelOptions", "PRESETS", "VARIANTS", "count_parameters",
-           "load_weights", "save_checkpoint", "load_model", "infer_options", "default_weights_path",
-           "load_default_weights", "checkerboard_mask", "checkerboard_select", "depth_regression",
-           "dual_checkerboard_select", "interval_confidence", "min_select"]
+__all__ = ["DMVSNet", "DMVSNetOutput", "StageOutput", "ModelOptions", "PRESETS", "VARIANTS",
+           "count_parameters", "load_weights", "save_checkpoint", "load_model", "infer_options",
+           "default_weights_path", "load_default_weights", "checkerboard_mask", "checkerboard_select",
+           "depth_regression", "dual_checkerboard_select", "interval_confidence", "min_select"]

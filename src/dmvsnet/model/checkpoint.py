@@ -137,7 +137,8 @@ def infer_options(state_dict: Mapping[str, torch.Tensor], base: Optional[ModelOp
         spec, found = VARIANT_SPECS.get(variant), VARIANT_SPECS[name]
         if spec is None or (spec.dual_depth, spec.dual_branch, spec.cascade) != (
                 found.dual_depth, found.dual_branch, found.cascade):
-            raise FormatError(path, f"checkpoint says variant {variant!r} but its weights are a {name!r} network")
+            raise FormatError(path, f"checkpoint says variant {variant!r} but its weights are a {name!r} "
+                                    "network")
         name = variant
     base = base or ModelOptions.dtu()
     return base.with_(variant=name, base_channels=info["base_channels"], groups=info["groups"])
@@ -175,7 +176,8 @@ def load_model(path: PathLike, options: Optional[ModelOptions] = None):
 
 
 def default_weights_path() -> Path:
-    """The weights shipped with the package (the full model trained on synthetic scenes only)."""
+    """The weights shipped with the package (the full model trained on synthetic scenes only; see
+    :mod:`dmvsnet.weights`)."""
     return Path(__file__).resolve().parents[1] / "weights" / "dmvsnet_synthetic.pt"
 
 
@@ -183,7 +185,8 @@ def load_default_weights(options: Optional[ModelOptions] = None):
     """:func:`load_model` on :func:`default_weights_path`; ``(model, checkpoint)``."""
     path = default_weights_path()
     if not path.exists():
-        raise FormatError(path, "the packaged default weights are missing; reinstall dmvsnet or pass a checkpoint")
+        raise FormatError(path, "the packaged default weights are missing; reinstall dmvsnet or pass a "
+                                "checkpoint")
     return load_model(path, options)
 
 

@@ -104,8 +104,9 @@ def centred_initial_hypotheses(planes: torch.Tensor, num_depth: int, height: int
     return base[:, :, None, None].expand(b, num_depth, height, width).float(), interval.float()
 
 
-def centred_cascade_hypotheses(prev_depth: torch.Tensor, num_depth: int, interval: torch.Tensor, inverse: bool,
-                               out_shape: Tuple[int, int]) -> Tuple[torch.Tensor, torch.Tensor]:
+def centred_cascade_hypotheses(prev_depth: torch.Tensor, num_depth: int, interval: torch.Tensor,
+                               inverse: bool, out_shape: Tuple[int, int]
+                               ) -> Tuple[torch.Tensor, torch.Tensor]:
     """Cascade hypotheses of the single-depth baseline: the previous depth upsampled bilinearly, then
     ``num_depth`` samples over ``[d - N/2 s, d + N/2 s]`` (s = ``interval``), as CasMVSNet samples.
 
@@ -114,7 +115,8 @@ def centred_cascade_hypotheses(prev_depth: torch.Tensor, num_depth: int, interva
     Returns:
         ``(B, num_depth, H, W)`` and the stage interval ``N s / (N - 1)``.
     """
-    d = F.interpolate(prev_depth.unsqueeze(1), size=tuple(out_shape), mode="bilinear", align_corners=False)[:, 0]
+    d = F.interpolate(prev_depth.unsqueeze(1), size=tuple(out_shape), mode="bilinear",
+                      align_corners=False)[:, 0]
     lo, hi = d - num_depth / 2 * interval, d + num_depth / 2 * interval
     if inverse:
         hyp = 1 / _linspace(1 / lo, 1 / hi, num_depth)

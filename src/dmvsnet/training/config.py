@@ -67,12 +67,14 @@ class TrainConfig:
             raise DMVSNetError(f"unknown dataset {self.dataset!r}; choose from {DATASETS}")
         for name in ("views", "val_views", "batch_size", "accumulate", "epochs", "val_every"):
             if getattr(self, name) < (2 if "views" in name else 1):
-                raise DMVSNetError(f"{name} must be at least {2 if 'views' in name else 1}, got {getattr(self, name)}")
+                raise DMVSNetError(f"{name} must be at least {2 if 'views' in name else 1}, "
+                                   f"got {getattr(self, name)}")
         if self.lr <= 0 or self.lr_decay <= 0 or self.warmup < 0:
             raise DMVSNetError(f"lr ({self.lr}) and lr_decay ({self.lr_decay}) must be positive, warmup "
                                f"({self.warmup}) not negative")
         if len(self.stage_weights) != len(self.model.ndepths):
-            raise DMVSNetError(f"{len(self.stage_weights)} stage weights for {len(self.model.ndepths)} stages")
+            raise DMVSNetError(f"{len(self.stage_weights)} stage weights for {len(self.model.ndepths)} "
+                               "stages")
         if self.workers < 0 or self.checkpoint_every < 0 or self.summary_every < 0:
             raise DMVSNetError("workers, checkpoint_every and summary_every must not be negative")
 
@@ -87,15 +89,17 @@ class TrainConfig:
     def blendedmvs(cls, **changes) -> "TrainConfig":
         """The paper's BlendedMVS fine-tuning (start from DTU weights with ``init``): 7 views at 576x768,
         128 uniform planes, batch 1, Adam 1e-4 for 10 epochs, x0.5 at epochs 6 and 8, augmentation."""
-        base = cls(dataset="blendedmvs", val_list="val", model=ModelOptions.blendedmvs(), views=7, val_views=7,
-                   batch_size=1, epochs=10, lr=1e-4, milestones=(6, 8), augment=True)
+        base = cls(dataset="blendedmvs", val_list="val", model=ModelOptions.blendedmvs(), views=7,
+                   val_views=7, batch_size=1, epochs=10, lr=1e-4, milestones=(6, 8), augment=True)
         return replace(base, **changes)
 
     @classmethod
     def synthetic(cls, **changes) -> "TrainConfig":
-        """Small CPU runs on synthetic dtu-train scenes: the DTU recipe with batch 1, no workers,
-        frequent checkpoints, the schedule scaled to 16 epochs."""
-        base = cls(val_list=None, batch_size=1, workers=0, checkpoint_every=50, summary_every=10)
+        """CPU runs on synthetic dtu-train scenes: the DTU recipe (network, views, batch 2, optimiser,
+        schedule shape) with no loader workers, checkpoints every 50 steps and no validation unless a
+        list is given. (Batch 2 matters on CPU beyond statistics: PyTorch sends batch-1 3-D convolutions
+        of these small volumes to a reference kernel several times slower per sample than oneDNN's.)"""
+        base = cls(val_list=None, workers=0, checkpoint_every=50, summary_every=10)
         return replace(base, **changes)
 
     def with_(self, **changes) -> "TrainConfig":
@@ -130,7 +134,8 @@ RUNTIME_FIELDS = frozenset({"data", "output", "workers", "checkpoint_every", "su
                             "epochs", "max_steps", "device"})
 
 
-def apply_overrides(config: TrainConfig, changes: Dict[str, Any], model_changes: Dict[str, Any]) -> TrainConfig:
+def apply_overrides(config: TrainConfig, changes: Dict[str, Any],
+                    model_changes: Dict[str, Any]) -> TrainConfig:
     """``config`` with training fields ``changes`` and network fields ``model_changes`` replaced."""
     try:
         model = config.model.with_(**model_changes) if model_changes else config.model
@@ -139,7 +144,8 @@ def apply_overrides(config: TrainConfig, changes: Dict[str, Any], model_changes:
     return replace(config, model=model, **changes)
 
 
-def resumed_config(stored: TrainConfig, changes: Dict[str, Any], model_changes: Dict[str, Any]) -> TrainConfig:
+def resumed_config(stored: TrainConfig, changes: Dict[str, Any],
+                   model_changes: Dict[str, Any]) -> TrainConfig:
     """The settings of a resumed run: the stored ones, with only :data:`RUNTIME_FIELDS` changeable.
 
     Raises:

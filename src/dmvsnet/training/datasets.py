@@ -28,7 +28,8 @@ def build_dataset(config: TrainConfig, split: str) -> TrainDataset:
     if config.dataset == "dtu":
         return DTUTrainDataset(config.data, scans, views, m.num_depth, m.interval_scale,
                                config.lights or LIGHTS, augmentation, config.seed)
-    return BlendedMVSDataset(config.data, scans, views, m.num_depth, m.interval_scale, augmentation, config.seed)
+    return BlendedMVSDataset(config.data, scans, views, m.num_depth, m.interval_scale, augmentation,
+                             config.seed)
 
 
 def make_loader(dataset: Dataset, sampler: ShardedSampler, batch_size: int, workers: int,

@@ -58,7 +58,8 @@ def init_distributed(device: Optional[str] = None) -> DistEnv:
     rank, local_rank = _env_int("RANK", 0), _env_int("LOCAL_RANK", 0)
     if use_cuda:
         if local_rank >= torch.cuda.device_count():
-            raise DMVSNetError(f"local rank {local_rank} but only {torch.cuda.device_count()} GPUs are visible")
+            raise DMVSNetError(f"local rank {local_rank} but only {torch.cuda.device_count()} GPUs are "
+                               "visible")
         torch.cuda.set_device(local_rank)
         dev = torch.device("cuda", local_rank)
     else:

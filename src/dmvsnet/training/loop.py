@@ -63,15 +63,16 @@ class Trainer:
                                       shuffle=True, seed=c.seed)
         self.steps_per_epoch = self.sampler.steps_per_epoch
         if self.steps_per_epoch < 1:
-            raise DMVSNetError(f"the training set has {len(self.train_set)} samples, fewer than one step needs "
-                               f"({c.batch_size} x {c.accumulate} x {world} processes)")
+            raise DMVSNetError(f"the training set has {len(self.train_set)} samples, fewer than one step "
+                               f"needs ({c.batch_size} x {c.accumulate} x {world} processes)")
         model = DMVSNet(c.model)
         if c.init and resume is None:
             load_weights(model, c.init)
             logger.info("initial weights from %s", c.init)
         self.model, self.bare = wrap_model(model, self.env, c.sync_bn)
         self.optimizer = torch.optim.Adam(self.bare.parameters(), lr=c.lr, weight_decay=c.weight_decay)
-        self.scheduler = make_scheduler(self.optimizer, self.steps_per_epoch, c.warmup, c.milestones, c.lr_decay)
+        self.scheduler = make_scheduler(self.optimizer, self.steps_per_epoch, c.warmup, c.milestones,
+                                        c.lr_decay)
         cuda_amp = c.amp and self.env.device.type == "cuda"
         self.scaler = torch.amp.GradScaler("cuda", enabled=cuda_amp) if cuda_amp else None
         self.progress = Progress()
@@ -92,9 +93,9 @@ class Trainer:
         schedule = self.scheduler.lr_lambdas[0]
         if schedule.steps_per_epoch != self.steps_per_epoch:
             if progress.step:
-                raise DMVSNetError(f"{path}: saved mid-epoch with {schedule.steps_per_epoch} steps per epoch, "
-                                   f"this run has {self.steps_per_epoch} (other process count, batch size or "
-                                   "data); resume it as it was run, or from an epoch checkpoint")
+                raise DMVSNetError(f"{path}: saved mid-epoch with {schedule.steps_per_epoch} steps per "
+                                   f"epoch, this run has {self.steps_per_epoch} (other process count, batch "
+                                   "size or data); resume it as it was run, or from an epoch checkpoint")
             logger.warning("steps per epoch changed from %d to %d: the schedule continues from epoch %d",
                            schedule.steps_per_epoch, self.steps_per_epoch, progress.epoch)
             schedule.steps_per_epoch = self.steps_per_epoch
@@ -145,7 +146,6 @@ class Trainer:
                            f"{self.progress.global_step + 1}): {where}")
 
     def _train_step(self, micro_batches, epoch: int, step: int) -> Dict[str, float]:
-        c = self.config
         self.optimizer.zero_grad(set_to_none=True)
         sums, scalars = MetricSum(), MetricSum()
         for i, batch in enumerate(micro_batches):
@@ -160,6 +160,8 @@ class Trainer:
             n = batch["images"].shape[0]
             scalars.add({**{k: v * n for k, v in loss.scalars().items()}, "images": n})
             sums.add(depth_metric_sums(out.depth.detach(), batch["depth"][-1], batch["mask"][-1] > 0.5))
+            self._last_view = (batch["images"][0, 0], out.depth[0].detach(), batch["depth"][-1][0],
+                               batch["mask"][-1][0] > 0.5)
         if self.scaler is not None:
             self.scaler.unscale_(self.optimizer)
         grads = [p.grad.detach().norm() for p in self.bare.parameters() if p.grad is not None]
@@ -201,8 +203,8 @@ class Trainer:
         self.train_set.set_epoch(epoch)
         loader = make_loader(self.train_set, self.sampler, c.batch_size, c.workers,
                              pin_memory=self.env.device.type == "cuda")
-        bar = tqdm(total=self.steps_per_epoch, initial=self.progress.step, desc=f"epoch {epoch + 1}/{c.epochs}",
-                   disable=not self.env.is_main, dynamic_ncols=True)
+        bar = tqdm(total=self.steps_per_epoch, initial=self.progress.step,
+                   desc=f"epoch {epoch + 1}/{c.epochs}", disable=not self.env.is_main, dynamic_ncols=True)
         running = MetricSum()
         step = self.progress.step
         with bar:
@@ -219,6 +221,7 @@ class Trainer:
                 bar.update(1)
                 if c.summary_every and (g % c.summary_every == 0 or g == 1):
                     self.summary.scalars("train", {**values, "lr": lr}, g)
+                    self.summary.depth_images("train", *self._last_view, g)
                 if step == self.steps_per_epoch:
                     break  # the epoch-end checkpoint follows
                 if self._stop_requested():
@@ -250,17 +253,20 @@ class Trainer:
             out, loss = self._forward_loss(batch)
             n = batch["images"].shape[0]
             gt, valid = batch["depth"][-1], batch["mask"][-1] > 0.5
-            sums.add({**{k: v * n for k, v in loss.scalars().items()}, **depth_metric_sums(out.depth, gt, valid)})
+            sums.add({**{k: v * n for k, v in loss.scalars().items()},
+                      **depth_metric_sums(out.depth, gt, valid)})
             if i == 0:
                 self.summary.depth_images("val", batch["images"][0, 0], out.depth[0], gt[0], valid[0], epoch)
         keys = sorted(sums.sums) or ["images"]
-        total = all_reduce_sum(torch.tensor([sums.sums.get(k, 0.0) for k in keys], dtype=torch.float64), self.env)
+        total = all_reduce_sum(torch.tensor([sums.sums.get(k, 0.0) for k in keys], dtype=torch.float64),
+                               self.env)
         reduced = MetricSum()
         reduced.add(dict(zip(keys, total.cpu().tolist())))
         metrics = reduced.means()
         self.summary.scalars("val", metrics, epoch)
         if self.env.is_main and metrics:
-            logger.info("epoch %d validation: %s", epoch + 1, ", ".join(f"{k} {v:.4f}" for k, v in metrics.items()))
+            logger.info("epoch %d validation: %s", epoch + 1,
+                        ", ".join(f"{k} {v:.4f}" for k, v in metrics.items()))
         return metrics
 
     def run(self) -> TrainResult:

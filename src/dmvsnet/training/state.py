@@ -60,8 +60,10 @@ def save_training_state(path: Path, model: torch.nn.Module, optimizer, scheduler
                         metrics: Optional[Dict[str, float]] = None) -> None:
     """Write a training checkpoint atomically (``epoch``: the last completed epoch, -1 if none)."""
     completed = progress.epoch - 1  # mid-epoch, the epoch in progress is not complete either
-    extra = {"variant": config.model.variant, "options": config.to_dict()["model"], "config": config.to_dict(),
-             "progress": {"epoch": progress.epoch, "step": progress.step, "global_step": progress.global_step},
+    extra = {"variant": config.model.variant, "options": config.to_dict()["model"],
+             "config": config.to_dict(),
+             "progress": {"epoch": progress.epoch, "step": progress.step,
+                          "global_step": progress.global_step},
              "world_size": int(world_size), "rng": rng_state(), "metrics": dict(metrics or {})}
     if scaler is not None:
         extra["grad_scaler"] = scaler.state_dict()
@@ -97,10 +99,11 @@ def check_resumable(ckpt: Dict[str, Any], config: TrainConfig, path: PathLike) -
                                 "use it as initial weights (--init) instead")
     want = config.model.variant
     stored = ckpt.get("variant")
-    found = stored if isinstance(stored, str) else infer_options(extract_state_dict(ckpt, path), path=path).variant
+    found = stored if isinstance(stored, str) else \
+        infer_options(extract_state_dict(ckpt, path), path=path).variant
     if found != want:
-        raise DMVSNetError(f"{path}: checkpoint is of variant {found!r}, this run trains {want!r}; resume with "
-                           f"--variant {found} or start a new run")
+        raise DMVSNetError(f"{path}: checkpoint is of variant {found!r}, this run trains {want!r}; resume "
+                           f"with --variant {found} or start a new run")
 
 
 def load_resume(path: PathLike, config: TrainConfig) -> Dict[str, Any]:

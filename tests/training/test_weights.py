@@ -1,0 +1,48 @@
+"""Exported inference weights: fp16, options and variant kept, loadable without being told the variant."""
+import torch
+
+from dmvsnet.cli.main import main
+from dmvsnet.model import DMVSNet, load_model
+from dmvsnet.model.checkpoint import read_checkpoint
+from dmvsnet.training.config import TrainConfig
+from dmvsnet.training.state import Progress, save_training_state
+from dmvsnet.weights import export_weights
+from test_variants import TINY, tiny_inputs
+
+
+def _training_checkpoint(path, variant):
+    torch.manual_seed(1)
+    model = DMVSNet(TINY.with_(variant=variant))
+    opt = torch.optim.Adam(model.parameters())
+    sched = torch.optim.lr_scheduler.LambdaLR(opt, lambda s: 1.0)
+    save_training_state(path, model, opt, sched, TrainConfig.synthetic(model=model.options), Progress(3, 0, 30), 1)
+    return model
+
+
+def test_export_keeps_what_inference_needs(tmp_path):
+    model = _training_checkpoint(tmp_path / "last.ckpt", "single-branch")
+    state = export_weights(tmp_path / "last.ckpt", tmp_path / "w.pt", training={"command": "dmvsnet train ..."})
+    stored = read_checkpoint(tmp_path / "w.pt")
+    assert "optimizer" not in stored and stored["variant"] == "single-branch" and stored["epoch"] == 2
+    assert stored["training"] == {"command": "dmvsnet train ..."} and state["variant"] == "single-branch"
+    assert all(v.dtype == torch.float16 for k, v in stored["model"].items() if "num_batches" not in k)
+    loaded, _ = load_model(tmp_path / "w.pt")
+    assert loaded.variant == "single-branch" and loaded.options.ndepths == TINY.ndepths
+    model.eval()
+    loaded.eval()
+    with torch.no_grad():
+        a, b = model(*tiny_inputs()).depth, loaded(*tiny_inputs()).depth
+    assert (a - b).abs().max() < 0.5 and (a - b).abs().mean() < 0.05  # fp16 weights, mm-scale depths
+
+
+def test_export_cli(tmp_path, capsys):
+    _training_checkpoint(tmp_path / "last.ckpt", "full")
+    (tmp_path / "how.json").write_text('{"data": "synthetic"}')
+    assert main(["export-weights", str(tmp_path / "last.ckpt"), "--out", str(tmp_path / "w.pt"),
+                 "--training", str(tmp_path / "how.json")]) == 0
+    assert "variant full" in capsys.readouterr().out
+    assert read_checkpoint(tmp_path / "w.pt")["training"] == {"data": "synthetic"}
+    (tmp_path / "bad.json").write_text("{not json")
+    assert main(["export-weights", str(tmp_path / "last.ckpt"), "--out", str(tmp_path / "x.pt"),
+                 "--training", str(tmp_path / "bad.json")]) == 2
+    assert not (tmp_path / "x.pt").exists()
