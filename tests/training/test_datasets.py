@@ -110,3 +110,21 @@ def test_motion_blur_kernel_shapes():
     assert all(np.isclose(k.sum(), 1) for k in kernels)
     lines = [k for k in kernels if k.shape == (3, 3)]
     assert all(np.count_nonzero(k) == 3 for k in lines)
+
+
+def test_synthetic_layouts_load_with_exact_ground_truth(tmp_path):
+    from dmvsnet.data.synthetic import SynthOptions, generate_scene, write_dataset
+
+    options = SynthOptions.tiny(eval_assets=False, num_lights=2)
+    write_dataset(tmp_path / "dtu", options, "dtu-train", num_scenes=1, seed=3)
+    ds = DTUTrainDataset(tmp_path / "dtu", "all", nviews=3, num_depth=192, lights=(0, 1))
+    scene = generate_scene(options, 3, 1)
+    s = ds[3]  # view 1, light 1
+    assert s["id"] == "scan1/light1/view0001"
+    assert np.array_equal(s["depth"][2], scene.depths[1])
+    assert np.array_equal(s["mask"][2] > 0, scene.depths[1] > 0)
+    assert np.abs(s["images"][0].transpose(1, 2, 0) - scene.images[1, 1]).max() <= 1 / 255 + 1e-6
+    write_dataset(tmp_path / "bmvs", SynthOptions.blendedmvs(height=128, width=160, num_views=8),
+                  "blendedmvs", num_scenes=1, seed=3)
+    b = BlendedMVSDataset(tmp_path / "bmvs", "all", nviews=3, num_depth=128)
+    assert len(b) == 8 and b[0]["images"].shape == (3, 3, 128, 160) and 0 < b[0]["mask"][2].mean() < 1

@@ -15,13 +15,15 @@ def _training_checkpoint(path, variant):
     model = DMVSNet(TINY.with_(variant=variant))
     opt = torch.optim.Adam(model.parameters())
     sched = torch.optim.lr_scheduler.LambdaLR(opt, lambda s: 1.0)
-    save_training_state(path, model, opt, sched, TrainConfig.synthetic(model=model.options), Progress(3, 0, 30), 1)
+    config = TrainConfig.synthetic(model=model.options)
+    save_training_state(path, model, opt, sched, config, Progress(3, 0, 30), 1)
     return model
 
 
 def test_export_keeps_what_inference_needs(tmp_path):
     model = _training_checkpoint(tmp_path / "last.ckpt", "single-branch")
-    state = export_weights(tmp_path / "last.ckpt", tmp_path / "w.pt", training={"command": "dmvsnet train ..."})
+    state = export_weights(tmp_path / "last.ckpt", tmp_path / "w.pt",
+                           training={"command": "dmvsnet train ..."})
     stored = read_checkpoint(tmp_path / "w.pt")
     assert "optimizer" not in stored and stored["variant"] == "single-branch" and stored["epoch"] == 2
     assert stored["training"] == {"command": "dmvsnet train ..."} and state["variant"] == "single-branch"
