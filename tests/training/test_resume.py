@@ -140,3 +140,8 @@ def test_resume_from_another_variant_is_refused(small_dtu, tmp_path):
 def test_too_few_samples_for_a_step(small_dtu, tmp_path):
     with pytest.raises(DMVSNetError, match="fewer than one step"):
         Trainer(config(small_dtu, tmp_path, batch_size=3, accumulate=3))
+
+
+def test_amp_on_cpu_trains_in_bfloat16(small_dtu, tmp_path):
+    result = Trainer(config(small_dtu, tmp_path, amp=True, max_steps=2)).run()
+    assert len(result.losses) == 2 and all(np.isfinite(result.losses))

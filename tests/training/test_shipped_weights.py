@@ -1,0 +1,44 @@
+"""The weights in the package: small, documented, and far better than an untrained network on a
+synthetic scene no training set contained."""
+import numpy as np
+import torch
+
+from dmvsnet.data.mvs_folder import MVSFolderScene
+from dmvsnet.data.synthetic import SynthOptions, write_dtu_test_scene
+from dmvsnet.io import read_pfm
+from dmvsnet.model import DMVSNet, ModelOptions, default_weights_path, load_default_weights
+from dmvsnet.model.checkpoint import read_checkpoint
+
+
+def test_shipped_weights_are_small_and_say_how_they_were_made():
+    path = default_weights_path()
+    assert path.is_file() and path.stat().st_size < 10e6
+    ckpt = read_checkpoint(path)
+    assert ckpt["variant"] == "full" and "dmvsnet train" in ckpt["training"]["command"]
+    assert "synthetic" in ckpt["training"]["data"]
+    model, _ = load_default_weights()
+    assert model.variant == "full" and model.options == ModelOptions.synthetic()
+
+
+def _mean_error(model, scene, views):
+    errors = []
+    for pair in scene.pairs[:views]:
+        s = scene.load(pair)
+        t = [torch.from_numpy(np.asarray(a))[None].float() for a in (s.images, s.intrinsics, s.extrinsics,
+                                                                     s.planes)]
+        with torch.no_grad():
+            depth = model(*t).depth[0].numpy()
+        gt = read_pfm(scene.dir / "depth_gt" / f"{pair.ref:08d}.pfm")
+        errors.append(np.abs(depth - gt)[gt > 0])
+    return float(np.concatenate(errors).mean())
+
+
+def test_shipped_weights_beat_an_untrained_network_on_a_new_scene(tmp_path):
+    scan = write_dtu_test_scene(tmp_path, SynthOptions.tiny(eval_assets=False), seed=424242)
+    scene = MVSFolderScene(scan, num_views=5, max_h=128, max_w=160)
+    trained, _ = load_default_weights()
+    torch.manual_seed(0)
+    untrained = DMVSNet(ModelOptions.synthetic())
+    a = _mean_error(trained.eval(), scene, 3)
+    b = _mean_error(untrained.eval(), scene, 3)
+    assert a < 0.3 * b, (a, b)
