@@ -7,7 +7,6 @@
   refinement volumes) to a slow reference kernel; the first layer, shared by both branches, reads
   its 2 input channels repeated to 2 x 8 (zero weights on the copies) so it is grouped too.
 * 3-D activations in channels-last layout; skip connections added in place.
-* Source features are warped and correlated 4 hypotheses at a time.
 
 Results equal the plain network up to float32 summation order (~1e-6 relative).
 """
@@ -138,8 +137,6 @@ def prepare_for_inference(model: nn.Module) -> nn.Module:
              else _fold_module(n) for n in nets]))
     for p in model.parameters():
         p.requires_grad_(False)
-    # warp and correlate a few hypotheses at a time: the warped slab stays in cache and peak memory drops
-    model.depth_chunk = 4
     model.fast_inference = True
     return model
 
