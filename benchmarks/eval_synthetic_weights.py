@@ -48,7 +48,8 @@ def main() -> int:
     torch.set_num_threads(args.threads)
     data = args.out / "data"
     if not data.exists():
-        synth = SynthOptions.dtu(height=args.height, width=args.width, num_views=args.views, eval_assets=False)
+        synth = SynthOptions.dtu(height=args.height, width=args.width, num_views=args.views,
+                                 eval_assets=False)
         write_dataset(data, synth, "dtu-test", num_scenes=args.scenes, seed=args.seed)
     scans = sorted(p for p in data.iterdir() if (p / "pair.txt").is_file())
     untrained = args.out / "untrained.ckpt"
@@ -72,13 +73,15 @@ def main() -> int:
         for scan in scans:
             predict_scene(model, scan, pred, popts.with_(overwrite=True), device, progress=False)
         total = evaluate_depth_maps(pred, data).total
-        rows.append({"model": name, "checkpoint": path, "variant": popts.model.variant, "selection": selection,
-                     "seconds": time.perf_counter() - start, **total.row()})
+        rows.append({"model": name, "checkpoint": path, "variant": popts.model.variant,
+                     "selection": selection, "seconds": time.perf_counter() - start, **total.row()})
     (args.out / "results.json").write_text(json.dumps(
         {"scenes": [s.name for s in scans], "views": args.views, "size": [args.height, args.width],
          "seed": args.seed, "rows": rows}, indent=2))
-    print(f"{len(scans)} held-out scenes x {args.views} views at {args.width}x{args.height} (seed {args.seed})")
-    print(f"{'model':<28} {'abs err mm':>10} {'<2mm':>6} {'<4mm':>6} {'<8mm':>6} {'saddle':>7} {'1-sided':>7}")
+    print(f"{len(scans)} held-out scenes x {args.views} views at {args.width}x{args.height} "
+          f"(seed {args.seed})")
+    print(f"{'model':<28} {'abs err mm':>10} {'<2mm':>6} {'<4mm':>6} {'<8mm':>6} {'saddle':>7} "
+          f"{'1-sided':>7}")
     for r in rows:
         print(f"{r['model']:<28} {r['abs_error']:>10.2f} {r['under_2']:>6.3f} {r['under_4']:>6.3f} "
               f"{r['under_8']:>6.3f} {r['saddle_ratio']:>7.3f} {r['one_sided_ratio']:>7.3f}")

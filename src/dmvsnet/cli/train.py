@@ -26,8 +26,8 @@ def register(subparsers) -> None:
     from dmvsnet.model.options import VARIANTS
     from dmvsnet.training.config import PRESETS
 
-    p = subparsers.add_parser("train", help="train the network (DTU, BlendedMVS, synthetic; DDP via torchrun)",
-                              description=__doc__,
+    p = subparsers.add_parser("train", description=__doc__,
+                              help="train the network (DTU, BlendedMVS, synthetic; DDP via torchrun)",
                               formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--preset", choices=sorted(PRESETS), default="dtu",
                    help="the paper's DTU training, BlendedMVS fine-tuning, or small synthetic CPU runs")
