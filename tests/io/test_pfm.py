@@ -59,3 +59,11 @@ def test_write_is_atomic_on_bad_input(tmp_path):
     with pytest.raises(ValueError):
         write_pfm(p, np.ones((2, 3, 2), np.float32))
     assert list(tmp_path.iterdir()) == []
+
+
+def test_written_files_get_default_permissions(tmp_path):
+    import os
+    write_pfm(tmp_path / "p.pfm", np.ones((2, 2), np.float32))
+    mask = os.umask(0)
+    os.umask(mask)
+    assert (tmp_path / "p.pfm").stat().st_mode & 0o777 == 0o666 & ~mask
