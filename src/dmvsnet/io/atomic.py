@@ -21,6 +21,12 @@ def _umask() -> int:
     return mask
 
 
+def default_permissions(path: PathLike) -> None:
+    """Give a file or folder made by ``tempfile`` (private: 0600 / 0700) the permissions a plain
+    ``open()`` / ``mkdir()`` would have given it."""
+    os.chmod(path, (0o777 if os.path.isdir(path) else 0o666) & ~_umask())
+
+
 @contextlib.contextmanager
 def atomic_path(path: PathLike) -> Iterator[Path]:
     """Yield a temporary path in the target's folder; rename it to ``path`` only on success.
@@ -34,8 +40,7 @@ def atomic_path(path: PathLike) -> Iterator[Path]:
     tmp_path = Path(tmp)
     try:
         yield tmp_path
-        # mkstemp makes the file private (0600); give it the permissions a plain open() would
-        os.chmod(tmp_path, 0o666 & ~_umask())
+        default_permissions(tmp_path)
         os.replace(tmp_path, path)
     except BaseException:
         with contextlib.suppress(FileNotFoundError):
@@ -75,6 +80,7 @@ def atomic_dir(path: PathLike, overwrite: bool = False) -> Iterator[Path]:
     tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent))
     try:
         yield tmp
+        default_permissions(tmp)
         if path.exists():
             # Move the old output aside first so the new one lands by a single rename.
             old = path.with_name(f".{path.name}.{uuid.uuid4().hex[:8]}.old")

@@ -19,6 +19,7 @@ from tqdm import tqdm
 from dmvsnet.data.synthetic.layouts import make_writer
 from dmvsnet.data.synthetic.options import LAYOUTS, SynthOptions
 from dmvsnet.data.synthetic.scene import generate_scene, load_user_parts, rig_for, scene_geometry
+from dmvsnet.io.atomic import default_permissions
 from dmvsnet.errors import DMVSNetError, PathLike
 
 logger = logging.getLogger(__name__)
@@ -63,6 +64,7 @@ def staged_directory(out: PathLike, overwrite: bool = False) -> Iterator[Path]:
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
+    default_permissions(tmp)
     old = None
     if out.is_dir():
         if any(out.iterdir()):
