@@ -3,7 +3,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
 
-
 from dmvsnet.data.tanks import tanks_scene
 from dmvsnet.model.options import ModelOptions
 
