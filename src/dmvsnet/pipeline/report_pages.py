@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Dict, List, Optional, Sequence
+from typing import List, Optional, Sequence
 
 import numpy as np
 
@@ -62,8 +62,4 @@ def cloud_section(report: HtmlReport, cloud: PointCloud, up: Optional[np.ndarray
     return renders
 
 
-def numbers_table(report: HtmlReport, rows: List[Dict], digits: int = 3) -> None:
-    report.table(rows, digits=digits)
-
-
-__all__ = ["view_section", "cloud_section", "numbers_table", "zoom", "ORANGE_BLUE_LEGEND"]
+__all__ = ["view_section", "cloud_section", "zoom", "ORANGE_BLUE_LEGEND"]
