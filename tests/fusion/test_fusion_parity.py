@@ -7,8 +7,9 @@ from dmvsnet.fusion import FusionOptions, fuse_scene
 from dmvsnet.io import read_ply, write_pfm
 
 
-def test_vanilla_matches_release_pcd(parity_dir, tmp_path):
-    opts = FusionOptions(conf=(0.0, 0.0, 0.3), min_views=2)
+@pytest.mark.parametrize("backend", ["compiled", "torch"])
+def test_vanilla_matches_release_pcd(parity_dir, tmp_path, backend):
+    opts = FusionOptions(conf=(0.0, 0.0, 0.3), min_views=2, backend=backend)
     fuse_scene(parity_dir / "data/scan1/pair.txt", parity_dir / "fusion/input", tmp_path / "s.ply", opts,
                progress=False)
     got, exp = read_ply(tmp_path / "s.ply"), read_ply(parity_dir / "fusion/expected.ply")

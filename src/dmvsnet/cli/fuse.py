@@ -7,6 +7,7 @@ from pathlib import Path
 
 from dmvsnet.errors import DMVSNetError
 from dmvsnet.fusion import FUSION_PRESETS, fuse_scene
+from dmvsnet.fusion.options import BACKENDS
 
 logger = logging.getLogger(__name__)
 
@@ -24,6 +25,8 @@ def register(sub) -> None:
                    help="confidence threshold, or three (stage 1, stage 2, final)")
     p.add_argument("--min-views", type=int, help="consistent source views needed (vanilla; preset: 5)")
     p.add_argument("--device", default="cpu")
+    p.add_argument("--backend", choices=list(BACKENDS), default="auto",
+                   help="auto: the compiled loop on CPU, torch on other devices")
     p.set_defaults(func=run)
 
 
@@ -35,7 +38,7 @@ def _pair_path(data: Path, scene: str) -> Path:
 
 
 def run(args: argparse.Namespace) -> int:
-    opts = FUSION_PRESETS[args.preset](device=args.device)
+    opts = FUSION_PRESETS[args.preset](device=args.device, backend=args.backend)
     if args.method:
         opts = opts.with_(method=args.method)
     if args.conf:

@@ -47,6 +47,23 @@ def _affine_xy(m: torch.Tensor, t: torch.Tensor, x: torch.Tensor, y: torch.Tenso
     return out.mul_(scale).add_(t)
 
 
+def round_trip_matrices(k_ref: torch.Tensor, e_ref: torch.Tensor, k_src: torch.Tensor, e_src: torch.Tensor):
+    """Both legs of the round trip as a 3x3 map and a translation per source view, in float64:
+    ``p_src ~ A p_ref d + a`` and ``q_ref ~ B p_src d_src + b`` for homogeneous pixels p.
+
+    Args: k_ref ``(3, 3)``, e_ref ``(4, 4)`` world-to-camera, k_src ``(S, 3, 3)``, e_src ``(S, 4, 4)``.
+    Returns: A ``(S, 3, 3)``, a ``(S, 3, 1)``, B ``(S, 3, 3)``, b ``(S, 3, 1)``.
+    """
+    k_ref64, e_ref64, k_src64, e_src64 = k_ref.double(), e_ref.double(), k_src.double(), e_src.double()
+    ref_to_src = e_src64 @ torch.inverse(e_ref64)
+    src_to_ref = e_ref64 @ torch.inverse(e_src64)
+    a = k_src64 @ ref_to_src[:, :3, :3] @ torch.inverse(k_ref64)
+    a_t = k_src64 @ ref_to_src[:, :3, 3:4]
+    b = k_ref64 @ src_to_ref[:, :3, :3] @ torch.inverse(k_src64)
+    b_t = k_ref64 @ src_to_ref[:, :3, 3:4]
+    return a, a_t, b, b_t
+
+
 def reproject(pix: torch.Tensor, depth_ref: torch.Tensor, k_ref: torch.Tensor, e_ref: torch.Tensor,
               depth_src: torch.Tensor, k_src: torch.Tensor, e_src: torch.Tensor, quantize: bool = False
               ) -> Reprojection:
@@ -60,16 +77,7 @@ def reproject(pix: torch.Tensor, depth_ref: torch.Tensor, k_ref: torch.Tensor, e
         quantize: sample source depths at 1/32-pixel positions (OpenCV remap), see :mod:`.sampling`.
     """
     dtype = depth_ref.dtype
-    # Both legs as one 3x3 map and a translation per source view, composed in float64 so only the
-    # per-pixel arithmetic runs in float32:  p_src ~ A p_ref d + a,   q_ref = B p_src d_src + b
-    k_ref64, e_ref64, k_src64, e_src64 = k_ref.double(), e_ref.double(), k_src.double(), e_src.double()
-    ref_to_src = e_src64 @ torch.inverse(e_ref64)
-    src_to_ref = e_ref64 @ torch.inverse(e_src64)
-    a = (k_src64 @ ref_to_src[:, :3, :3] @ torch.inverse(k_ref64)).to(dtype)
-    a_t = (k_src64 @ ref_to_src[:, :3, 3:4]).to(dtype)
-    b = (k_ref64 @ src_to_ref[:, :3, :3] @ torch.inverse(k_src64)).to(dtype)
-    b_t = (k_ref64 @ src_to_ref[:, :3, 3:4]).to(dtype)
-
+    a, a_t, b, b_t = (m.to(dtype) for m in round_trip_matrices(k_ref, e_ref, k_src, e_src))
     proj = _affine(a, a_t, pix, depth_ref.reshape(1, 1, -1))
     inv_z = torch.reciprocal(proj[:, 2])
     x_src, y_src = proj[:, 0].mul_(inv_z), proj[:, 1].mul_(inv_z)
@@ -107,5 +115,5 @@ def dynamic_levels(dist2: torch.Tensor, diff: torch.Tensor, depth_ref: torch.Ten
     return torch.stack([(dist2 < (i * dist_base) ** 2) & (diff < (i * rel_base) * d) for i in levels])
 
 
-__all__ = ["Reprojection", "pixel_grid", "reproject", "reprojection_errors", "vanilla_consistency",
+__all__ = ["Reprojection", "pixel_grid", "round_trip_matrices", "reproject", "reprojection_errors", "vanilla_consistency",
            "dynamic_levels"]

@@ -9,15 +9,16 @@ from __future__ import annotations
 import logging
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Dict, List, Mapping, Optional
+from typing import Dict, List, Mapping, Optional, Tuple
 
 import numpy as np
 import torch
 from tqdm import tqdm
 
 from dmvsnet.errors import DMVSNetError, PathLike
+from dmvsnet.fusion.compiled import pad_depths, round_trip
 from dmvsnet.fusion.consistency import (dynamic_levels, pixel_grid, reprojection_errors, reproject,
-                                         vanilla_consistency)
+                                         round_trip_matrices, vanilla_consistency)
 from dmvsnet.fusion.options import FusionOptions
 from dmvsnet.fusion.views import FusionView, ViewStore
 from dmvsnet.io import PointCloud, ViewPair, read_pair, write_ply
@@ -27,12 +28,25 @@ logger = logging.getLogger(__name__)
 
 @dataclass
 class ViewFusion:
-    """Per reference view: masks ``(H, W)`` and the averaged depth."""
+    """Result for one reference view: the confidence mask ``photo`` (H, W); the candidate pixels
+    (flat indices ``candidates`` (N,), those passing ``photo`` with positive depth), which of them are
+    geometrically consistent (``geo`` (N,) bool) and their averaged depth ``depth`` (N,) float32."""
 
     photo: np.ndarray
+    candidates: np.ndarray
     geo: np.ndarray
-    final: np.ndarray
     depth: np.ndarray
+
+    @property
+    def kept(self) -> np.ndarray:
+        """Flat indices of the pixels that become points."""
+        return self.candidates[self.geo]
+
+    def final_mask(self) -> np.ndarray:
+        """``(H, W)`` bool: the kept pixels."""
+        mask = np.zeros(self.photo.size, dtype=bool)
+        mask[self.kept] = True
+        return mask.reshape(self.photo.shape)
 
 
 @dataclass
@@ -46,74 +60,114 @@ def photo_mask(view: FusionView, conf) -> np.ndarray:
     return (c["final"] > conf[2]) & (c["stage2"] > conf[1]) & (c["stage1"] > conf[0])
 
 
-def fuse_reference(ref: FusionView, srcs: List[FusionView], options: FusionOptions,
-                   device: torch.device) -> ViewFusion:
-    """Consistency masks and averaged depth of one reference view.
+Accumulated = Tuple[np.ndarray, np.ndarray, Optional[np.ndarray]]
 
-    Only candidate pixels (confidence above the thresholds and positive depth) are reprojected: the
-    others can never be kept, so skipping them changes no output. ``geo`` and ``depth`` are therefore
-    only meaningful on the candidates (False / the reference depth elsewhere).
-    """
+
+def _accumulate_torch(ref: FusionView, candidates: np.ndarray, depth: np.ndarray, srcs: List[FusionView],
+                      options: FusionOptions) -> Accumulated:
+    """Round trip of the candidate pixels with torch, over batches of source views ->
+    (count, depth_sum, level_counts | None) as numpy arrays (see :func:`.compiled.round_trip`)."""
+    device = torch.device(options.device)
     dtype = torch.float32
-    h, w = ref.depth.shape
-    photo = photo_mask(ref, options.conf)
-    candidates = np.flatnonzero(photo.reshape(-1) & (ref.depth.reshape(-1) > 0))
-    idx = torch.from_numpy(candidates).to(device)
-    depth = torch.from_numpy(np.ascontiguousarray(ref.depth)).to(device, dtype).reshape(-1)[idx]
-    pix = pixel_grid(h, w, device, dtype)[:, idx]
-    k_ref = torch.from_numpy(np.asarray(ref.intrinsic)).to(device)
-    e_ref = torch.from_numpy(np.asarray(ref.extrinsic)).to(device)
     dynamic = options.method == "dynamic"
+    h, w = ref.depth.shape
+    pix = pixel_grid(h, w, device, dtype)[:, torch.from_numpy(candidates).to(device)]
+    depth_t = torch.from_numpy(depth).to(device, dtype)
+    k_ref, e_ref = _cams([ref], device)
     n = len(candidates)
     count = torch.zeros(n, device=device, dtype=torch.int32)
     level_counts = torch.zeros(9, n, device=device, dtype=torch.int32) if dynamic else None
-    depth_sum = depth.clone()
+    depth_sum = torch.zeros(n, device=device, dtype=dtype)
     for b0 in range(0, len(srcs) if n else 0, max(1, options.src_batch)):
         batch = srcs[b0:b0 + options.src_batch]
         d_src = torch.stack([torch.from_numpy(np.ascontiguousarray(s.depth)) for s in batch]).to(device, dtype)
-        k_src = torch.stack([torch.from_numpy(np.asarray(s.intrinsic)) for s in batch]).to(device)
-        e_src = torch.stack([torch.from_numpy(np.asarray(s.extrinsic)) for s in batch]).to(device)
-        rep = reproject(pix, depth, k_ref, e_ref, d_src, k_src, e_src, quantize=dynamic)
-        dist2, diff = reprojection_errors(rep, pix, depth)
+        k_src, e_src = _cams(batch, device)
+        rep = reproject(pix, depth_t, k_ref[0], e_ref[0], d_src, k_src, e_src, quantize=dynamic)
+        dist2, diff = reprojection_errors(rep, pix, depth_t)
         if dynamic:
-            levels = dynamic_levels(dist2, diff, depth, options.dist_base, options.rel_diff_base)
+            levels = dynamic_levels(dist2, diff, depth_t, options.dist_base, options.rel_diff_base)
             level_counts += levels.sum(1, dtype=torch.int32)
             consistent = levels[-1]  # the loosest level decides which depths are averaged
         else:
-            consistent = vanilla_consistency(dist2, diff, depth, options.pix_thresh, options.rel_depth_thresh)
+            consistent = vanilla_consistency(dist2, diff, depth_t, options.pix_thresh, options.rel_depth_thresh)
         count += consistent.sum(0, dtype=torch.int32)
         depth_sum += rep.depth.masked_fill_(~consistent, 0).sum(0)
-    averaged = depth_sum / (count + 1).to(dtype)
-    if dynamic:
-        # consistent at level i in at least i source views, for some i in 2..number of sources
-        geo_c = torch.zeros(n, dtype=torch.bool, device=device)
-        for i in range(2, len(srcs) + 1):
-            geo_c |= level_counts[i - 2] >= i
-    else:
-        geo_c = count >= options.min_views
-    geo = np.zeros(h * w, dtype=bool)
-    geo[candidates] = geo_c.cpu().numpy()
-    out_depth = ref.depth.astype(np.float32).reshape(-1).copy()
-    out_depth[candidates] = averaged.cpu().numpy()
-    geo = geo.reshape(h, w)
-    return ViewFusion(photo, geo, photo & geo, out_depth.reshape(h, w))
+    return count.cpu().numpy(), depth_sum.cpu().numpy(), None if level_counts is None else level_counts.cpu().numpy()
+
+
+def _accumulate_compiled(ref: FusionView, candidates: np.ndarray, depth: np.ndarray, srcs: List[FusionView],
+                         options: FusionOptions) -> Accumulated:
+    """The same with the compiled CPU loop (:mod:`.compiled`)."""
+    k_ref, e_ref = _cams([ref], torch.device("cpu"))
+    k_src, e_src = _cams(srcs, torch.device("cpu"))
+    a, a_t, b, b_t = round_trip_matrices(k_ref[0], e_ref[0], k_src, e_src)
+    y, x = np.divmod(candidates, ref.depth.shape[1])
+    return round_trip(x, y, depth, torch.cat([a, a_t], 2).numpy(), torch.cat([b, b_t], 2).numpy(),
+                      pad_depths(s.depth for s in srcs), dynamic=options.method == "dynamic",
+                      pix_thresh=options.pix_thresh, rel_thresh=options.rel_depth_thresh,
+                      dist_base=options.dist_base, rel_base=options.rel_diff_base,
+                      threads=torch.get_num_threads())
+
+
+def _cams(views: List[FusionView], device):
+    k = torch.stack([torch.from_numpy(np.asarray(s.intrinsic)) for s in views]).to(device)
+    e = torch.stack([torch.from_numpy(np.asarray(s.extrinsic)) for s in views]).to(device)
+    return k, e
+
+
+def use_compiled(options: FusionOptions) -> bool:
+    """Whether the compiled loop runs: backend 'compiled', or 'auto' on a CPU device."""
+    return options.backend == "compiled" or (options.backend == "auto"
+                                              and torch.device(options.device).type == "cpu")
+
+
+def consistent_enough(count: np.ndarray, level_counts: Optional[np.ndarray], num_src: int,
+                      options: FusionOptions) -> np.ndarray:
+    """Geometric mask ``(N,)`` from the per-pixel counts of consistent source views."""
+    if options.method == "vanilla":
+        return count >= options.min_views
+    # consistent at level i in at least i source views, for some i in 2..number of sources (levels
+    # stop at 10; the reference code has no level for an 11th source view and fails there)
+    geo = np.zeros(count.shape, dtype=bool)
+    for i in range(2, min(num_src, 10) + 1):
+        geo |= level_counts[i - 2] >= i
+    return geo
+
+
+def fuse_reference(ref: FusionView, srcs: List[FusionView], options: FusionOptions) -> ViewFusion:
+    """Consistency mask and averaged depth of one reference view.
+
+    Only candidate pixels (confidence above the thresholds and positive depth) are reprojected: the
+    others can never be kept, so skipping them changes no output.
+    """
+    photo = photo_mask(ref, options.conf)
+    flat = ref.depth.reshape(-1)
+    candidates = np.flatnonzero(photo.reshape(-1) & (flat > 0))
+    depth = flat[candidates].astype(np.float32)
+    accumulate = _accumulate_compiled if use_compiled(options) else _accumulate_torch
+    count, depth_sum, level_counts = accumulate(ref, candidates, depth, srcs, options)
+    averaged = ((depth_sum + depth) / (count + 1)).astype(np.float32)  # the reference depth counts once
+    return ViewFusion(photo, candidates, consistent_enough(count, level_counts, len(srcs), options), averaged)
 
 
 def lift(view: FusionView, fused: ViewFusion):
     """World points ``(M, 3)`` float64 and colours ``(M, 3)`` uint8 of the kept pixels."""
-    y, x = np.nonzero(fused.final)
-    d = fused.depth[y, x].astype(np.float64)
-    k = np.asarray(view.intrinsic, dtype=np.float64)
-    e = np.asarray(view.extrinsic, dtype=np.float64)
-    cam = np.linalg.inv(k) @ (np.stack([x, y, np.ones_like(x)]).astype(np.float64) * d)
-    world = np.linalg.inv(e) @ np.vstack([cam, np.ones_like(d)])
-    return world[:3].T, view.colors_uint8()[y, x]
+    kept = fused.kept
+    y, x = np.divmod(kept, fused.photo.shape[1])
+    d = fused.depth[fused.geo].astype(np.float64)
+    cam_to_world = np.linalg.inv(np.asarray(view.extrinsic, dtype=np.float64))
+    m = cam_to_world[:3, :3] @ np.linalg.inv(np.asarray(view.intrinsic, dtype=np.float64))
+    # Written out per coordinate: a (3, 3) @ (3, M) product would go to BLAS, whose idle threads keep
+    # spinning and slow the compiled consistency loop of the next view on a small machine.
+    world = np.empty((len(d), 3))
+    for j in range(3):
+        world[:, j] = (m[j, 0] * x + m[j, 1] * y + m[j, 2]) * d + cam_to_world[j, 3]
+    return world, view.colors_uint8().reshape(-1, 3)[kept]
 
 
 def fuse_views(views: Mapping[int, FusionView], pairs: List[ViewPair], options: FusionOptions,
                progress: bool = False, desc: str = "fuse") -> FusionResult:
     """Fuse the reference views of ``pairs`` whose depth is available in ``views``."""
-    device = torch.device(options.device)
     points, colors, stats = [], [], {}
     for pair in tqdm(pairs, desc=desc, unit="view", disable=not progress):
         if not pair.srcs:
@@ -126,12 +180,14 @@ def fuse_views(views: Mapping[int, FusionView], pairs: List[ViewPair], options: 
                 raise DMVSNetError(f"view {sid}: depth map is {s.depth.shape[::-1]} but reference view "
                                    f"{pair.ref} is {ref.depth.shape[::-1]}; all views must share one size")
         with torch.no_grad():
-            fused = fuse_reference(ref, srcs, options, device)
+            fused = fuse_reference(ref, srcs, options)
         p, c = lift(ref, fused)
         points.append(p)
         colors.append(c)
-        stats[pair.ref] = {"photo": float(fused.photo.mean()), "geo": float(fused.geo.mean()),
-                           "final": float(fused.final.mean())}
+        pixels = fused.photo.size
+        # candidates lie inside the photometric mask, so the kept pixels are the consistent candidates
+        stats[pair.ref] = {"photo": float(fused.photo.sum()) / pixels, "geo": float(fused.geo.sum()) / pixels,
+                           "final": float(fused.geo.sum()) / pixels}
         logger.debug("view %d: photo %.3f geo %.3f final %.3f", pair.ref, *stats[pair.ref].values())
     if not points:
         raise DMVSNetError("no reference view with source views to fuse")
@@ -164,5 +220,5 @@ def fuse_scene(pair_path: PathLike, depth_scene: PathLike, out_ply: Optional[Pat
     return result
 
 
-__all__ = ["FusionView", "ViewFusion", "FusionResult", "fuse_reference", "fuse_views", "fuse_scene", "lift",
+__all__ = ["FusionView", "ViewFusion", "FusionResult", "fuse_reference", "use_compiled", "fuse_views", "fuse_scene", "lift",
            "photo_mask"]

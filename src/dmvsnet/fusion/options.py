@@ -7,6 +7,7 @@ from typing import Optional, Tuple
 from dmvsnet.data.tanks import tanks_scene
 
 METHODS = ("vanilla", "dynamic")
+BACKENDS = ("auto", "torch", "compiled")
 
 
 @dataclass(frozen=True)
@@ -18,7 +19,8 @@ class FusionOptions:
     min_views: consistent source views a pixel needs (vanilla).
     pix_thresh / rel_depth_thresh: vanilla reprojection error (px) and relative depth difference.
     dist_base / rel_diff_base: dynamic thresholds per level i = 2..10 (i * base).
-    src_batch: source views processed together (bounds memory).
+    src_batch: source views processed together by the torch backend (bounds memory).
+    backend: 'auto' (the compiled loop on a CPU device, torch elsewhere), 'torch' or 'compiled' (CPU).
     """
 
     method: str = "vanilla"
@@ -31,11 +33,14 @@ class FusionOptions:
     max_src_views: Optional[int] = None
     src_batch: int = 2
     device: str = "cpu"
+    backend: str = "auto"
     per_scene_conf: bool = False
 
     def __post_init__(self):
         if self.method not in METHODS:
             raise ValueError(f"unknown fusion method {self.method!r}; choose from {METHODS}")
+        if self.backend not in BACKENDS:
+            raise ValueError(f"unknown fusion backend {self.backend!r}; choose from {BACKENDS}")
         if len(self.conf) != 3:
             raise ValueError("conf takes three thresholds (stage 1, stage 2, final)")
 
@@ -66,4 +71,4 @@ class FusionOptions:
 FUSION_PRESETS = {"dtu": FusionOptions.dtu, "dtu-dynamic": FusionOptions.dtu_dynamic,
                   "tanks": FusionOptions.tanks}
 
-__all__ = ["FusionOptions", "FUSION_PRESETS", "METHODS"]
+__all__ = ["FusionOptions", "FUSION_PRESETS", "METHODS", "BACKENDS"]

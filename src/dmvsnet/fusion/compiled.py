@@ -1,0 +1,158 @@
+"""The consistency round trip as one compiled loop per reference pixel (CPU).
+
+Computes what :func:`~dmvsnet.fusion.consistency.reproject` and the checks after it compute, but visits
+each candidate pixel once for all source views, with every intermediate in registers: the torch
+version makes about twenty passes over ``(S, N)`` arrays per batch of source views, which on a CPU is
+memory-bound. Per-pixel arithmetic is float64 here (float32 in the torch version), so a pixel whose
+error lies within float32 rounding of a threshold may decide differently; nothing else differs.
+Numba compiles the loop on first use and caches it on disk.
+"""
+from __future__ import annotations
+
+import math
+from typing import Optional, Tuple
+
+import numba
+import numpy as np
+
+# Dynamic check levels i = 2..10 (see consistency.dynamic_levels).
+_LEVELS = 9
+
+
+_JIT = dict(cache=True, error_model="numpy")  # numpy error model: x / 0 -> inf, as in the torch version
+
+
+@numba.njit(inline="always", **_JIT)
+def _round_trip_pixel(x, y, d, ma, mb, img, quantize):
+    """One pixel's round trip through one source view -> (reprojected depth, dist^2 px^2, |depth diff|).
+
+    ``ma``/``mb``: the 12 coefficients of [A | a] and [B | b] (row-major); ``img``: the source depth
+    map with a one-pixel zero border, so every bilinear tap of a position inside (-1, W) x (-1, H) is
+    a valid load and the loop has no data-dependent branch (the compiler vectorises it). Taps on the
+    border read 0, like grid_sample's zero padding.
+    """
+    h = img.shape[0] - 2
+    w = img.shape[1] - 2
+    iw = 1.0 / ((ma[8] * x + ma[9] * y + ma[10]) * d + ma[11])
+    xs = ((ma[0] * x + ma[1] * y + ma[2]) * d + ma[3]) * iw
+    ys = ((ma[4] * x + ma[5] * y + ma[6]) * d + ma[7]) * iw
+    if quantize:
+        # OpenCV remap (how the dynamic check was defined): float32 maps, rounded to 1/32 pixel (half
+        # to even); the quantised position is used for sampling only
+        xq = np.rint(np.float64(np.float32(xs)) * 32) / 32
+        yq = np.rint(np.float64(np.float32(ys)) * 32) / 32
+    else:
+        xq = xs
+        yq = ys
+    inside = (xq > -1.0) & (yq > -1.0) & (xq < w) & (yq < h)  # False for NaN
+    xq = xq if inside else 0.0
+    yq = yq if inside else 0.0
+    x0 = math.floor(xq)
+    y0 = math.floor(yq)
+    fx = xq - x0
+    fy = yq - y0
+    ix = int(x0) + 1
+    iy = int(y0) + 1
+    top = img[iy, ix] + fx * (img[iy, ix + 1] - img[iy, ix])
+    bottom = img[iy + 1, ix] + fx * (img[iy + 1, ix + 1] - img[iy + 1, ix])
+    ds = top + fy * (bottom - top) if inside else 0.0
+    z = (mb[8] * xs + mb[9] * ys + mb[10]) * ds + mb[11]
+    iz = 1.0 / z
+    dx = ((mb[0] * xs + mb[1] * ys + mb[2]) * ds + mb[3]) * iz - x
+    dy = ((mb[4] * xs + mb[5] * ys + mb[6]) * ds + mb[7]) * iz - y
+    return z, dx * dx + dy * dy, abs(z - d)
+
+
+@numba.njit(inline="always", **_JIT)
+def _coefficients(m):
+    """(3, 4) matrix -> tuple of its 12 entries, so they live in registers across the pixel loop."""
+    return (m[0, 0], m[0, 1], m[0, 2], m[0, 3], m[1, 0], m[1, 1], m[1, 2], m[1, 3],
+            m[2, 0], m[2, 1], m[2, 2], m[2, 3])
+
+
+@numba.njit(parallel=True, **_JIT)
+def _vanilla(px, py, d_ref, a, b, pad, pix2, rel, count, depth_sum):
+    """Vanilla check of every candidate pixel (px, py, d_ref ``(N,)``) against every source view s
+    (``a[s]``, ``b[s]`` (3, 4), ``pad[s]``); accumulates ``count`` and ``depth_sum`` (N,) in place."""
+    # Source views outermost: neighbouring pixels then read neighbouring source depths (cache-friendly).
+    for s in range(a.shape[0]):
+        ma = _coefficients(a[s])
+        mb = _coefficients(b[s])
+        img = pad[s]
+        for k in numba.prange(px.shape[0]):
+            z, dist2, diff = _round_trip_pixel(px[k], py[k], d_ref[k], ma, mb, img, False)
+            ok = (dist2 < pix2) & (diff < rel * d_ref[k])
+            count[k] += ok
+            depth_sum[k] += z if ok else 0.0
+
+
+@numba.njit(parallel=True, **_JIT)
+def _dynamic(px, py, d_ref, a, b, pad, dist_base, rel_base, count, depth_sum, level_counts):
+    """Dynamic check, as :func:`_vanilla`; also accumulates ``level_counts`` (9, N), the passes of
+    levels i = 2..10, and ``count``/``depth_sum`` over the views passing the loosest level."""
+    for s in range(a.shape[0]):
+        ma = _coefficients(a[s])
+        mb = _coefficients(b[s])
+        img = pad[s]
+        for k in numba.prange(px.shape[0]):
+            d = d_ref[k]
+            z, dist2, diff = _round_trip_pixel(px[k], py[k], d, ma, mb, img, True)
+            ok = False
+            for i in range(_LEVELS):
+                t = (i + 2) * dist_base
+                ok = (dist2 < t * t) & (diff < ((i + 2) * rel_base) * d)
+                level_counts[i, k] += ok
+            count[k] += ok
+            depth_sum[k] += z if ok else 0.0
+
+
+def pad_depths(depths) -> np.ndarray:
+    """``(S, H, W)`` depth maps -> ``(S, H + 2, W + 2)`` float32 with a zero border."""
+    depths = [np.asarray(d) for d in depths]
+    h, w = depths[0].shape
+    out = np.zeros((len(depths), h + 2, w + 2), np.float32)
+    for i, d in enumerate(depths):
+        out[i, 1:-1, 1:-1] = d
+    return out
+
+
+def round_trip(px: np.ndarray, py: np.ndarray, d_ref: np.ndarray, a: np.ndarray, b: np.ndarray,
+               padded_src: np.ndarray, *, dynamic: bool, pix_thresh: float, rel_thresh: float,
+               dist_base: float, rel_base: float, threads: Optional[int] = None
+               ) -> Tuple[np.ndarray, np.ndarray, Optional[np.ndarray]]:
+    """Consistency of N reference pixels against S source views.
+
+    Args:
+        px, py, d_ref: ``(N,)`` pixel coordinates and depth of the candidate reference pixels.
+        a: ``(S, 3, 4)`` reference pixel * depth -> source homogeneous pixel (``[A | a]``);
+        b: ``(S, 3, 4)`` the way back; padded_src: ``(S, H + 2, W + 2)`` source depths from
+        :func:`pad_depths`. dynamic: the dynamic check (with OpenCV's 1/32-pixel sampling), else vanilla.
+        threads: worker threads (default: numba's default).
+    Returns:
+        ``count`` (N,) int32, ``depth_sum`` (N,) float64 over the consistent views, and ``level_counts``
+        (9, N) int32 for the dynamic check (else None).
+    """
+    n = len(px)
+    count = np.zeros(n, np.int32)
+    depth_sum = np.zeros(n, np.float64)
+    levels = np.zeros((_LEVELS, n), np.int32) if dynamic else None
+    if n and len(a):
+        px, py, d_ref = (np.ascontiguousarray(v, np.float64) for v in (px, py, d_ref))
+        a, b = np.ascontiguousarray(a, np.float64), np.ascontiguousarray(b, np.float64)
+        padded_src = np.ascontiguousarray(padded_src, np.float32)
+        previous = numba.get_num_threads()
+        if threads:
+            numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
+        try:
+            if dynamic:
+                _dynamic(px, py, d_ref, a, b, padded_src, float(dist_base), float(rel_base), count, depth_sum,
+                         levels)
+            else:
+                _vanilla(px, py, d_ref, a, b, padded_src, float(pix_thresh) ** 2, float(rel_thresh), count,
+                         depth_sum)
+        finally:
+            numba.set_num_threads(previous)
+    return count, depth_sum, levels
+
+
+__all__ = ["round_trip", "pad_depths"]
