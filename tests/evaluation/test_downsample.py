@@ -46,16 +46,41 @@ def test_edge_cases():
         reduce_points(two, 0.2, np.array([0, 0]))
 
 
-@pytest.mark.parametrize("side", [0.8, 2.0, 6.0])
-def test_prefix_recursion_is_exact(monkeypatch, side):
-    """Dense clouds take the prefix path; with a small direct size it recurses several levels."""
-    import dmvsnet.evaluation.downsample as ds
-    monkeypatch.setattr(ds, "_DIRECT_SIZE", 400)
+@pytest.mark.parametrize("side", [0.5, 2.0, 6.0])
+def test_dense_cells_match_loop(side):
+    """Hundreds of points per grid cell (side 0.5) down to a few (side 6)."""
     rng = np.random.default_rng(11)
     xy = rng.random((20000, 2)) * side
     points = np.c_[xy, 0.05 * np.sin(7 * xy[:, 0]) + rng.normal(0, 0.01, len(xy))]
     order = visiting_order(len(points), 3)
-    assert np.array_equal(ds.reduce_points(points, 0.2, order), reduce_points_loop(points, 0.2, order))
+    assert np.array_equal(reduce_points(points, 0.2, order), reduce_points_loop(points, 0.2, order))
+
+
+def test_far_points_and_aliased_cells():
+    # cells 2^21 apart share a hash key; the exact distance test keeps such points apart
+    rng = np.random.default_rng(4)
+    near = rng.random((500, 3)) * 0.6
+    far = near + np.array([2 ** 21 * 0.2, 0, 0])
+    points = np.concatenate([near, far, [[1e9, -1e9, 3e8]]])
+    order = visiting_order(len(points), 2)
+    kept = reduce_points(points, 0.2, order)
+    assert np.array_equal(kept, reduce_points_loop(points, 0.2, order))
+    assert np.array_equal(kept[:500], reduce_points(near, 0.2, order[order < 500]))
+
+
+def test_sparse_cloud_grows_the_cell_table():
+    # one point per cell: more cells than the first table guess holds
+    rng = np.random.default_rng(8)
+    points = rng.random((3000, 3)) * 100.0
+    order = visiting_order(len(points), 0)
+    assert reduce_points(points, 0.2, order).all()
+    points[1::2] = points[::2] + 0.05  # pairs: one of each is removed
+    assert reduce_points(points, 0.2, order).sum() == 1500
+
+
+def test_non_finite_is_a_clear_error():
+    with pytest.raises(ValueError, match="finite"):
+        reduce_points(np.array([[0, 0, np.nan]]), 0.2)
 
 
 def test_dense_large_cloud_matches_loop():

@@ -2,30 +2,29 @@
 
 The DTU scripts visit the points in a random order and keep a point unless an earlier kept point lies
 within ``min_dist`` of it (ball search, distance ``<= min_dist``); each kept point removes its
-neighbours. The result is the lexicographically-first maximal independent set of the "within
-``min_dist``" graph for that visiting order. :func:`reduce_points` computes exactly that set without a
-per-point loop:
+neighbours. :func:`reduce_points` computes exactly that set in compiled code on a hash grid of cells
+of side ``2 min_dist``: a point's ball meets 2 x 2 x 2 cells, each one contiguous run of points, so
+a kept point checks a few dozen candidates instead of running a tree query, and a removed point
+costs one test.
 
-* sparse clouds: the neighbour graph is built once with a KD-tree and vertices are decided in
-  parallel rounds (a vertex is kept once every earlier neighbour is removed, removed once an earlier
-  neighbour is kept); for a random order the number of rounds grows only logarithmically;
-* dense clouds (many neighbours per point, where the graph would be large): the first points of the
-  visiting order are reduced first (they are a sparse random sample); every later point within
-  ``min_dist`` of one of their kept points is removed, and only the rest is reduced further. This is
-  exact because the greedy result of a prefix of the order does not depend on later points, and a
-  removed point never removes another.
-
-:func:`reduce_points_loop` is the plain per-point reference used in tests and benchmarks.
+:func:`reduce_points_loop` is the per-point KD-tree loop it is tested and benchmarked against.
 """
 from __future__ import annotations
 
 import logging
 from typing import Optional
 
+import numba
 import numpy as np
 from scipy.spatial import cKDTree
 
 logger = logging.getLogger(__name__)
+
+_JIT = dict(cache=True, error_model="numpy")
+# A cell's key packs its coordinates modulo 2^21. Cells 2^21 apart along an axis (420 m at 0.2 mm)
+# share a key; that only adds far points to a candidate list, which the exact distance test rejects.
+_BITS = 21
+_MASK = (1 << _BITS) - 1
 
 
 def visiting_order(num_points: int, seed: Optional[int] = 0) -> np.ndarray:
@@ -39,100 +38,117 @@ def visiting_order(num_points: int, seed: Optional[int] = 0) -> np.ndarray:
 def _check(points: np.ndarray, order: np.ndarray) -> None:
     if points.ndim != 2 or points.shape[1] != 3:
         raise ValueError(f"points must be (N, 3), got {points.shape}")
+    if not np.isfinite(points).all():
+        raise ValueError("points must be finite")
     n = len(points)
     if order.shape != (n,) or (n and (order.min() < 0 or order.max() >= n
                                       or np.bincount(order, minlength=n).max() != 1)):
         raise ValueError("order must be a permutation of range(N)")
 
 
-def _spatial_order(points: np.ndarray, cell: float) -> np.ndarray:
-    """A permutation grouping points by coarse cells (makes the KD-tree work cache-friendly)."""
-    lo = points.min(axis=0)
-    index = [((points[:, k] - lo[k]) / cell).astype(np.int64) for k in range(3)]
-    span = [int(i.max()) + 1 for i in index]
-    if float(span[0]) * span[1] * span[2] >= 2.0 ** 62:  # absurd extent (far outliers)
-        return np.arange(len(points))
-    key = (index[0] * span[1] + index[1]) * span[2] + index[2]
-    if span[0] * span[1] * span[2] <= 2 ** 16:
-        key = key.astype(np.uint16)  # NumPy sorts 16-bit keys by radix
-    return np.argsort(key, kind="stable")
+@numba.njit(inline="always", **_JIT)
+def _column_hash(cx, cy):
+    """64-bit mix of a cell column (x, y); a cell's home slot is this plus its z, so the two cells of
+    a column that a point's ball meets sit in neighbouring slots (usually one cache line)."""
+    h = np.uint64(((cx & _MASK) << _BITS) | (cy & _MASK))
+    h ^= h >> np.uint64(31)
+    h *= np.uint64(0x7FB5D329728EA185)
+    h ^= h >> np.uint64(27)
+    h *= np.uint64(0x81DADEF4BC2DD44D)
+    h ^= h >> np.uint64(33)
+    return h
 
 
-def _greedy_rounds(n: int, src: np.ndarray, dst: np.ndarray) -> np.ndarray:
-    """Greedy independent set of the graph with edges ``src -> dst`` (earlier -> later), decided in
-    parallel rounds: a vertex with no undecided earlier neighbour is kept, its later neighbours removed."""
-    undecided = np.ones(n, dtype=bool)
-    kept = np.zeros(n, dtype=bool)
-    rounds = 0
-    while undecided.any():
-        rounds += 1
-        # Edges only join undecided vertices: no incoming edge means every earlier neighbour is removed.
-        blocked = np.zeros(n, dtype=bool)
-        blocked[dst] = True
-        new_kept = undecided & ~blocked
-        kept |= new_kept
-        undecided &= ~new_kept
-        undecided[dst[new_kept[src]]] = False  # neighbours of a newly kept point are removed
-        alive = undecided[src] & undecided[dst]
-        src, dst = src[alive], dst[alive]
-    logger.debug("reduce_points: %d rounds", rounds)
-    return kept
+@numba.njit(inline="always", **_JIT)
+def _find(table, column, cx, cy, cz):
+    """Slot of cell (cx, cy, cz) in the open-addressing ``table`` (rows: key, first point, point
+    count; key -1 = empty): the cell's slot, or the empty slot where it would go."""
+    mask = np.uint64(table.shape[0] - 1)
+    key = ((cx & _MASK) << (2 * _BITS)) | ((cy & _MASK) << _BITS) | (cz & _MASK)
+    i = np.int64((column + np.uint64(cz & _MASK)) & mask)
+    while table[i, 0] != key and table[i, 0] != -1:
+        i = np.int64((np.uint64(i) + np.uint64(1)) & mask)
+    return i, key
 
 
-# Below this size, or below this mean number of neighbours, the neighbour graph is built directly.
-_DIRECT_SIZE = 50_000
-_DIRECT_DEGREE = 12.0
-_PREFIX_SHARE = 8  # the prefix reduced first holds 1/_PREFIX_SHARE of the points
+@numba.njit(**_JIT)
+def _cells(points, origin, inv_cell):
+    """Integer cell coordinates ``(N, 3)`` of ``points`` for cells of side ``1 / inv_cell``."""
+    cells = np.empty(points.shape, np.int64)
+    for p in range(points.shape[0]):
+        for a in range(3):
+            cells[p, a] = np.int64(np.floor((points[p, a] - origin[a]) * inv_cell))
+    return cells
 
 
-def _kdtree(points: np.ndarray) -> cKDTree:
-    return cKDTree(points, balanced_tree=False, compact_nodes=False)
+@numba.njit(**_JIT)
+def _grid(points, cells, table_bits):
+    """Hash grid: the cell table (rows: key, first point, point count) and the points laid out cell
+    by cell (``local`` (N, 3)) with ``position`` (N,): where each input point went. Returns an empty
+    table when the cells fill more than half of ``2^table_bits`` slots (retry with a larger one)."""
+    n = points.shape[0]
+    table = np.full((np.int64(1) << table_bits, 3), -1, np.int64)
+    slot_of = np.empty(n, np.int64)
+    used = 0
+    for p in range(n):
+        i, key = _find(table, _column_hash(cells[p, 0], cells[p, 1]), cells[p, 0], cells[p, 1], cells[p, 2])
+        if table[i, 0] == -1:
+            used += 1
+            if 2 * used > table.shape[0]:
+                return table[:0], points[:0], slot_of[:0]
+            table[i, 0] = key
+            table[i, 2] = 0
+        table[i, 2] += 1
+        slot_of[p] = i
+    total = 0
+    for i in range(table.shape[0]):
+        if table[i, 0] != -1:
+            table[i, 1] = total
+            total += table[i, 2]
+    fill = table[:, 1].copy()
+    local = np.empty((n, 3), np.float64)
+    position = np.empty(n, np.int64)
+    for p in range(n):
+        k = fill[slot_of[p]]
+        fill[slot_of[p]] += 1
+        local[k] = points[p]
+        position[p] = k
+    return table, local, position
 
 
-def _rounds_from_pairs(n: int, pairs: np.ndarray, rank: np.ndarray) -> np.ndarray:
-    """Orient KD-tree pairs (E, 2) from the earlier to the later point and run the rounds."""
-    index_type = np.int32 if n < 2 ** 31 else np.int64
-    a, b = pairs[:, 0].astype(index_type), pairs[:, 1].astype(index_type)
-    swap = rank[a] > rank[b]
-    src, dst = np.where(swap, b, a), np.where(swap, a, b)
-    del a, b, swap
-    logger.debug("reduce_points: %d points, %d neighbour pairs", n, len(src))
-    return _greedy_rounds(n, src, dst)
-
-
-def _pairs(points: np.ndarray, radius: float) -> np.ndarray:
-    return _kdtree(points).query_pairs(radius, output_type="ndarray")
-
-
-def _reduce(points: np.ndarray, rank: np.ndarray, radius: float) -> np.ndarray:
-    """Kept mask of ``points`` (N, 3) visited in increasing ``rank`` (N,) (distinct integers)."""
-    n = len(points)
-    if n < _DIRECT_SIZE:
-        return _rounds_from_pairs(n, _pairs(points, radius), rank)
-    threshold = np.partition(rank, n // _PREFIX_SHARE)[n // _PREFIX_SHARE]
-    prefix_idx = np.flatnonzero(rank < threshold)
-    # The prefix is a random sample of 1/k of the points, so its graph has about 1/k^2 of the pairs.
-    prefix_pairs = _pairs(points[prefix_idx], radius) if len(prefix_idx) < _DIRECT_SIZE else None
-    sample = prefix_pairs if prefix_pairs is not None else _pairs(points[prefix_idx[::8]], radius)
-    scale = _PREFIX_SHARE ** 2 * (1 if prefix_pairs is not None else 64)
-    degree = 2.0 * len(sample) * scale / n
-    if degree <= _DIRECT_DEGREE:
-        return _rounds_from_pairs(n, _pairs(points, radius), rank)
-    kept = np.zeros(n, dtype=bool)
-    if prefix_pairs is not None:
-        kept[prefix_idx] = _rounds_from_pairs(len(prefix_idx), prefix_pairs, rank[prefix_idx])
-    else:
-        kept[prefix_idx] = _reduce(points[prefix_idx], rank[prefix_idx], radius)
-    rest_idx = np.flatnonzero(rank >= threshold)
-    near = _kdtree(points[kept]).sparse_distance_matrix(_kdtree(points[rest_idx]), radius,
-                                                         output_type="ndarray")
-    open_ = np.ones(len(rest_idx), dtype=bool)
-    open_[near["j"]] = False  # within radius of a kept prefix point: removed
-    left = rest_idx[open_]
-    logger.debug("reduce_points: %d points (%.1f neighbours each): prefix keeps %d, %d left to reduce", n,
-                 degree, int(kept.sum()), len(left))
-    if len(left):
-        kept[left] = _reduce(points[left], rank[left], radius)
+@numba.njit(**_JIT)
+def _greedy(local, visit, radius, origin, inv_cell, table):
+    """Visit ``visit`` (positions in ``local``); a point not yet removed is kept and removes every
+    point within ``radius``. Cells are twice the radius wide, so a ball meets 2 x 2 x 2 of them."""
+    n = local.shape[0]
+    removed = np.zeros(n, np.bool_)
+    kept = np.zeros(n, np.bool_)
+    radius2 = radius * radius
+    reach = radius * (1 + 1e-9)  # the cell range covers the ball despite rounding
+    for i in visit:
+        if removed[i]:
+            continue
+        kept[i] = True
+        x, y, z = local[i, 0], local[i, 1], local[i, 2]
+        x0 = np.int64(np.floor((x - reach - origin[0]) * inv_cell))
+        x1 = np.int64(np.floor((x + reach - origin[0]) * inv_cell))
+        y0 = np.int64(np.floor((y - reach - origin[1]) * inv_cell))
+        y1 = np.int64(np.floor((y + reach - origin[1]) * inv_cell))
+        z0 = np.int64(np.floor((z - reach - origin[2]) * inv_cell))
+        z1 = np.int64(np.floor((z + reach - origin[2]) * inv_cell))
+        for cx in range(x0, x1 + 1):
+            for cy in range(y0, y1 + 1):
+                column = _column_hash(cx, cy)
+                for cz in range(z0, z1 + 1):
+                    slot, _ = _find(table, column, cx, cy, cz)
+                    if table[slot, 0] == -1:
+                        continue
+                    for k in range(table[slot, 1], table[slot, 1] + table[slot, 2]):
+                        ex = local[k, 0] - x
+                        ey = local[k, 1] - y
+                        ez = local[k, 2] - z
+                        if ex * ex + ey * ey + ez * ez <= radius2:
+                            removed[k] = True
     return kept
 
 
@@ -146,20 +162,26 @@ def reduce_points(points: np.ndarray, min_dist: float, order: Optional[np.ndarra
     Returns:
         (N,) bool mask of kept points, identical to :func:`reduce_points_loop` for the same order.
     """
-    points = np.asarray(points, dtype=np.float64)
+    points = np.ascontiguousarray(points, dtype=np.float64)
     n = len(points)
     order = visiting_order(n) if order is None else np.asarray(order, dtype=np.int64)
     _check(points, order)
     if n == 0:
         return np.zeros(0, dtype=bool)
-    # Work in a spatially sorted index space; ``rank`` is each sorted point's place in the visiting order.
-    extent = float((points.max(axis=0) - points.min(axis=0)).max())
-    local = _spatial_order(points, max(64 * min_dist, extent / 40))  # at most 40^3 cells: 16-bit keys
-    index_type = np.int32 if n < 2 ** 31 else np.int64
-    rank = np.empty(n, dtype=index_type)
-    rank[order] = np.arange(n, dtype=index_type)
-    kept = np.empty(n, dtype=bool)
-    kept[local] = _reduce(points[local], rank[local], min_dist)
+    if not min_dist > 0:
+        raise ValueError(f"min_dist must be positive, got {min_dist}")
+    origin = points.min(axis=0)
+    inv_cell = 1.0 / (2.0 * min_dist)
+    cells = _cells(points, origin, inv_cell)
+    # A surface cloud has a few points per cell: start with N / 2 slots, grow if it fills up.
+    table_bits = max(4, int(np.ceil(np.log2(max(n // 2, 1)))))
+    while True:
+        table, local, position = _grid(points, cells, table_bits)
+        if len(table):
+            break
+        table_bits += 2
+    del cells
+    kept = _greedy(local, position[order], float(min_dist), origin, inv_cell, table)[position]
     logger.debug("reduce_points: kept %d of %d points", int(kept.sum()), n)
     return kept
 
