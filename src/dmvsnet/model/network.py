@@ -9,6 +9,7 @@ import torch.nn as nn
 import torch.nn.functional as F
 
 from dmvsnet.geometry.homography import projection_matrix
+from dmvsnet.model.compiled_correlation import fused_correlation_volume
 from dmvsnet.model.cost_volume import correlation_volume
 from dmvsnet.model.dual_depth import depth_regression, interval_confidence
 from dmvsnet.model.features import FeaturePyramid
@@ -105,7 +106,7 @@ class DMVSNet(nn.Module):
                 hyp, interval = cascade(prev_depth.detach(), num_depth, o.interval_ratios[s] * plane_interval,
                                         o.inverse_depth, (h, w))
             match = [f[s][0] for f in features]
-            volume = correlation_volume(match[0], match[1:], projs[0], projs[1:], hyp, o.groups, self.depth_chunk)
+            volume = self._volume(match, projs, hyp)
             logits = self.cost_regularization[s](volume)
             del volume
             prob = F.softmax(logits, dim=2)
@@ -124,13 +125,21 @@ class DMVSNet(nn.Module):
             prev_depth = depth
         return DMVSNetOutput(stages)
 
+    def _volume(self, features: List[torch.Tensor], projs: List[torch.Tensor], hyp: torch.Tensor) -> torch.Tensor:
+        """Cost volume of the reference ``features[0]`` against the source views; the compiled fused
+        warp-and-correlate on CPU once :func:`~dmvsnet.model.fast.prepare_for_inference` has run."""
+        if (getattr(self, "fast_inference", False) and not torch.is_grad_enabled() and hyp.device.type == "cpu"
+                and hyp.dtype == torch.float32 and features[0].dtype == torch.float32):
+            return fused_correlation_volume(features[0], features[1:], projs[0], projs[1:], hyp, self.options.groups)
+        return correlation_volume(features[0], features[1:], projs[0], projs[1:], hyp, self.options.groups,
+                                  self.depth_chunk)
+
     def _cascade_dual_depths(self, s: int, dual: torch.Tensor, features, projs) -> torch.Tensor:
         """The cascade dual-depth pass of stage ``s`` (sec. 4.3): 4 hypotheses per pixel from the first
         pass's dual depths, matched with the second half of the features."""
         hyp_c = refinement_hypotheses(as_two_branches(dual))
         refine = [f[s][1] for f in features]
-        volume = correlation_volume(refine[0], refine[1:], projs[0], projs[1:], hyp_c, self.options.groups,
-                                    self.depth_chunk)
+        volume = self._volume(refine, projs, hyp_c)
         logits = self.cost_regularization_refine[s](volume)
         del volume
         return depth_regression(F.softmax(logits * self.options.refine_temperature, dim=2), hyp_c)

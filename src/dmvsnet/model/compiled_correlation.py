@@ -1,0 +1,100 @@
+"""Warping and group correlation fused into one compiled loop (CPU inference).
+
+:func:`~dmvsnet.model.cost_volume.correlation_volume` samples every source feature map at every
+hypothesis (``grid_sample``, a ``(C, D, H, W)`` volume per source view) and then correlates it with
+the reference features. Here each (pixel, hypothesis) sample is taken and correlated at once, with
+the features channels-last so the four bilinear taps are contiguous runs of channels: nothing of
+size ``C * D * H * W`` is ever written. Same arithmetic up to float32 rounding (~1e-6 relative).
+"""
+from __future__ import annotations
+
+import math
+from typing import Sequence
+
+import numba
+import numpy as np
+import torch
+
+from dmvsnet.geometry.homography import relative_projection
+
+_JIT = dict(cache=True, error_model="numpy")
+
+
+@numba.njit(parallel=True, **_JIT)
+def _correlate(ref, src, rot, trans, depth, out):
+    """Add one source view's group correlation to ``out``.
+
+    Args:
+        ref: ``(H, W, C)`` reference features; src: ``(H + 2, W + 2, C)`` source features with a zero
+        border (bilinear taps outside the image read 0, like grid_sample's zero padding);
+        rot ``(3, 3)``, trans ``(3,)``: reference pixel * depth -> source homogeneous pixel;
+        depth: ``(D, H, W)``; out: ``(G, D, H, W)``, channel c in group ``c % G``.
+    """
+    h, w, c = ref.shape
+    groups = out.shape[0]
+    scale = np.float32(1.0 / (c // groups))
+    for y in numba.prange(h):
+        tap = np.empty(c, np.float32)
+        # hypotheses outermost within a row: depth and out are read and written along x
+        for d in range(depth.shape[0]):
+            for x in range(w):
+                dd = depth[d, y, x]
+                z = (rot[2, 0] * x + rot[2, 1] * y + rot[2, 2]) * dd + trans[2]
+                if z == 0:
+                    z = z + 1e-5  # a point exactly on the source camera plane
+                u = ((rot[0, 0] * x + rot[0, 1] * y + rot[0, 2]) * dd + trans[0]) / z
+                v = ((rot[1, 0] * x + rot[1, 1] * y + rot[1, 2]) * dd + trans[1]) / z
+                if not (u > -1 and v > -1 and u < w and v < h):  # also False for NaN
+                    continue
+                x0 = math.floor(u)
+                y0 = math.floor(v)
+                fx = np.float32(u - x0)
+                fy = np.float32(v - y0)
+                ix = int(x0) + 1
+                iy = int(y0) + 1
+                w00 = (1 - fx) * (1 - fy)
+                w01 = fx * (1 - fy)
+                w10 = (1 - fx) * fy
+                w11 = fx * fy
+                for ch in range(c):  # contiguous channels: vectorised
+                    tap[ch] = (w00 * src[iy, ix, ch] + w01 * src[iy, ix + 1, ch]
+                               + w10 * src[iy + 1, ix, ch] + w11 * src[iy + 1, ix + 1, ch]) * ref[y, x, ch]
+                for g in range(groups):
+                    acc = np.float32(0)
+                    for ch in range(g, c, groups):
+                        acc += tap[ch]
+                    out[g, d, y, x] += acc * scale
+
+
+def _channels_last(feature: torch.Tensor, border: int) -> np.ndarray:
+    """``(C, H, W)`` -> ``(H + 2 border, W + 2 border, C)`` float32 numpy, zero border."""
+    c, h, w = feature.shape
+    out = np.zeros((h + 2 * border, w + 2 * border, c), np.float32)
+    out[border:border + h, border:border + w] = feature.permute(1, 2, 0).numpy()
+    return out
+
+
+def fused_correlation_volume(ref_feature: torch.Tensor, src_features: Sequence[torch.Tensor],
+                             ref_proj: torch.Tensor, src_projs: Sequence[torch.Tensor], depth: torch.Tensor,
+                             groups: int = 2) -> torch.Tensor:
+    """:func:`~dmvsnet.model.cost_volume.correlation_volume` for float32 CPU tensors without gradients.
+
+    Args:
+        ref_feature: ``(B, C, H, W)``; src_features: each ``(B, C, H, W)``; projections ``(B, 4, 4)``;
+        depth: ``(B, D, H, W)`` hypotheses.
+    Returns:
+        ``(B, groups, D, H, W)``.
+    """
+    b, c, h, w = ref_feature.shape
+    out = np.zeros((b, groups, depth.shape[1], h, w), np.float32)
+    depth_np = depth.detach().float().contiguous().numpy()
+    for i in range(b):
+        ref = _channels_last(ref_feature[i].detach().float(), 0)
+        for src, src_proj in zip(src_features, src_projs):
+            rot, trans = relative_projection(src_proj[i:i + 1].float(), ref_proj[i:i + 1].float())
+            _correlate(ref, _channels_last(src[i].detach().float(), 1), rot[0].numpy(),
+                       trans[0, :, 0].numpy().copy(), depth_np[i], out[i])
+    return torch.from_numpy(out)
+
+
+__all__ = ["fused_correlation_volume"]
