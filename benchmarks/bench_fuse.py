@@ -1,7 +1,7 @@
 """Fusion time: ``dmvsnet.fusion`` (vanilla) vs the reference 'pcd' fusion on the same depth maps.
 
     python benchmarks/bench_fuse.py --reference /path/to/DMVSNet-release [--scale 4 --threads 2]
-    python benchmarks/bench_fuse.py --reference ... --synthetic 16 --height 864 --width 1152
+    python benchmarks/bench_fuse.py --reference ... --synthetic 49 --height 864 --width 1152 --workdir DIR
 
 Default input: the parity fixture's fusion input (4 views, 3 sources each) upsampled by ``--scale``
 (cameras scaled to match). With ``--synthetic V``: a V-view synthetic DTU-like scene at the given
@@ -74,9 +74,13 @@ def main() -> None:
     ap.add_argument("--synthetic", type=int, default=0, metavar="V", help="use a V-view synthetic scene")
     ap.add_argument("--height", type=int, default=512)
     ap.add_argument("--width", type=int, default=640)
+    ap.add_argument("--workdir", type=Path, help="build the scene here and keep it; reused when it exists")
     args = ap.parse_args()
-    tmp = Path(tempfile.mkdtemp(prefix="bench_fuse_"))
-    if args.synthetic:
+    tmp = args.workdir or Path(tempfile.mkdtemp(prefix="bench_fuse_"))
+    if args.workdir and (tmp / "pair.txt").exists():
+        views, (h, w) = len(list((tmp / "scene/depth_est").glob("*.pfm"))), (args.height, args.width)
+    elif args.synthetic:
+        tmp.mkdir(parents=True, exist_ok=True)
         shutil.copy(build_synthetic(tmp, args.synthetic, args.height, args.width), tmp / "pair.txt")
         views, (h, w) = args.synthetic, (args.height, args.width)
     else:
@@ -99,7 +103,8 @@ def main() -> None:
     print(f"{views} views at {w}x{h}, {args.threads} threads, best of {args.repeats}")
     print(f"reference pcd  {res['reference']:7.2f} s  {n_ref} points")
     print(f"dmvsnet fuse   {res['dmvsnet']:7.2f} s  {n_ours} points  time x{res['dmvsnet'] / res['reference']:.3f}")
-    shutil.rmtree(tmp)
+    if not args.workdir:
+        shutil.rmtree(tmp)
 
 
 if __name__ == "__main__":

@@ -10,6 +10,7 @@ Numba compiles the loop on first use and caches it on disk.
 from __future__ import annotations
 
 import math
+from collections import OrderedDict
 from typing import Optional, Tuple
 
 import numba
@@ -71,14 +72,15 @@ def _coefficients(m):
 
 
 @numba.njit(parallel=True, **_JIT)
-def _vanilla(px, py, d_ref, a, b, pad, pix2, rel, count, depth_sum):
+def _vanilla(px, py, d_ref, a, b, pool, slots, pix2, rel, count, depth_sum):
     """Vanilla check of every candidate pixel (px, py, d_ref ``(N,)``) against every source view s
-    (``a[s]``, ``b[s]`` (3, 4), ``pad[s]``); accumulates ``count`` and ``depth_sum`` (N,) in place."""
+    (``a[s]``, ``b[s]`` (3, 4), padded depth ``pool[slots[s]]``); accumulates ``count`` and
+    ``depth_sum`` (N,) in place."""
     # Source views outermost: neighbouring pixels then read neighbouring source depths (cache-friendly).
     for s in range(a.shape[0]):
         ma = _coefficients(a[s])
         mb = _coefficients(b[s])
-        img = pad[s]
+        img = pool[slots[s]]
         for k in numba.prange(px.shape[0]):
             z, dist2, diff = _round_trip_pixel(px[k], py[k], d_ref[k], ma, mb, img, False)
             ok = (dist2 < pix2) & (diff < rel * d_ref[k])
@@ -87,13 +89,13 @@ def _vanilla(px, py, d_ref, a, b, pad, pix2, rel, count, depth_sum):
 
 
 @numba.njit(parallel=True, **_JIT)
-def _dynamic(px, py, d_ref, a, b, pad, dist_base, rel_base, count, depth_sum, level_counts):
+def _dynamic(px, py, d_ref, a, b, pool, slots, dist_base, rel_base, count, depth_sum, level_counts):
     """Dynamic check, as :func:`_vanilla`; also accumulates ``level_counts`` (9, N), the passes of
     levels i = 2..10, and ``count``/``depth_sum`` over the views passing the loosest level."""
     for s in range(a.shape[0]):
         ma = _coefficients(a[s])
         mb = _coefficients(b[s])
-        img = pad[s]
+        img = pool[slots[s]]
         for k in numba.prange(px.shape[0]):
             d = d_ref[k]
             z, dist2, diff = _round_trip_pixel(px[k], py[k], d, ma, mb, img, True)
@@ -104,6 +106,46 @@ def _dynamic(px, py, d_ref, a, b, pad, dist_base, rel_base, count, depth_sum, le
                 level_counts[i, k] += ok
             count[k] += ok
             depth_sum[k] += z if ok else 0.0
+
+
+class PaddedDepths:
+    """Source depth maps with a one-pixel zero border, kept in one ``(capacity, H + 2, W + 2)`` float32
+    array so a reference view's sources are passed to the kernels without copying them per view.
+
+    Slots are reused least-recently-used; a slot remembers its view object (held, so its identity
+    cannot be reused by another view while it is resident).
+    """
+
+    def __init__(self, capacity: int = 16):
+        self.capacity = capacity
+        self.pool: Optional[np.ndarray] = None
+        self._slots: "OrderedDict[int, Tuple[object, int]]" = OrderedDict()
+
+    def slots(self, views, depth=lambda v: v.depth) -> np.ndarray:
+        """Slot index per view of ``views`` (all resident at once), loading the missing ones."""
+        views = list(views)
+        shape = depth(views[0]).shape
+        if self.pool is None or self.pool.shape[1:] != (shape[0] + 2, shape[1] + 2) \
+                or len(self.pool) < len(views):
+            self.pool = np.zeros((max(self.capacity, len(views)), shape[0] + 2, shape[1] + 2), np.float32)
+            self._slots.clear()
+        wanted = {id(v) for v in views}
+        out = np.empty(len(views), np.int64)
+        for i, v in enumerate(views):
+            entry = self._slots.get(id(v))
+            if entry is not None and entry[0] is v:
+                self._slots.move_to_end(id(v))
+                out[i] = entry[1]
+                continue
+            if len(self._slots) < len(self.pool):
+                slot = len(self._slots)
+            else:  # evict the least recently used view that this call does not need
+                victim = next(k for k in self._slots if k not in wanted)
+                slot = self._slots.pop(victim)[1]
+            self.pool[slot, 1:-1, 1:-1] = depth(v)
+            self._slots[id(v)] = (v, slot)
+            out[i] = slot
+        return out
 
 
 def pad_depths(depths) -> np.ndarray:
@@ -117,16 +159,18 @@ def pad_depths(depths) -> np.ndarray:
 
 
 def round_trip(px: np.ndarray, py: np.ndarray, d_ref: np.ndarray, a: np.ndarray, b: np.ndarray,
-               padded_src: np.ndarray, *, dynamic: bool, pix_thresh: float, rel_thresh: float,
-               dist_base: float, rel_base: float, threads: Optional[int] = None
+               pool: np.ndarray, slots: Optional[np.ndarray] = None, *, dynamic: bool, pix_thresh: float,
+               rel_thresh: float, dist_base: float, rel_base: float, threads: Optional[int] = None
                ) -> Tuple[np.ndarray, np.ndarray, Optional[np.ndarray]]:
     """Consistency of N reference pixels against S source views.
 
     Args:
         px, py, d_ref: ``(N,)`` pixel coordinates and depth of the candidate reference pixels.
         a: ``(S, 3, 4)`` reference pixel * depth -> source homogeneous pixel (``[A | a]``);
-        b: ``(S, 3, 4)`` the way back; padded_src: ``(S, H + 2, W + 2)`` source depths from
-        :func:`pad_depths`. dynamic: the dynamic check (with OpenCV's 1/32-pixel sampling), else vanilla.
+        b: ``(S, 3, 4)`` the way back.
+        pool: ``(P, H + 2, W + 2)`` zero-bordered source depths (:func:`pad_depths` or
+            :class:`PaddedDepths`); slots: ``(S,)`` the pool entry of each source view (default 0..S-1).
+        dynamic: the dynamic check (with OpenCV's 1/32-pixel sampling), else vanilla.
         threads: worker threads (default: numba's default).
     Returns:
         ``count`` (N,) int32, ``depth_sum`` (N,) float64 over the consistent views, and ``level_counts``
@@ -136,23 +180,44 @@ def round_trip(px: np.ndarray, py: np.ndarray, d_ref: np.ndarray, a: np.ndarray,
     count = np.zeros(n, np.int32)
     depth_sum = np.zeros(n, np.float64)
     levels = np.zeros((_LEVELS, n), np.int32) if dynamic else None
+    slots = np.arange(len(a), dtype=np.int64) if slots is None else np.ascontiguousarray(slots, np.int64)
     if n and len(a):
         px, py, d_ref = (np.ascontiguousarray(v, np.float64) for v in (px, py, d_ref))
         a, b = np.ascontiguousarray(a, np.float64), np.ascontiguousarray(b, np.float64)
-        padded_src = np.ascontiguousarray(padded_src, np.float32)
+        pool = np.ascontiguousarray(pool, np.float32)
         previous = numba.get_num_threads()
         if threads:
             numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
         try:
             if dynamic:
-                _dynamic(px, py, d_ref, a, b, padded_src, float(dist_base), float(rel_base), count, depth_sum,
+                _dynamic(px, py, d_ref, a, b, pool, slots, float(dist_base), float(rel_base), count, depth_sum,
                          levels)
             else:
-                _vanilla(px, py, d_ref, a, b, padded_src, float(pix_thresh) ** 2, float(rel_thresh), count,
+                _vanilla(px, py, d_ref, a, b, pool, slots, float(pix_thresh) ** 2, float(rel_thresh), count,
                          depth_sum)
         finally:
             numba.set_num_threads(previous)
     return count, depth_sum, levels
 
 
-__all__ = ["round_trip", "pad_depths"]
+@numba.njit(parallel=True, **_JIT)
+def _lift(kept, width, depth, m, out):
+    for i in numba.prange(kept.shape[0]):
+        y = kept[i] // width
+        x = kept[i] - y * width
+        d = np.float64(depth[i])
+        for j in range(3):
+            out[i, j] = (m[j, 0] * x + m[j, 1] * y + m[j, 2]) * d + m[j, 3]
+
+
+def lift_pixels(kept: np.ndarray, width: int, depth: np.ndarray, pixel_to_world: np.ndarray) -> np.ndarray:
+    """World points ``(M, 3)`` float64 of pixels ``kept`` (flat indices, row-major with ``width``) at
+    ``depth`` (M,), with ``pixel_to_world`` (3, 4): ``X = M[:, :3] (x, y, 1) d + M[:, 3]``."""
+    out = np.empty((len(kept), 3), np.float64)
+    if len(kept):
+        _lift(np.ascontiguousarray(kept, np.int64), int(width), np.ascontiguousarray(depth, np.float32),
+              np.ascontiguousarray(pixel_to_world, np.float64), out)
+    return out
+
+
+__all__ = ["round_trip", "pad_depths", "PaddedDepths", "lift_pixels"]

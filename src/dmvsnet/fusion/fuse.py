@@ -16,7 +16,7 @@ import torch
 from tqdm import tqdm
 
 from dmvsnet.errors import DMVSNetError, PathLike
-from dmvsnet.fusion.compiled import pad_depths, round_trip
+from dmvsnet.fusion.compiled import PaddedDepths, lift_pixels, round_trip
 from dmvsnet.fusion.consistency import (dynamic_levels, pixel_grid, reprojection_errors, reproject,
                                          round_trip_matrices, vanilla_consistency)
 from dmvsnet.fusion.options import FusionOptions
@@ -64,7 +64,7 @@ Accumulated = Tuple[np.ndarray, np.ndarray, Optional[np.ndarray]]
 
 
 def _accumulate_torch(ref: FusionView, candidates: np.ndarray, depth: np.ndarray, srcs: List[FusionView],
-                      options: FusionOptions) -> Accumulated:
+                      options: FusionOptions, pool=None) -> Accumulated:
     """Round trip of the candidate pixels with torch, over batches of source views ->
     (count, depth_sum, level_counts | None) as numpy arrays (see :func:`.compiled.round_trip`)."""
     device = torch.device(options.device)
@@ -96,14 +96,17 @@ def _accumulate_torch(ref: FusionView, candidates: np.ndarray, depth: np.ndarray
 
 
 def _accumulate_compiled(ref: FusionView, candidates: np.ndarray, depth: np.ndarray, srcs: List[FusionView],
-                         options: FusionOptions) -> Accumulated:
-    """The same with the compiled CPU loop (:mod:`.compiled`)."""
+                         options: FusionOptions, pool: Optional[PaddedDepths] = None) -> Accumulated:
+    """The same with the compiled CPU loop (:mod:`.compiled`); ``pool`` keeps padded source depths
+    between reference views."""
     k_ref, e_ref = _cams([ref], torch.device("cpu"))
     k_src, e_src = _cams(srcs, torch.device("cpu"))
     a, a_t, b, b_t = round_trip_matrices(k_ref[0], e_ref[0], k_src, e_src)
     y, x = np.divmod(candidates, ref.depth.shape[1])
+    pool = pool or PaddedDepths(len(srcs))
+    slots = pool.slots(srcs)
     return round_trip(x, y, depth, torch.cat([a, a_t], 2).numpy(), torch.cat([b, b_t], 2).numpy(),
-                      pad_depths(s.depth for s in srcs), dynamic=options.method == "dynamic",
+                      pool.pool, slots, dynamic=options.method == "dynamic",
                       pix_thresh=options.pix_thresh, rel_thresh=options.rel_depth_thresh,
                       dist_base=options.dist_base, rel_base=options.rel_diff_base,
                       threads=torch.get_num_threads())
@@ -134,18 +137,20 @@ def consistent_enough(count: np.ndarray, level_counts: Optional[np.ndarray], num
     return geo
 
 
-def fuse_reference(ref: FusionView, srcs: List[FusionView], options: FusionOptions) -> ViewFusion:
+def fuse_reference(ref: FusionView, srcs: List[FusionView], options: FusionOptions,
+                   pool: Optional[PaddedDepths] = None) -> ViewFusion:
     """Consistency mask and averaged depth of one reference view.
 
     Only candidate pixels (confidence above the thresholds and positive depth) are reprojected: the
-    others can never be kept, so skipping them changes no output.
+    others can never be kept, so skipping them changes no output. ``pool``: padded source depths
+    reused across reference views by the compiled backend.
     """
     photo = photo_mask(ref, options.conf)
     flat = ref.depth.reshape(-1)
     candidates = np.flatnonzero(photo.reshape(-1) & (flat > 0))
     depth = flat[candidates].astype(np.float32)
     accumulate = _accumulate_compiled if use_compiled(options) else _accumulate_torch
-    count, depth_sum, level_counts = accumulate(ref, candidates, depth, srcs, options)
+    count, depth_sum, level_counts = accumulate(ref, candidates, depth, srcs, options, pool)
     averaged = ((depth_sum + depth) / (count + 1)).astype(np.float32)  # the reference depth counts once
     return ViewFusion(photo, candidates, consistent_enough(count, level_counts, len(srcs), options), averaged)
 
@@ -153,15 +158,9 @@ def fuse_reference(ref: FusionView, srcs: List[FusionView], options: FusionOptio
 def lift(view: FusionView, fused: ViewFusion):
     """World points ``(M, 3)`` float64 and colours ``(M, 3)`` uint8 of the kept pixels."""
     kept = fused.kept
-    y, x = np.divmod(kept, fused.photo.shape[1])
-    d = fused.depth[fused.geo].astype(np.float64)
     cam_to_world = np.linalg.inv(np.asarray(view.extrinsic, dtype=np.float64))
     m = cam_to_world[:3, :3] @ np.linalg.inv(np.asarray(view.intrinsic, dtype=np.float64))
-    # Written out per coordinate: a (3, 3) @ (3, M) product would go to BLAS, whose idle threads keep
-    # spinning and slow the compiled consistency loop of the next view on a small machine.
-    world = np.empty((len(d), 3))
-    for j in range(3):
-        world[:, j] = (m[j, 0] * x + m[j, 1] * y + m[j, 2]) * d + cam_to_world[j, 3]
+    world = lift_pixels(kept, fused.photo.shape[1], fused.depth[fused.geo], np.c_[m, cam_to_world[:3, 3]])
     return world, view.colors_uint8().reshape(-1, 3)[kept]
 
 
@@ -169,6 +168,7 @@ def fuse_views(views: Mapping[int, FusionView], pairs: List[ViewPair], options: 
                progress: bool = False, desc: str = "fuse") -> FusionResult:
     """Fuse the reference views of ``pairs`` whose depth is available in ``views``."""
     points, colors, stats = [], [], {}
+    pool = PaddedDepths() if use_compiled(options) else None
     for pair in tqdm(pairs, desc=desc, unit="view", disable=not progress):
         if not pair.srcs:
             continue
@@ -180,7 +180,7 @@ def fuse_views(views: Mapping[int, FusionView], pairs: List[ViewPair], options: 
                 raise DMVSNetError(f"view {sid}: depth map is {s.depth.shape[::-1]} but reference view "
                                    f"{pair.ref} is {ref.depth.shape[::-1]}; all views must share one size")
         with torch.no_grad():
-            fused = fuse_reference(ref, srcs, options)
+            fused = fuse_reference(ref, srcs, options, pool)
         p, c = lift(ref, fused)
         points.append(p)
         colors.append(c)
