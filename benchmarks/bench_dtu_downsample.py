@@ -1,4 +1,5 @@
-"""Speed of the DTU protocol's greedy 0.2 mm reduction: vectorised vs per-point Python loops.
+"""Speed of the DTU protocol's greedy 0.2 mm reduction: dmvsnet's compiled reduction vs per-point
+Python loops.
 
     python benchmarks/bench_dtu_downsample.py [--points 2000000] [--side 200] [--repeats 3]
         [--loops optimised matlab] [--json results.json]
@@ -9,15 +10,16 @@ about 50 points per mm^2, a reduction factor near 3.7.
 
 Implementations (all give the identical mask, which is checked):
 
-* ``vectorised``: :func:`dmvsnet.evaluation.downsample.reduce_points` (best of ``--repeats`` runs);
+* ``reduce_points``: :func:`dmvsnet.evaluation.downsample.reduce_points` (best of ``--repeats`` runs,
+  so the one-off load of its compiled code is not counted; it uses every core numba is given);
 * ``optimised`` loop: :func:`~dmvsnet.evaluation.downsample.reduce_points_loop`, one KD-tree ball query
   per point that is still kept when visited (the fastest plain loop);
 * ``matlab`` loop: a line-by-line port of the official ``reducePts_haa`` (ball queries for every point
   in one call, then the per-point loop).
 
-Every time includes building the KD-tree. The loops run once each, over the whole cloud. Both wall
-and CPU time of this process are reported (all three are single-threaded; on a shared machine the CPU
-time is the steadier figure).
+Every time includes building the KD-tree or grid. The loops run once each, over the whole cloud. Both
+wall and CPU time of this process are reported: the loops are single-threaded, reduce_points is not,
+so the wall ratio is what a user waits for and the CPU ratio is the work saved.
 """
 from __future__ import annotations
 
@@ -78,10 +80,10 @@ def main() -> None:
         times.append(t)
     wall, cpu = min(t[0] for t in times), min(t[1] for t in times)
     results = {"points": args.points, "side_mm": args.side, "kept": int(fast.sum()),
-               "vectorised_wall_s": wall, "vectorised_cpu_s": cpu, "vectorised_runs": times}
+               "reduce_points_wall_s": wall, "reduce_points_cpu_s": cpu, "reduce_points_runs": times}
     factor = args.points / fast.sum()
     print(f"{args.points} points on {args.side:g} mm: kept {fast.sum()} (factor {factor:.2f})")
-    print(f"vectorised      wall {wall:7.2f} s  cpu {cpu:7.2f} s  (best of {args.repeats})", flush=True)
+    print(f"reduce_points   wall {wall:7.2f} s  cpu {cpu:7.2f} s  (best of {args.repeats})", flush=True)
     loops = {"optimised": reduce_points_loop, "matlab": matlab_port}
     for name in args.loops:
         fn = loops[name]

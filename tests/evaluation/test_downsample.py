@@ -56,6 +56,16 @@ def test_dense_cells_match_loop(side):
     assert np.array_equal(reduce_points(points, 0.2, order), reduce_points_loop(points, 0.2, order))
 
 
+@pytest.mark.parametrize("chunk_points", [50, 700])
+def test_many_parallel_runs_match_loop(monkeypatch, chunk_points):
+    """Runs of space decided independently (each re-deciding what it needs of its neighbours)."""
+    import dmvsnet.evaluation.downsample as ds
+    monkeypatch.setattr(ds, "_CHUNK_POINTS", chunk_points)
+    for name, points in _clouds().items():
+        order = visiting_order(len(points), 9)
+        assert np.array_equal(ds.reduce_points(points, 0.2, order), reduce_points_loop(points, 0.2, order)), name
+
+
 def test_far_points_and_aliased_cells():
     # cells 2^21 apart share a hash key; the exact distance test keeps such points apart
     rng = np.random.default_rng(4)

@@ -63,12 +63,13 @@ def test_round_trip_counts_a_known_configuration():
     depth = np.full((h, w), 5.0, np.float32)
     eye = np.tile(np.c_[np.eye(3), np.zeros(3)], (3, 1, 1))
     y, x = np.mgrid[1:h - 1, 1:w - 1]
-    count, dsum, levels = round_trip(x.ravel(), y.ravel(), np.full(x.size, 5.0), eye, eye,
+    flat = (y * w + x).ravel()
+    count, dsum, levels = round_trip(flat, w, np.full(x.size, 5.0), eye, eye,
                                      pad_depths([depth] * 3), dynamic=True, pix_thresh=1, rel_thresh=0.01,
                                      dist_base=0.25, rel_base=1 / 1300, threads=1)
     assert (count == 3).all() and np.allclose(dsum, 15.0)
     assert levels.shape == (9, x.size) and (levels == 3).all()
     far = np.full(x.size, 7.0)  # wrong reference depth: the relative difference 2/7 fails every test
-    count, _, levels = round_trip(x.ravel(), y.ravel(), far, eye, eye, pad_depths([depth] * 3), dynamic=True,
+    count, _, levels = round_trip(flat, w, far, eye, eye, pad_depths([depth] * 3), dynamic=True,
                                   pix_thresh=1, rel_thresh=0.01, dist_base=0.25, rel_base=1 / 1300)
     assert (count == 0).all() and (levels == 0).all()

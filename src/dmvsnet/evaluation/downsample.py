@@ -2,10 +2,13 @@
 
 The DTU scripts visit the points in a random order and keep a point unless an earlier kept point lies
 within ``min_dist`` of it (ball search, distance ``<= min_dist``); each kept point removes its
-neighbours. :func:`reduce_points` computes exactly that set in compiled code on a hash grid of cells
-of side ``2 min_dist``: a point's ball meets 2 x 2 x 2 cells, each one contiguous run of points, so
-a kept point checks a few dozen candidates instead of running a tree query, and a removed point
-costs one test.
+neighbours. The result is the greedy independent set of the "within ``min_dist``" graph for that
+order: a point is kept iff no earlier point within ``min_dist`` is kept.
+
+:func:`reduce_points` decides that rule directly, in compiled code, walking the points in space
+rather than in visiting order (each point after its undecided earlier neighbours). A hash grid of
+cells of side ``2 min_dist``, laid out in Morton order, gives each ball's candidates as 2 x 2 x 2
+contiguous runs; runs of space are decided in parallel without shared writes.
 
 :func:`reduce_points_loop` is the per-point KD-tree loop it is tested and benchmarked against.
 """
@@ -25,6 +28,7 @@ _JIT = dict(cache=True, error_model="numpy")
 # share a key; that only adds far points to a candidate list, which the exact distance test rejects.
 _BITS = 21
 _MASK = (1 << _BITS) - 1
+_CHUNK_POINTS = 10_000  # fewest points per parallel run of space
 
 
 def visiting_order(num_points: int, seed: Optional[int] = 0) -> np.ndarray:
@@ -71,84 +75,163 @@ def _find(table, column, cx, cy, cz):
     return i, key
 
 
-@numba.njit(**_JIT)
+@numba.njit(inline="always", **_JIT)
+def _spread(v):
+    """The low 21 bits of ``v`` spread to every third bit (for Morton codes)."""
+    v &= 0x1FFFFF
+    v = (v | (v << 32)) & 0x1F00000000FFFF
+    v = (v | (v << 16)) & 0x1F0000FF0000FF
+    v = (v | (v << 8)) & 0x100F00F00F00F00F
+    v = (v | (v << 4)) & 0x10C30C30C30C30C3
+    v = (v | (v << 2)) & 0x1249249249249249
+    return v
+
+
+@numba.njit(parallel=True, **_JIT)
 def _cells(points, origin, inv_cell):
     """Integer cell coordinates ``(N, 3)`` of ``points`` for cells of side ``1 / inv_cell``."""
     cells = np.empty(points.shape, np.int64)
-    for p in range(points.shape[0]):
+    for p in numba.prange(points.shape[0]):
         for a in range(3):
             cells[p, a] = np.int64(np.floor((points[p, a] - origin[a]) * inv_cell))
     return cells
 
 
 @numba.njit(**_JIT)
-def _grid(points, cells, table_bits):
-    """Hash grid: the cell table (rows: key, first point, point count) and the points laid out cell
-    by cell (``local`` (N, 3)) with ``position`` (N,): where each input point went. Returns an empty
-    table when the cells fill more than half of ``2^table_bits`` slots (retry with a larger one)."""
-    n = points.shape[0]
+def _hash_cells(cells, table_bits):
+    """Insert the cells of all points into a ``2^table_bits``-slot table (rows: key, first point,
+    point count), first points in Morton order of the cells (neighbouring cells, neighbouring
+    memory). Returns the table, each point's slot and its place within its cell, or an empty table
+    when the cells fill more than half of the slots (retry with a larger one)."""
+    n = cells.shape[0]
     table = np.full((np.int64(1) << table_bits, 3), -1, np.int64)
     slot_of = np.empty(n, np.int64)
+    place = np.empty(n, np.int64)
     used = 0
     for p in range(n):
         i, key = _find(table, _column_hash(cells[p, 0], cells[p, 1]), cells[p, 0], cells[p, 1], cells[p, 2])
         if table[i, 0] == -1:
             used += 1
             if 2 * used > table.shape[0]:
-                return table[:0], points[:0], slot_of[:0]
+                return table[:0], slot_of, place
             table[i, 0] = key
             table[i, 2] = 0
+        place[p] = table[i, 2]
         table[i, 2] += 1
         slot_of[p] = i
-    total = 0
+    occupied = np.empty(used, np.int64)
+    code = np.empty(used, np.int64)
+    m = 0
     for i in range(table.shape[0]):
-        if table[i, 0] != -1:
-            table[i, 1] = total
-            total += table[i, 2]
-    fill = table[:, 1].copy()
+        key = table[i, 0]
+        if key != -1:
+            occupied[m] = i
+            code[m] = _spread(key >> (2 * _BITS)) | (_spread(key >> _BITS) << 1) | (_spread(key) << 2)
+            m += 1
+    total = 0
+    for j in np.argsort(code):
+        table[occupied[j], 1] = total
+        total += table[occupied[j], 2]
+    return table, slot_of, place
+
+
+@numba.njit(parallel=True, **_JIT)
+def _layout(points, table, slot_of, place):
+    """The points cell by cell (``local`` (N, 3)) and ``position`` (N,): where each point went."""
+    n = points.shape[0]
     local = np.empty((n, 3), np.float64)
     position = np.empty(n, np.int64)
-    for p in range(n):
-        k = fill[slot_of[p]]
-        fill[slot_of[p]] += 1
-        local[k] = points[p]
+    for p in numba.prange(n):
+        k = table[slot_of[p], 1] + place[p]
+        local[k, 0] = points[p, 0]
+        local[k, 1] = points[p, 1]
+        local[k, 2] = points[p, 2]
         position[p] = k
-    return table, local, position
+    return local, position
 
 
 @numba.njit(**_JIT)
-def _greedy(local, visit, radius, origin, inv_cell, table):
-    """Visit ``visit`` (positions in ``local``); a point not yet removed is kept and removes every
-    point within ``radius``. Cells are twice the radius wide, so a ball meets 2 x 2 x 2 of them."""
-    n = local.shape[0]
-    removed = np.zeros(n, np.bool_)
-    kept = np.zeros(n, np.bool_)
+def _decide(local, rank, radius, origin, inv_cell, table, k0, k1, state, stack):
+    """Greedy decision (``state`` 1 kept, 2 removed) of the local points ``k0 .. k1 - 1``.
+
+    A point is kept iff no earlier-ranked point within ``radius`` is kept, so it is decided after
+    its undecided earlier neighbours (an explicit stack; chains of decreasing rank are short). Cells
+    are twice the radius wide: a ball meets 2 x 2 x 2 of them.
+    """
     radius2 = radius * radius
     reach = radius * (1 + 1e-9)  # the cell range covers the ball despite rounding
-    for i in visit:
-        if removed[i]:
+    for first in range(k0, k1):
+        if state[first] != 0:
             continue
-        kept[i] = True
-        x, y, z = local[i, 0], local[i, 1], local[i, 2]
-        x0 = np.int64(np.floor((x - reach - origin[0]) * inv_cell))
-        x1 = np.int64(np.floor((x + reach - origin[0]) * inv_cell))
-        y0 = np.int64(np.floor((y - reach - origin[1]) * inv_cell))
-        y1 = np.int64(np.floor((y + reach - origin[1]) * inv_cell))
-        z0 = np.int64(np.floor((z - reach - origin[2]) * inv_cell))
-        z1 = np.int64(np.floor((z + reach - origin[2]) * inv_cell))
-        for cx in range(x0, x1 + 1):
-            for cy in range(y0, y1 + 1):
-                column = _column_hash(cx, cy)
-                for cz in range(z0, z1 + 1):
-                    slot, _ = _find(table, column, cx, cy, cz)
-                    if table[slot, 0] == -1:
-                        continue
-                    for k in range(table[slot, 1], table[slot, 1] + table[slot, 2]):
-                        ex = local[k, 0] - x
-                        ey = local[k, 1] - y
-                        ez = local[k, 2] - z
-                        if ex * ex + ey * ey + ez * ez <= radius2:
-                            removed[k] = True
+        top = 0
+        stack[0] = first
+        while top >= 0:
+            p = stack[top]
+            x, y, z = local[p, 0], local[p, 1], local[p, 2]
+            x0 = np.int64(np.floor((x - reach - origin[0]) * inv_cell))
+            x1 = np.int64(np.floor((x + reach - origin[0]) * inv_cell))
+            y0 = np.int64(np.floor((y - reach - origin[1]) * inv_cell))
+            y1 = np.int64(np.floor((y + reach - origin[1]) * inv_cell))
+            z0 = np.int64(np.floor((z - reach - origin[2]) * inv_cell))
+            z1 = np.int64(np.floor((z + reach - origin[2]) * inv_cell))
+            verdict = 1
+            pending = -1
+            for cx in range(x0, x1 + 1):
+                for cy in range(y0, y1 + 1):
+                    column = _column_hash(cx, cy)
+                    for cz in range(z0, z1 + 1):
+                        slot, _ = _find(table, column, cx, cy, cz)
+                        if table[slot, 0] == -1:
+                            continue
+                        for q in range(table[slot, 1], table[slot, 1] + table[slot, 2]):
+                            if rank[q] >= rank[p] or state[q] == 2:
+                                continue
+                            ex = local[q, 0] - x
+                            ey = local[q, 1] - y
+                            ez = local[q, 2] - z
+                            if ex * ex + ey * ey + ez * ez <= radius2:
+                                if state[q] == 1:
+                                    verdict = 2  # an earlier neighbour is kept
+                                    break
+                                pending = q
+                        if verdict == 2:
+                            break
+                    if verdict == 2:
+                        break
+                if verdict == 2:
+                    break
+            if verdict == 2:
+                state[p] = 2
+                top -= 1
+            elif pending >= 0:
+                top += 1
+                stack[top] = pending
+            else:
+                state[p] = 1
+                top -= 1
+
+
+@numba.njit(parallel=True, **_JIT)
+def _reduce(local, position, order, radius, origin, inv_cell, table, chunks):
+    """Kept mask in input order. The local (spatially ordered) points are split into ``chunks`` runs
+    decided in parallel; each run memoises decisions in its own state array, so threads share no
+    writable memory (a run may re-decide a few points of its neighbours, with the same result)."""
+    n = local.shape[0]
+    rank = np.empty(n, np.int64)
+    for r in numba.prange(n):
+        rank[position[order[r]]] = r
+    kept_local = np.zeros(n, np.bool_)
+    for c in numba.prange(chunks):
+        k0 = n * c // chunks
+        k1 = n * (c + 1) // chunks
+        state = np.zeros(n, np.int8)
+        stack = np.empty(n, np.int64)
+        _decide(local, rank, radius, origin, inv_cell, table, k0, k1, state, stack)
+        for k in range(k0, k1):
+            kept_local[k] = state[k] == 1
+    kept = np.empty(n, np.bool_)
+    for p in numba.prange(n):
+        kept[p] = kept_local[position[p]]
     return kept
 
 
@@ -176,12 +259,15 @@ def reduce_points(points: np.ndarray, min_dist: float, order: Optional[np.ndarra
     # A surface cloud has a few points per cell: start with N / 2 slots, grow if it fills up.
     table_bits = max(4, int(np.ceil(np.log2(max(n // 2, 1)))))
     while True:
-        table, local, position = _grid(points, cells, table_bits)
+        table, slot_of, place = _hash_cells(cells, table_bits)
         if len(table):
             break
         table_bits += 2
     del cells
-    kept = _greedy(local, position[order], float(min_dist), origin, inv_cell, table)[position]
+    local, position = _layout(points, table, slot_of, place)
+    del slot_of, place
+    chunks = max(1, min(2 * numba.get_num_threads(), n // _CHUNK_POINTS))
+    kept = _reduce(local, position, order, float(min_dist), origin, inv_cell, table, chunks)
     logger.debug("reduce_points: kept %d of %d points", int(kept.sum()), n)
     return kept
 

@@ -72,33 +72,38 @@ def _coefficients(m):
 
 
 @numba.njit(parallel=True, **_JIT)
-def _vanilla(px, py, d_ref, a, b, pool, slots, pix2, rel, count, depth_sum):
-    """Vanilla check of every candidate pixel (px, py, d_ref ``(N,)``) against every source view s
-    (``a[s]``, ``b[s]`` (3, 4), padded depth ``pool[slots[s]]``); accumulates ``count`` and
-    ``depth_sum`` (N,) in place."""
+def _vanilla(pixels, width, d_ref, a, b, pool, slots, pix2, rel, count, depth_sum):
+    """Vanilla check of every candidate pixel (flat index ``pixels`` (N,) in rows of ``width``, depth
+    ``d_ref`` (N,)) against every source view s (``a[s]``, ``b[s]`` (3, 4), padded depth
+    ``pool[slots[s]]``); accumulates ``count`` and ``depth_sum`` (N,) in place."""
     # Source views outermost: neighbouring pixels then read neighbouring source depths (cache-friendly).
     for s in range(a.shape[0]):
         ma = _coefficients(a[s])
         mb = _coefficients(b[s])
         img = pool[slots[s]]
-        for k in numba.prange(px.shape[0]):
-            z, dist2, diff = _round_trip_pixel(px[k], py[k], d_ref[k], ma, mb, img, False)
-            ok = (dist2 < pix2) & (diff < rel * d_ref[k])
+        for k in numba.prange(pixels.shape[0]):
+            d = np.float64(d_ref[k])
+            y = pixels[k] // width
+            z, dist2, diff = _round_trip_pixel(np.float64(pixels[k] - y * width), np.float64(y), d, ma, mb, img,
+                                               False)
+            ok = (dist2 < pix2) & (diff < rel * d)
             count[k] += ok
             depth_sum[k] += z if ok else 0.0
 
 
 @numba.njit(parallel=True, **_JIT)
-def _dynamic(px, py, d_ref, a, b, pool, slots, dist_base, rel_base, count, depth_sum, level_counts):
+def _dynamic(pixels, width, d_ref, a, b, pool, slots, dist_base, rel_base, count, depth_sum, level_counts):
     """Dynamic check, as :func:`_vanilla`; also accumulates ``level_counts`` (9, N), the passes of
     levels i = 2..10, and ``count``/``depth_sum`` over the views passing the loosest level."""
     for s in range(a.shape[0]):
         ma = _coefficients(a[s])
         mb = _coefficients(b[s])
         img = pool[slots[s]]
-        for k in numba.prange(px.shape[0]):
-            d = d_ref[k]
-            z, dist2, diff = _round_trip_pixel(px[k], py[k], d, ma, mb, img, True)
+        for k in numba.prange(pixels.shape[0]):
+            d = np.float64(d_ref[k])
+            y = pixels[k] // width
+            z, dist2, diff = _round_trip_pixel(np.float64(pixels[k] - y * width), np.float64(y), d, ma, mb, img,
+                                               True)
             ok = False
             for i in range(_LEVELS):
                 t = (i + 2) * dist_base
@@ -158,14 +163,15 @@ def pad_depths(depths) -> np.ndarray:
     return out
 
 
-def round_trip(px: np.ndarray, py: np.ndarray, d_ref: np.ndarray, a: np.ndarray, b: np.ndarray,
+def round_trip(pixels: np.ndarray, width: int, d_ref: np.ndarray, a: np.ndarray, b: np.ndarray,
                pool: np.ndarray, slots: Optional[np.ndarray] = None, *, dynamic: bool, pix_thresh: float,
                rel_thresh: float, dist_base: float, rel_base: float, threads: Optional[int] = None
                ) -> Tuple[np.ndarray, np.ndarray, Optional[np.ndarray]]:
     """Consistency of N reference pixels against S source views.
 
     Args:
-        px, py, d_ref: ``(N,)`` pixel coordinates and depth of the candidate reference pixels.
+        pixels: ``(N,)`` flat indices (row-major, rows of ``width``) of the candidate reference pixels;
+        d_ref: ``(N,)`` their depths.
         a: ``(S, 3, 4)`` reference pixel * depth -> source homogeneous pixel (``[A | a]``);
         b: ``(S, 3, 4)`` the way back.
         pool: ``(P, H + 2, W + 2)`` zero-bordered source depths (:func:`pad_depths` or
@@ -176,13 +182,13 @@ def round_trip(px: np.ndarray, py: np.ndarray, d_ref: np.ndarray, a: np.ndarray,
         ``count`` (N,) int32, ``depth_sum`` (N,) float64 over the consistent views, and ``level_counts``
         (9, N) int32 for the dynamic check (else None).
     """
-    n = len(px)
+    n = len(pixels)
     count = np.zeros(n, np.int32)
     depth_sum = np.zeros(n, np.float64)
     levels = np.zeros((_LEVELS, n), np.int32) if dynamic else None
     slots = np.arange(len(a), dtype=np.int64) if slots is None else np.ascontiguousarray(slots, np.int64)
     if n and len(a):
-        px, py, d_ref = (np.ascontiguousarray(v, np.float64) for v in (px, py, d_ref))
+        pixels, d_ref = np.ascontiguousarray(pixels, np.int64), np.ascontiguousarray(d_ref, np.float32)
         a, b = np.ascontiguousarray(a, np.float64), np.ascontiguousarray(b, np.float64)
         pool = np.ascontiguousarray(pool, np.float32)
         previous = numba.get_num_threads()
@@ -190,11 +196,11 @@ def round_trip(px: np.ndarray, py: np.ndarray, d_ref: np.ndarray, a: np.ndarray,
             numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
         try:
             if dynamic:
-                _dynamic(px, py, d_ref, a, b, pool, slots, float(dist_base), float(rel_base), count, depth_sum,
-                         levels)
+                _dynamic(pixels, int(width), d_ref, a, b, pool, slots, float(dist_base), float(rel_base), count,
+                         depth_sum, levels)
             else:
-                _vanilla(px, py, d_ref, a, b, pool, slots, float(pix_thresh) ** 2, float(rel_thresh), count,
-                         depth_sum)
+                _vanilla(pixels, int(width), d_ref, a, b, pool, slots, float(pix_thresh) ** 2, float(rel_thresh),
+                         count, depth_sum)
         finally:
             numba.set_num_threads(previous)
     return count, depth_sum, levels
@@ -211,9 +217,10 @@ def _lift(kept, width, depth, m, out):
 
 
 def lift_pixels(kept: np.ndarray, width: int, depth: np.ndarray, pixel_to_world: np.ndarray) -> np.ndarray:
-    """World points ``(M, 3)`` float64 of pixels ``kept`` (flat indices, row-major with ``width``) at
-    ``depth`` (M,), with ``pixel_to_world`` (3, 4): ``X = M[:, :3] (x, y, 1) d + M[:, 3]``."""
-    out = np.empty((len(kept), 3), np.float64)
+    """World points ``(M, 3)`` of pixels ``kept`` (flat indices, row-major with ``width``) at ``depth``
+    (M,), with ``pixel_to_world`` (3, 4): ``X = M[:, :3] (x, y, 1) d + M[:, 3]``; computed in float64,
+    stored as float32 (the precision of the PLY written, and of the reference's clouds)."""
+    out = np.empty((len(kept), 3), np.float32)
     if len(kept):
         _lift(np.ascontiguousarray(kept, np.int64), int(width), np.ascontiguousarray(depth, np.float32),
               np.ascontiguousarray(pixel_to_world, np.float64), out)

@@ -102,10 +102,9 @@ def _accumulate_compiled(ref: FusionView, candidates: np.ndarray, depth: np.ndar
     k_ref, e_ref = _cams([ref], torch.device("cpu"))
     k_src, e_src = _cams(srcs, torch.device("cpu"))
     a, a_t, b, b_t = round_trip_matrices(k_ref[0], e_ref[0], k_src, e_src)
-    y, x = np.divmod(candidates, ref.depth.shape[1])
     pool = pool or PaddedDepths(len(srcs))
     slots = pool.slots(srcs)
-    return round_trip(x, y, depth, torch.cat([a, a_t], 2).numpy(), torch.cat([b, b_t], 2).numpy(),
+    return round_trip(candidates, ref.depth.shape[1], depth, torch.cat([a, a_t], 2).numpy(), torch.cat([b, b_t], 2).numpy(),
                       pool.pool, slots, dynamic=options.method == "dynamic",
                       pix_thresh=options.pix_thresh, rel_thresh=options.rel_depth_thresh,
                       dist_base=options.dist_base, rel_base=options.rel_diff_base,
@@ -156,7 +155,7 @@ def fuse_reference(ref: FusionView, srcs: List[FusionView], options: FusionOptio
 
 
 def lift(view: FusionView, fused: ViewFusion):
-    """World points ``(M, 3)`` float64 and colours ``(M, 3)`` uint8 of the kept pixels."""
+    """World points ``(M, 3)`` float32 and colours ``(M, 3)`` uint8 of the kept pixels."""
     kept = fused.kept
     cam_to_world = np.linalg.inv(np.asarray(view.extrinsic, dtype=np.float64))
     m = cam_to_world[:3, :3] @ np.linalg.inv(np.asarray(view.intrinsic, dtype=np.float64))
