@@ -25,7 +25,7 @@ def test_bilinear_tap_matches_grid_sample_with_zero_padding():
     for x, y in zip(xs, ys):
         fwd = np.array([1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0], np.float64)
         fwd[3], fwd[7] = x, y
-        got.append(_round_trip_pixel(0.0, 0.0, 1.0, tuple(fwd), tuple(flat), pad, False)[0])
+        got.append(_round_trip_pixel(0, 1.0, 1.0, tuple(fwd), tuple(flat), pad, False)[0])  # pixel (0, 0)
     x_t = torch.nan_to_num(torch.tensor(xs), nan=-2.0, posinf=-2.0, neginf=-2.0)
     y_t = torch.nan_to_num(torch.tensor(ys), nan=-2.0, posinf=-2.0, neginf=-2.0)
     grid = torch.stack([x_t / ((w - 1) / 2) - 1, y_t / ((h - 1) / 2) - 1], -1).view(1, 1, -1, 2)

@@ -24,14 +24,20 @@ _JIT = dict(cache=True, error_model="numpy")  # numpy error model: x / 0 -> inf,
 
 
 @numba.njit(inline="always", **_JIT)
-def _round_trip_pixel(x, y, d, ma, mb, img, quantize):
-    """One pixel's round trip through one source view -> (reprojected depth, dist^2 px^2, |depth diff|).
+def _round_trip_pixel(flat, width, d, ma, mb, img, quantize):
+    """Round trip of reference pixel ``flat`` (row-major index, rows of ``width`` (float)) at depth
+    ``d`` through one source view -> (reprojected depth, dist^2 px^2, |depth diff|).
 
     ``ma``/``mb``: the 12 coefficients of [A | a] and [B | b] (row-major); ``img``: the source depth
     map with a one-pixel zero border, so every bilinear tap of a position inside (-1, W) x (-1, H) is
     a valid load and the loop has no data-dependent branch (the compiler vectorises it). Taps on the
     border read 0, like grid_sample's zero padding.
     """
+    # row and column in floating point (integer division would stop the loop vectorising); exact, as
+    # (flat + 0.5) / width is at least 0.5 / width away from an integer
+    f = np.float64(flat)
+    y = math.floor((f + 0.5) / width)
+    x = f - y * width
     h = img.shape[0] - 2
     w = img.shape[1] - 2
     iw = 1.0 / ((ma[8] * x + ma[9] * y + ma[10]) * d + ma[11])
@@ -71,6 +77,12 @@ def _coefficients(m):
             m[2, 0], m[2, 1], m[2, 2], m[2, 3])
 
 
+@numba.njit(inline="always", **_JIT)
+def _source(a, b, pool, slots, s):
+    """Source view s: both legs' coefficients and its padded depth map."""
+    return _coefficients(a[s]), _coefficients(b[s]), pool[slots[s]]
+
+
 @numba.njit(parallel=True, **_JIT)
 def _vanilla(pixels, width, d_ref, a, b, pool, slots, pix2, rel, count, depth_sum):
     """Vanilla check of every candidate pixel (flat index ``pixels`` (N,) in rows of ``width``, depth
@@ -78,14 +90,10 @@ def _vanilla(pixels, width, d_ref, a, b, pool, slots, pix2, rel, count, depth_su
     ``pool[slots[s]]``); accumulates ``count`` and ``depth_sum`` (N,) in place."""
     # Source views outermost: neighbouring pixels then read neighbouring source depths (cache-friendly).
     for s in range(a.shape[0]):
-        ma = _coefficients(a[s])
-        mb = _coefficients(b[s])
-        img = pool[slots[s]]
+        ma, mb, img = _source(a, b, pool, slots, s)
         for k in numba.prange(pixels.shape[0]):
             d = np.float64(d_ref[k])
-            y = pixels[k] // width
-            z, dist2, diff = _round_trip_pixel(np.float64(pixels[k] - y * width), np.float64(y), d, ma, mb, img,
-                                               False)
+            z, dist2, diff = _round_trip_pixel(pixels[k], width, d, ma, mb, img, False)
             ok = (dist2 < pix2) & (diff < rel * d)
             count[k] += ok
             depth_sum[k] += z if ok else 0.0
@@ -96,14 +104,10 @@ def _dynamic(pixels, width, d_ref, a, b, pool, slots, dist_base, rel_base, count
     """Dynamic check, as :func:`_vanilla`; also accumulates ``level_counts`` (9, N), the passes of
     levels i = 2..10, and ``count``/``depth_sum`` over the views passing the loosest level."""
     for s in range(a.shape[0]):
-        ma = _coefficients(a[s])
-        mb = _coefficients(b[s])
-        img = pool[slots[s]]
+        ma, mb, img = _source(a, b, pool, slots, s)
         for k in numba.prange(pixels.shape[0]):
             d = np.float64(d_ref[k])
-            y = pixels[k] // width
-            z, dist2, diff = _round_trip_pixel(np.float64(pixels[k] - y * width), np.float64(y), d, ma, mb, img,
-                                               True)
+            z, dist2, diff = _round_trip_pixel(pixels[k], width, d, ma, mb, img, True)
             ok = False
             for i in range(_LEVELS):
                 t = (i + 2) * dist_base
@@ -196,10 +200,10 @@ def round_trip(pixels: np.ndarray, width: int, d_ref: np.ndarray, a: np.ndarray,
             numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
         try:
             if dynamic:
-                _dynamic(pixels, int(width), d_ref, a, b, pool, slots, float(dist_base), float(rel_base), count,
+                _dynamic(pixels, float(width), d_ref, a, b, pool, slots, float(dist_base), float(rel_base), count,
                          depth_sum, levels)
             else:
-                _vanilla(pixels, int(width), d_ref, a, b, pool, slots, float(pix_thresh) ** 2, float(rel_thresh),
+                _vanilla(pixels, float(width), d_ref, a, b, pool, slots, float(pix_thresh) ** 2, float(rel_thresh),
                          count, depth_sum)
         finally:
             numba.set_num_threads(previous)

@@ -214,7 +214,7 @@ def fuse_scene(pair_path: PathLike, depth_scene: PathLike, out_ply: Optional[Pat
         raise DMVSNetError(f"{depth_scene.name}: fusion kept no point (confidence thresholds {opts.conf}, "
                            f"method {opts.method}); lower --conf or --min-views")
     if out_ply is not None:
-        write_ply(out_ply, result.cloud.points.astype(np.float32), result.cloud.colors)
+        write_ply(out_ply, result.cloud.points, result.cloud.colors)
     logger.info("%s: %d points", depth_scene.name, len(result.cloud))
     return result
 

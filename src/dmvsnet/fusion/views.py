@@ -2,6 +2,7 @@
 with a small cache, so memory is bounded by a few views whatever the scene size."""
 from __future__ import annotations
 
+import functools
 from collections import OrderedDict
 from dataclasses import dataclass
 from pathlib import Path
@@ -18,27 +19,37 @@ from dmvsnet.io import read_cam, read_pfm
 class FusionView:
     """depth ``(H, W)`` (0 = invalid); confidence ``(H, W)`` or dict with keys 'final', 'stage1',
     'stage2'; image ``(H, W, 3)`` uint8 (or float in [0, 1]); intrinsic (3, 3) at (H, W);
-    extrinsic (4, 4) world-to-camera."""
+    extrinsic (4, 4) world-to-camera. ``confidence`` and ``image`` may also be zero-argument
+    callables that load them on first use (a source view needs only its depth and camera)."""
 
     depth: np.ndarray
     confidence: object
-    image: Optional[np.ndarray]
+    image: object
     intrinsic: np.ndarray
     extrinsic: np.ndarray
 
+    def _resolve(self, name: str):
+        value = getattr(self, name)
+        if callable(value):
+            value = value()
+            setattr(self, name, value)
+        return value
+
     def confidences(self) -> Dict[str, np.ndarray]:
-        if isinstance(self.confidence, dict):
-            final = self.confidence["final"]
-            return {"final": final, "stage1": self.confidence.get("stage1", final),
-                    "stage2": self.confidence.get("stage2", final)}
-        return {"final": self.confidence, "stage1": self.confidence, "stage2": self.confidence}
+        confidence = self._resolve("confidence")
+        if isinstance(confidence, dict):
+            final = confidence["final"]
+            return {"final": final, "stage1": confidence.get("stage1", final),
+                    "stage2": confidence.get("stage2", final)}
+        return {"final": confidence, "stage1": confidence, "stage2": confidence}
 
     def colors_uint8(self) -> np.ndarray:
-        if self.image is None:
+        image = self._resolve("image")
+        if image is None:
             return np.full(self.depth.shape + (3,), 255, np.uint8)
-        if self.image.dtype == np.uint8:
-            return self.image
-        return np.clip(self.image * 255, 0, 255).astype(np.uint8)
+        if image.dtype == np.uint8:
+            return image
+        return np.clip(image * 255, 0, 255).astype(np.uint8)
 
 
 def check_depth(depth: np.ndarray, path) -> np.ndarray:
@@ -50,32 +61,41 @@ def check_depth(depth: np.ndarray, path) -> np.ndarray:
     return depth
 
 
-def load_view(scene_out: Path, view: int) -> FusionView:
-    """A view of ``dmvsnet predict``'s output layout (depth, confidence, cam, image)."""
-    dpath = scene_out / "depth_est" / f"{view:08d}.pfm"
-    depth = check_depth(read_pfm(dpath), dpath)
-    cdir = scene_out / "confidence"
+def _load_confidence(cdir: Path, view: int, shape) -> Dict[str, np.ndarray]:
     conf = {"final": read_pfm(cdir / f"{view:08d}.pfm")}
     for stage in ("stage1", "stage2"):
         p = cdir / f"{view:08d}_{stage}.pfm"
         if p.exists():
             conf[stage] = read_pfm(p)
     for name, c in conf.items():
-        if c.shape != depth.shape:
-            raise FormatError(cdir / f"{view:08d}.pfm", f"{name} confidence is {c.shape}, depth is {depth.shape}")
+        if c.shape != shape:
+            raise FormatError(cdir / f"{view:08d}.pfm", f"{name} confidence is {c.shape}, depth is {shape}")
+    return conf
+
+
+def _load_image(ipath: Path, shape) -> Optional[np.ndarray]:
+    if not ipath.exists():
+        return None
+    try:
+        with Image.open(ipath) as im:
+            image = np.asarray(im.convert("RGB"))
+    except OSError as e:
+        raise FormatError(ipath, f"not a readable image: {e}") from None
+    if image.shape[:2] != shape:
+        raise FormatError(ipath, f"image is {image.shape[1]}x{image.shape[0]} but the depth map is "
+                                 f"{shape[1]}x{shape[0]}")
+    return image
+
+
+def load_view(scene_out: Path, view: int) -> FusionView:
+    """A view of ``dmvsnet predict``'s output layout: depth and camera now; confidence and image
+    (checked against the depth's size) when first used."""
+    dpath = scene_out / "depth_est" / f"{view:08d}.pfm"
+    depth = check_depth(read_pfm(dpath), dpath)
     cam = read_cam(scene_out / "cams" / f"{view:08d}_cam.txt")
-    ipath = scene_out / "images" / f"{view:08d}.jpg"
-    image = None
-    if ipath.exists():
-        try:
-            with Image.open(ipath) as im:
-                image = np.asarray(im.convert("RGB"))
-        except OSError as e:
-            raise FormatError(ipath, f"not a readable image: {e}") from None
-        if image.shape[:2] != depth.shape:
-            raise FormatError(ipath, f"image is {image.shape[1]}x{image.shape[0]} but the depth map is "
-                                     f"{depth.shape[1]}x{depth.shape[0]}")
-    return FusionView(depth, conf, image, cam.intrinsic, cam.extrinsic)
+    return FusionView(depth, functools.partial(_load_confidence, scene_out / "confidence", view, depth.shape),
+                      functools.partial(_load_image, scene_out / "images" / f"{view:08d}.jpg", depth.shape),
+                      cam.intrinsic, cam.extrinsic)
 
 
 class ViewStore:

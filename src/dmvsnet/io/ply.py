@@ -7,7 +7,7 @@ from dataclasses import dataclass
 from typing import Optional
 
 import numpy as np
-from plyfile import PlyData, PlyElement, PlyParseError
+from plyfile import PlyData, PlyParseError
 
 from dmvsnet.errors import FormatError, PathLike
 from dmvsnet.io.atomic import atomic_path
@@ -25,31 +25,39 @@ class PointCloud:
         return int(self.points.shape[0])
 
 
+_CHUNK = 1 << 20  # vertices converted and written at a time: bounded extra memory for big clouds
+
+
 def write_ply(path: PathLike, points: np.ndarray, colors: Optional[np.ndarray] = None,
               normals: Optional[np.ndarray] = None) -> None:
     """Write a binary little-endian PLY atomically. ``points`` (N, 3); ``colors`` (N, 3) uint8."""
     points = np.asarray(points)
     if points.ndim != 2 or points.shape[1] != 3:
         raise ValueError(f"points must be (N, 3), got {points.shape}")
-    fields = [("x", "<f4"), ("y", "<f4"), ("z", "<f4")]
-    if normals is not None:
-        fields += [("nx", "<f4"), ("ny", "<f4"), ("nz", "<f4")]
-    if colors is not None:
-        fields += [("red", "u1"), ("green", "u1"), ("blue", "u1")]
-    vertex = np.empty(len(points), dtype=fields)
-    vertex["x"], vertex["y"], vertex["z"] = points[:, 0], points[:, 1], points[:, 2]
+    columns = [("x", "<f4", points[:, 0]), ("y", "<f4", points[:, 1]), ("z", "<f4", points[:, 2])]
     if normals is not None:
         normals = np.asarray(normals)
-        vertex["nx"], vertex["ny"], vertex["nz"] = normals[:, 0], normals[:, 1], normals[:, 2]
+        if normals.shape != points.shape:
+            raise ValueError(f"normals must be (N, 3) like points, got {normals.shape}")
+        columns += [(f"n{a}", "<f4", normals[:, i]) for i, a in enumerate("xyz")]
     if colors is not None:
         colors = np.asarray(colors)
         if colors.shape != points.shape:
             raise ValueError(f"colors must be (N, 3) like points, got {colors.shape}")
         if colors.dtype != np.uint8:
             raise ValueError("colors must be uint8")
-        vertex["red"], vertex["green"], vertex["blue"] = colors[:, 0], colors[:, 1], colors[:, 2]
-    with atomic_path(path) as tmp:
-        PlyData([PlyElement.describe(vertex, "vertex")], byte_order="<").write(str(tmp))
+        columns += [(c, "u1", colors[:, i]) for i, c in enumerate(("red", "green", "blue"))]
+    kinds = {"<f4": "float", "u1": "uchar"}
+    header = ["ply", "format binary_little_endian 1.0", f"element vertex {len(points)}"]
+    header += [f"property {kinds[t]} {name}" for name, t, _ in columns] + ["end_header", ""]
+    buffer = np.empty(min(len(points), _CHUNK), dtype=[(name, t) for name, t, _ in columns])
+    with atomic_path(path) as tmp, open(tmp, "wb") as f:
+        f.write("\n".join(header).encode("ascii"))
+        for start in range(0, len(points), _CHUNK):
+            part = buffer[:min(_CHUNK, len(points) - start)]
+            for name, _, column in columns:
+                part[name] = column[start:start + len(part)]
+            part.tofile(f)
 
 
 def read_ply(path: PathLike) -> PointCloud:
