@@ -54,3 +54,13 @@ def test_batch_items_use_their_own_cameras():
         want = correlation_volume(feats[0], feats[1:], swapped[0], swapped[1:], depth)
         got = fused_correlation_volume(feats[0], feats[1:], swapped[0], swapped[1:], depth)
     torch.testing.assert_close(got, want, rtol=1e-4, atol=1e-5)
+
+
+def test_tile_channels_equals_repeat_in_channels_last_format():
+    from dmvsnet.model.compiled_correlation import tile_channels
+    gen = torch.Generator().manual_seed(5)
+    plain = torch.randn(2, 2, 3, 5, 7, generator=gen)
+    for volume in (plain, plain.contiguous(memory_format=torch.channels_last_3d)):
+        tiled = tile_channels(volume, 8)
+        assert tiled.is_contiguous(memory_format=torch.channels_last_3d)
+        torch.testing.assert_close(tiled, volume.repeat(1, 8, 1, 1, 1), rtol=0, atol=0)

@@ -28,10 +28,10 @@ def _correlate(ref, src, rot, trans, depth, out):
         ref: ``(H, W, C)`` reference features; src: ``(H + 2, W + 2, C)`` source features with a zero
         border (bilinear taps outside the image read 0, like grid_sample's zero padding);
         rot ``(3, 3)``, trans ``(3,)``: reference pixel * depth -> source homogeneous pixel;
-        depth: ``(D, H, W)``; out: ``(G, D, H, W)``, channel c in group ``c % G``.
+        depth: ``(D, H, W)``; out: ``(D, H, W, G)`` (channels last), channel c in group ``c % G``.
     """
     h, w, c = ref.shape
-    groups = out.shape[0]
+    groups = out.shape[3]
     scale = np.float32(1.0 / (c // groups))
     for y in numba.prange(h):
         tap = np.empty(c, np.float32)
@@ -63,7 +63,18 @@ def _correlate(ref, src, rot, trans, depth, out):
                     acc = np.float32(0)
                     for ch in range(g, c, groups):
                         acc += tap[ch]
-                    out[g, d, y, x] += acc * scale
+                    out[d, y, x, g] += acc * scale
+
+
+@numba.njit(parallel=True, **_JIT)
+def _replicate(acc, out):
+    """``out[..., r * G + g] = acc[..., g]``: the volume with its G channels tiled (D, H, W, R * G)."""
+    groups = acc.shape[3]
+    for d in numba.prange(acc.shape[0]):
+        for y in range(acc.shape[1]):
+            for x in range(acc.shape[2]):
+                for c in range(out.shape[3]):
+                    out[d, y, x, c] = acc[d, y, x, c % groups]
 
 
 def _channels_last(feature: torch.Tensor, border: int) -> np.ndarray:
@@ -83,18 +94,32 @@ def fused_correlation_volume(ref_feature: torch.Tensor, src_features: Sequence[t
         ref_feature: ``(B, C, H, W)``; src_features: each ``(B, C, H, W)``; projections ``(B, 4, 4)``;
         depth: ``(B, D, H, W)`` hypotheses.
     Returns:
-        ``(B, groups, D, H, W)``.
+        ``(B, groups, D, H, W)`` in ``channels_last_3d`` memory format.
     """
     b, c, h, w = ref_feature.shape
-    out = np.zeros((b, groups, depth.shape[1], h, w), np.float32)
+    acc = np.zeros((b, depth.shape[1], h, w, groups), np.float32)
     depth_np = depth.detach().float().contiguous().numpy()
     for i in range(b):
         ref = _channels_last(ref_feature[i].detach().float(), 0)
         for src, src_proj in zip(src_features, src_projs):
             rot, trans = relative_projection(src_proj[i:i + 1].float(), ref_proj[i:i + 1].float())
             _correlate(ref, _channels_last(src[i].detach().float(), 1), rot[0].numpy(),
-                       trans[0, :, 0].numpy().copy(), depth_np[i], out[i])
-    return torch.from_numpy(out)
+                       trans[0, :, 0].numpy().copy(), depth_np[i], acc[i])
+    return torch.from_numpy(acc).permute(0, 4, 1, 2, 3)
 
 
-__all__ = ["fused_correlation_volume"]
+def tile_channels(volume: torch.Tensor, tile: int) -> torch.Tensor:
+    """``volume.repeat(1, tile, 1, 1, 1)`` in ``channels_last_3d`` format, in one pass (a float32 CPU
+    ``(B, G, D, H, W)`` volume, itself channels-last, as :func:`fused_correlation_volume` returns)."""
+    b, g, d, h, w = volume.shape
+    flat = volume.permute(0, 2, 3, 4, 1)
+    if not flat.is_contiguous() or volume.dtype != torch.float32 or volume.device.type != "cpu":
+        return volume.repeat(1, tile, 1, 1, 1).contiguous(memory_format=torch.channels_last_3d)
+    out = np.empty((b, d, h, w, g * tile), np.float32)
+    src = flat.numpy()
+    for i in range(b):
+        _replicate(src[i], out[i])
+    return torch.from_numpy(out).permute(0, 4, 1, 2, 3)
+
+
+__all__ = ["fused_correlation_volume", "tile_channels"]

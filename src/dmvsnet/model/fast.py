@@ -18,6 +18,7 @@ import torch
 import torch.nn as nn
 import torch.nn.functional as F
 
+from dmvsnet.model.compiled_correlation import tile_channels
 from dmvsnet.model.layers import _ConvBNReLU
 from dmvsnet.model.regularization import CostRegNet3d, DualBranch, RefineRegNet
 
@@ -92,7 +93,7 @@ class FastDualRegNet(nn.Module):
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         if _PAD_IN % x.shape[1]:
             raise ValueError(f"volume has {x.shape[1]} channels; expected a divisor of {_PAD_IN}")
-        x = x.repeat(1, 2 * _PAD_IN // x.shape[1], 1, 1, 1).contiguous(memory_format=torch.channels_last_3d)
+        x = tile_channels(x, 2 * _PAD_IN // x.shape[1])
         conv0 = self.conv0(x)
         del x
         conv2 = self.conv2(self.conv1(conv0))
