@@ -99,20 +99,47 @@ def _vanilla(pixels, width, d_ref, a, b, pool, slots, pix2, rel, count, depth_su
             depth_sum[k] += z if ok else 0.0
 
 
+@numba.njit(inline="always", **_JIT)
+def _passes(dist2, diff, d, level, dist_base, rel_base):
+    """Dynamic level ``level`` (2..10): dist < level * dist_base and diff < level * rel_base * d."""
+    t = level * dist_base
+    return (dist2 < t * t) & (diff < (level * rel_base) * d)
+
+
+@numba.njit(inline="always", **_JIT)
+def _tightest_level(dist2, diff, d, dist_base, rel_base):
+    """The smallest passing level in 2..10, or 11 if none passes (also for NaN errors). The levels
+    are nested, so it follows from the two ratios; the exact tests then correct a rounding slip."""
+    if not _passes(dist2, diff, d, 10, dist_base, rel_base):
+        return 11
+    guess = max(math.floor(math.sqrt(dist2) / dist_base), math.floor(diff / (rel_base * d))) + 1
+    level = np.int64(min(max(guess, 2.0), 10.0))
+    if level > 2 and _passes(dist2, diff, d, level - 1, dist_base, rel_base):
+        level -= 1
+    elif not _passes(dist2, diff, d, level, dist_base, rel_base):
+        level += 1
+    return level
+
+
+# _INCREMENT[level]: one count in the 7-bit field of every level >= ``level`` (fields i = level - 2)
+_INCREMENT = np.array([0, 0] + [sum(1 << (7 * i) for i in range(j, _LEVELS)) for j in range(_LEVELS)] + [0],
+                      dtype=np.int64)
+_MAX_SOURCES = 127  # a 7-bit field counts at most this many source views
+
+
 @numba.njit(parallel=True, **_JIT)
-def _dynamic(pixels, width, d_ref, a, b, pool, slots, dist_base, rel_base, count, depth_sum, level_counts):
-    """Dynamic check, as :func:`_vanilla`; also accumulates ``level_counts`` (9, N), the passes of
-    levels i = 2..10, and ``count``/``depth_sum`` over the views passing the loosest level."""
+def _dynamic(pixels, width, d_ref, a, b, pool, slots, dist_base, rel_base, count, depth_sum, packed):
+    """Dynamic check, as :func:`_vanilla`; accumulates ``count``/``depth_sum`` over the views passing
+    the loosest level and, in ``packed`` (N,) int64, the passes of levels i = 2..10 as 7-bit fields
+    (at most 127 source views per call)."""
     for s in range(a.shape[0]):
         ma, mb, img = _source(a, b, pool, slots, s)
         for k in numba.prange(pixels.shape[0]):
             d = np.float64(d_ref[k])
             z, dist2, diff = _round_trip_pixel(pixels[k], width, d, ma, mb, img, True)
-            ok = False
-            for i in range(_LEVELS):
-                t = (i + 2) * dist_base
-                ok = (dist2 < t * t) & (diff < ((i + 2) * rel_base) * d)
-                level_counts[i, k] += ok
+            level = _tightest_level(dist2, diff, d, dist_base, rel_base)
+            packed[k] += _INCREMENT[level]
+            ok = level <= 10
             count[k] += ok
             depth_sum[k] += z if ok else 0.0
 
@@ -200,8 +227,13 @@ def round_trip(pixels: np.ndarray, width: int, d_ref: np.ndarray, a: np.ndarray,
             numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
         try:
             if dynamic:
-                _dynamic(pixels, float(width), d_ref, a, b, pool, slots, float(dist_base), float(rel_base), count,
-                         depth_sum, levels)
+                for s0 in range(0, len(a), _MAX_SOURCES):
+                    packed = np.zeros(n, np.int64)
+                    part = slice(s0, s0 + _MAX_SOURCES)
+                    _dynamic(pixels, float(width), d_ref, a[part], b[part], pool, slots[part], float(dist_base),
+                             float(rel_base), count, depth_sum, packed)
+                    for i in range(_LEVELS):
+                        levels[i] += ((packed >> (7 * i)) & 127).astype(np.int32)
             else:
                 _vanilla(pixels, float(width), d_ref, a, b, pool, slots, float(pix_thresh) ** 2, float(rel_thresh),
                          count, depth_sum)
