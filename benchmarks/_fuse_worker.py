@@ -33,19 +33,28 @@ def main() -> None:
         import numpy as np
         np.bool = bool  # removed alias the reference still uses
         import builtins
-        from filter import pcd
+        import glob
+        import importlib
+        import os
+        import shutil
+        module = importlib.import_module("filter.dypcd_tanks" if cfg["method"] == "dynamic" else "filter.pcd")
         builtins.print = lambda *a, **k: None
         args = types.SimpleNamespace(ndepths=[48, 32, 8], conf=[0.0, 0.0, 0.3], thres_view=cfg["min_views"],
-                                     display=False)
+                                     display=False, dist_base=0.25, rel_diff_base=1 / 1300)
+        # dypcd reuses masks and averaged depths a previous run left in the scene: remove them first
+        shutil.rmtree(os.path.join(cfg["scene"], "mask"), ignore_errors=True)
+        for f in glob.glob(os.path.join(cfg["scene"], "depth_est", "*_averaged.pfm")):
+            os.remove(f)
         t0 = time.perf_counter()
-        pcd.filter_depth(args, cfg["pair_dir"], cfg["scene"], cfg["scene"], cfg["out"])
+        module.filter_depth(args, cfg["pair_dir"], cfg["scene"], cfg["scene"], cfg["out"])
         dt = time.perf_counter() - t0
     else:
         sys.path.insert(0, cfg["src"])
         from dmvsnet.fusion import FusionOptions, fuse_scene
         t0 = time.perf_counter()
         fuse_scene(cfg["pair_dir"] + "/pair.txt", cfg["scene"], cfg["out"],
-                   FusionOptions(conf=(0.0, 0.0, 0.3), min_views=cfg["min_views"]), progress=False)
+                   FusionOptions(method=cfg["method"], conf=(0.0, 0.0, 0.3), min_views=cfg["min_views"]),
+                   progress=False)
         dt = time.perf_counter() - t0
     sys.stdout.write(json.dumps({"impl": cfg["impl"], "seconds": dt}) + "\n")
 

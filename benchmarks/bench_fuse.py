@@ -1,4 +1,5 @@
-"""Fusion time: ``dmvsnet.fusion`` (vanilla) vs the reference 'pcd' fusion on the same depth maps.
+"""Fusion time: ``dmvsnet.fusion`` vs the reference fusion ('pcd', or 'dypcd' with ``--method dynamic``)
+on the same depth maps.
 
     python benchmarks/bench_fuse.py --reference /path/to/DMVSNet-release [--scale 4 --threads 2]
     python benchmarks/bench_fuse.py --reference ... --synthetic 49 --height 864 --width 1152 --workdir DIR
@@ -70,6 +71,8 @@ def main() -> None:
     ap.add_argument("--scale", type=int, default=4)
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--min-views", type=int, default=2)
+    ap.add_argument("--method", choices=["vanilla", "dynamic"], default="vanilla",
+                    help="vanilla: against the reference's 'pcd'; dynamic: against its 'dypcd'")
     ap.add_argument("--repeats", type=int, default=3, help="alternating runs of each; the best is kept")
     ap.add_argument("--synthetic", type=int, default=0, metavar="V", help="use a V-view synthetic scene")
     ap.add_argument("--height", type=int, default=512)
@@ -78,7 +81,8 @@ def main() -> None:
     args = ap.parse_args()
     tmp = args.workdir or Path(tempfile.mkdtemp(prefix="bench_fuse_"))
     if args.workdir and (tmp / "pair.txt").exists():
-        views, (h, w) = len(list((tmp / "scene/depth_est").glob("*.pfm"))), (args.height, args.width)
+        views = sum(p.stem.isdigit() for p in (tmp / "scene/depth_est").glob("*.pfm"))
+        h, w = args.height, args.width
     elif args.synthetic:
         tmp.mkdir(parents=True, exist_ok=True)
         shutil.copy(build_synthetic(tmp, args.synthetic, args.height, args.width), tmp / "pair.txt")
@@ -90,7 +94,7 @@ def main() -> None:
     res = {}
     for impl in ("reference", "dmvsnet") * args.repeats:
         cfg = {"impl": impl, "reference": args.reference, "threads": args.threads, "pair_dir": str(tmp),
-               "scene": str(tmp / "scene"), "out": str(tmp / f"{impl}.ply"), "min_views": args.min_views,
+               "scene": str(tmp / "scene"), "out": str(tmp / f"{impl}.ply"), "min_views": args.min_views, "method": args.method,
                "src": str(ROOT / "src")}
         out = subprocess.run([sys.executable, str(Path(__file__).with_name("_fuse_worker.py")), json.dumps(cfg)],
                              capture_output=True, text=True)
@@ -101,7 +105,8 @@ def main() -> None:
     from dmvsnet.io import read_ply
     n_ref, n_ours = len(read_ply(tmp / "reference.ply")), len(read_ply(tmp / "dmvsnet.ply"))
     print(f"{views} views at {w}x{h}, {args.threads} threads, best of {args.repeats}")
-    print(f"reference pcd  {res['reference']:7.2f} s  {n_ref} points")
+    ref_name = "pcd  " if args.method == "vanilla" else "dypcd"
+    print(f"reference {ref_name}{res['reference']:7.2f} s  {n_ref} points")
     print(f"dmvsnet fuse   {res['dmvsnet']:7.2f} s  {n_ours} points  time x{res['dmvsnet'] / res['reference']:.3f}")
     if not args.workdir:
         shutil.rmtree(tmp)
