@@ -21,6 +21,8 @@ import numba
 import numpy as np
 from scipy.spatial import cKDTree
 
+from dmvsnet.parallel import compiled_threads
+
 logger = logging.getLogger(__name__)
 
 _JIT = dict(cache=True, error_model="numpy")
@@ -266,8 +268,9 @@ def reduce_points(points: np.ndarray, min_dist: float, order: Optional[np.ndarra
     del cells
     local, position = _layout(points, table, slot_of, place)
     del slot_of, place
-    chunks = max(1, min(2 * numba.get_num_threads(), n // _CHUNK_POINTS))
-    kept = _reduce(local, position, order, float(min_dist), origin, inv_cell, table, chunks)
+    with compiled_threads() as threads:
+        chunks = max(1, min(4 * threads, n // _CHUNK_POINTS))  # a few runs per thread: balance
+        kept = _reduce(local, position, order, float(min_dist), origin, inv_cell, table, chunks)
     logger.debug("reduce_points: kept %d of %d points", int(kept.sum()), n)
     return kept
 

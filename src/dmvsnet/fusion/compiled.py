@@ -16,6 +16,8 @@ from typing import Optional, Tuple
 import numba
 import numpy as np
 
+from dmvsnet.parallel import compiled_threads
+
 # Dynamic check levels i = 2..10 (see consistency.dynamic_levels).
 _LEVELS = 9
 
@@ -208,7 +210,7 @@ def round_trip(pixels: np.ndarray, width: int, d_ref: np.ndarray, a: np.ndarray,
         pool: ``(P, H + 2, W + 2)`` zero-bordered source depths (:func:`pad_depths` or
             :class:`PaddedDepths`); slots: ``(S,)`` the pool entry of each source view (default 0..S-1).
         dynamic: the dynamic check (with OpenCV's 1/32-pixel sampling), else vanilla.
-        threads: worker threads (default: numba's default).
+        threads: worker threads (default: :func:`~dmvsnet.parallel.compiled_threads`).
     Returns:
         ``count`` (N,) int32, ``depth_sum`` (N,) float64 over the consistent views, and ``level_counts``
         (9, N) int32 for the dynamic check (else None).
@@ -222,10 +224,7 @@ def round_trip(pixels: np.ndarray, width: int, d_ref: np.ndarray, a: np.ndarray,
         pixels, d_ref = np.ascontiguousarray(pixels, np.int64), np.ascontiguousarray(d_ref, np.float32)
         a, b = np.ascontiguousarray(a, np.float64), np.ascontiguousarray(b, np.float64)
         pool = np.ascontiguousarray(pool, np.float32)
-        previous = numba.get_num_threads()
-        if threads:
-            numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
-        try:
+        with compiled_threads(threads):
             if dynamic:
                 for s0 in range(0, len(a), _MAX_SOURCES):
                     packed = np.zeros(n, np.int64)
@@ -237,8 +236,6 @@ def round_trip(pixels: np.ndarray, width: int, d_ref: np.ndarray, a: np.ndarray,
             else:
                 _vanilla(pixels, float(width), d_ref, a, b, pool, slots, float(pix_thresh) ** 2, float(rel_thresh),
                          count, depth_sum)
-        finally:
-            numba.set_num_threads(previous)
     return count, depth_sum, levels
 
 

@@ -107,8 +107,7 @@ def _accumulate_compiled(ref: FusionView, candidates: np.ndarray, depth: np.ndar
     return round_trip(candidates, ref.depth.shape[1], depth, torch.cat([a, a_t], 2).numpy(), torch.cat([b, b_t], 2).numpy(),
                       pool.pool, slots, dynamic=options.method == "dynamic",
                       pix_thresh=options.pix_thresh, rel_thresh=options.rel_depth_thresh,
-                      dist_base=options.dist_base, rel_base=options.rel_diff_base,
-                      threads=torch.get_num_threads())
+                      dist_base=options.dist_base, rel_base=options.rel_diff_base)
 
 
 def _cams(views: List[FusionView], device):

@@ -16,6 +16,7 @@ import numpy as np
 import torch
 
 from dmvsnet.geometry.homography import relative_projection
+from dmvsnet.parallel import compiled_threads
 
 _JIT = dict(cache=True, error_model="numpy")
 
@@ -99,12 +100,13 @@ def fused_correlation_volume(ref_feature: torch.Tensor, src_features: Sequence[t
     b, c, h, w = ref_feature.shape
     acc = np.zeros((b, depth.shape[1], h, w, groups), np.float32)
     depth_np = depth.detach().float().contiguous().numpy()
-    for i in range(b):
-        ref = _channels_last(ref_feature[i].detach().float(), 0)
-        for src, src_proj in zip(src_features, src_projs):
-            rot, trans = relative_projection(src_proj[i:i + 1].float(), ref_proj[i:i + 1].float())
-            _correlate(ref, _channels_last(src[i].detach().float(), 1), rot[0].numpy(),
-                       trans[0, :, 0].numpy().copy(), depth_np[i], acc[i])
+    with compiled_threads():
+        for i in range(b):
+            ref = _channels_last(ref_feature[i].detach().float(), 0)
+            for src, src_proj in zip(src_features, src_projs):
+                rot, trans = relative_projection(src_proj[i:i + 1].float(), ref_proj[i:i + 1].float())
+                _correlate(ref, _channels_last(src[i].detach().float(), 1), rot[0].numpy(),
+                           trans[0, :, 0].numpy().copy(), depth_np[i], acc[i])
     return torch.from_numpy(acc).permute(0, 4, 1, 2, 3)
 
 
@@ -117,8 +119,9 @@ def tile_channels(volume: torch.Tensor, tile: int) -> torch.Tensor:
         return volume.repeat(1, tile, 1, 1, 1).contiguous(memory_format=torch.channels_last_3d)
     out = np.empty((b, d, h, w, g * tile), np.float32)
     src = flat.numpy()
-    for i in range(b):
-        _replicate(src[i], out[i])
+    with compiled_threads():
+        for i in range(b):
+            _replicate(src[i], out[i])
     return torch.from_numpy(out).permute(0, 4, 1, 2, 3)
 
 
