@@ -94,8 +94,8 @@ def main() -> None:
     res = {}
     for impl in ("reference", "dmvsnet") * args.repeats:
         cfg = {"impl": impl, "reference": args.reference, "threads": args.threads, "pair_dir": str(tmp),
-               "scene": str(tmp / "scene"), "out": str(tmp / f"{impl}.ply"), "min_views": args.min_views, "method": args.method,
-               "src": str(ROOT / "src")}
+               "scene": str(tmp / "scene"), "out": str(tmp / f"{impl}.ply"), "min_views": args.min_views,
+               "method": args.method, "src": str(ROOT / "src")}
         out = subprocess.run([sys.executable, str(Path(__file__).with_name("_fuse_worker.py")), json.dumps(cfg)],
                              capture_output=True, text=True)
         if out.returncode != 0:

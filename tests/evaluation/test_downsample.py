@@ -63,7 +63,8 @@ def test_many_parallel_runs_match_loop(monkeypatch, chunk_points):
     monkeypatch.setattr(ds, "_CHUNK_POINTS", chunk_points)
     for name, points in _clouds().items():
         order = visiting_order(len(points), 9)
-        assert np.array_equal(ds.reduce_points(points, 0.2, order), reduce_points_loop(points, 0.2, order)), name
+        fast = ds.reduce_points(points, 0.2, order)
+        assert np.array_equal(fast, reduce_points_loop(points, 0.2, order)), name
 
 
 def test_far_points_and_aliased_cells():

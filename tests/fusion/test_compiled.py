@@ -81,8 +81,9 @@ def test_tightest_level_matches_testing_every_level():
     db, rb, d = 0.25, 1 / 1300, 600.0
     levels = np.arange(2, 11)
     # random errors, and errors exactly on every level's thresholds (and one ulp either side)
-    dist = np.r_[rng.uniform(0, 3, 300), np.repeat(levels * db, 3) * np.tile([1 - 1e-16, 1, 1 + 1e-16], 9)]
-    rel = np.r_[rng.uniform(0, 10, 300) * rb, np.repeat(levels * rb, 3) * np.tile([1 - 1e-16, 1, 1 + 1e-16], 9)]
+    around = np.tile([1 - 1e-16, 1, 1 + 1e-16], 9)
+    dist = np.r_[rng.uniform(0, 3, 300), np.repeat(levels * db, 3) * around]
+    rel = np.r_[rng.uniform(0, 10, 300) * rb, np.repeat(levels * rb, 3) * around]
     for dist2, diff in zip(np.r_[dist ** 2, dist ** 2, np.nan], np.r_[rel * d, rel[::-1] * d, 0.0]):
         passing = [lv for lv in levels if dist2 < (lv * db) ** 2 and diff < lv * rb * d]
         assert _tightest_level(dist2, diff, d, db, rb) == (passing[0] if passing else 11)

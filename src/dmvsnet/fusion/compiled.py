@@ -1,7 +1,7 @@
-"""The consistency round trip as one compiled loop per reference pixel (CPU).
+"""The consistency round trip as compiled loops (CPU).
 
-Computes what :func:`~dmvsnet.fusion.consistency.reproject` and the checks after it compute, but visits
-each candidate pixel once for all source views, with every intermediate in registers: the torch
+Computes what :func:`~dmvsnet.fusion.consistency.reproject` and the checks after it compute in one
+pass over the candidate pixels per source view, with every intermediate in registers: the torch
 version makes about twenty passes over ``(S, N)`` arrays per batch of source views, which on a CPU is
 memory-bound. Per-pixel arithmetic is float64 here (float32 in the torch version), so a pixel whose
 error lies within float32 rounding of a threshold may decide differently; nothing else differs.
@@ -159,10 +159,10 @@ class PaddedDepths:
         self.pool: Optional[np.ndarray] = None
         self._slots: "OrderedDict[int, Tuple[object, int]]" = OrderedDict()
 
-    def slots(self, views, depth=lambda v: v.depth) -> np.ndarray:
+    def slots(self, views) -> np.ndarray:
         """Slot index per view of ``views`` (all resident at once), loading the missing ones."""
         views = list(views)
-        shape = depth(views[0]).shape
+        shape = views[0].depth.shape
         if self.pool is None or self.pool.shape[1:] != (shape[0] + 2, shape[1] + 2) \
                 or len(self.pool) < len(views):
             self.pool = np.zeros((max(self.capacity, len(views)), shape[0] + 2, shape[1] + 2), np.float32)
@@ -180,7 +180,7 @@ class PaddedDepths:
             else:  # evict the least recently used view that this call does not need
                 victim = next(k for k in self._slots if k not in wanted)
                 slot = self._slots.pop(victim)[1]
-            self.pool[slot, 1:-1, 1:-1] = depth(v)
+            self.pool[slot, 1:-1, 1:-1] = v.depth
             self._slots[id(v)] = (v, slot)
             out[i] = slot
         return out
@@ -229,13 +229,13 @@ def round_trip(pixels: np.ndarray, width: int, d_ref: np.ndarray, a: np.ndarray,
                 for s0 in range(0, len(a), _MAX_SOURCES):
                     packed = np.zeros(n, np.int64)
                     part = slice(s0, s0 + _MAX_SOURCES)
-                    _dynamic(pixels, float(width), d_ref, a[part], b[part], pool, slots[part], float(dist_base),
-                             float(rel_base), count, depth_sum, packed)
+                    _dynamic(pixels, float(width), d_ref, a[part], b[part], pool, slots[part],
+                             float(dist_base), float(rel_base), count, depth_sum, packed)
                     for i in range(_LEVELS):
                         levels[i] += ((packed >> (7 * i)) & 127).astype(np.int32)
             else:
-                _vanilla(pixels, float(width), d_ref, a, b, pool, slots, float(pix_thresh) ** 2, float(rel_thresh),
-                         count, depth_sum)
+                _vanilla(pixels, float(width), d_ref, a, b, pool, slots, float(pix_thresh) ** 2,
+                         float(rel_thresh), count, depth_sum)
     return count, depth_sum, levels
 
 

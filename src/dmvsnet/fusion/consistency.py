@@ -115,5 +115,5 @@ def dynamic_levels(dist2: torch.Tensor, diff: torch.Tensor, depth_ref: torch.Ten
     return torch.stack([(dist2 < (i * dist_base) ** 2) & (diff < (i * rel_base) * d) for i in levels])
 
 
-__all__ = ["Reprojection", "pixel_grid", "round_trip_matrices", "reproject", "reprojection_errors", "vanilla_consistency",
-           "dynamic_levels"]
+__all__ = ["Reprojection", "pixel_grid", "round_trip_matrices", "reproject", "reprojection_errors",
+           "vanilla_consistency", "dynamic_levels"]

@@ -64,7 +64,7 @@ Accumulated = Tuple[np.ndarray, np.ndarray, Optional[np.ndarray]]
 
 
 def _accumulate_torch(ref: FusionView, candidates: np.ndarray, depth: np.ndarray, srcs: List[FusionView],
-                      options: FusionOptions, pool=None) -> Accumulated:
+                      options: FusionOptions) -> Accumulated:
     """Round trip of the candidate pixels with torch, over batches of source views ->
     (count, depth_sum, level_counts | None) as numpy arrays (see :func:`.compiled.round_trip`)."""
     device = torch.device(options.device)
@@ -80,7 +80,8 @@ def _accumulate_torch(ref: FusionView, candidates: np.ndarray, depth: np.ndarray
     depth_sum = torch.zeros(n, device=device, dtype=dtype)
     for b0 in range(0, len(srcs) if n else 0, max(1, options.src_batch)):
         batch = srcs[b0:b0 + options.src_batch]
-        d_src = torch.stack([torch.from_numpy(np.ascontiguousarray(s.depth)) for s in batch]).to(device, dtype)
+        d_src = torch.stack([torch.from_numpy(np.ascontiguousarray(s.depth)) for s in batch])
+        d_src = d_src.to(device, dtype)
         k_src, e_src = _cams(batch, device)
         rep = reproject(pix, depth_t, k_ref[0], e_ref[0], d_src, k_src, e_src, quantize=dynamic)
         dist2, diff = reprojection_errors(rep, pix, depth_t)
@@ -89,10 +90,12 @@ def _accumulate_torch(ref: FusionView, candidates: np.ndarray, depth: np.ndarray
             level_counts += levels.sum(1, dtype=torch.int32)
             consistent = levels[-1]  # the loosest level decides which depths are averaged
         else:
-            consistent = vanilla_consistency(dist2, diff, depth_t, options.pix_thresh, options.rel_depth_thresh)
+            consistent = vanilla_consistency(dist2, diff, depth_t, options.pix_thresh,
+                                             options.rel_depth_thresh)
         count += consistent.sum(0, dtype=torch.int32)
         depth_sum += rep.depth.masked_fill_(~consistent, 0).sum(0)
-    return count.cpu().numpy(), depth_sum.cpu().numpy(), None if level_counts is None else level_counts.cpu().numpy()
+    levels = None if level_counts is None else level_counts.cpu().numpy()
+    return count.cpu().numpy(), depth_sum.cpu().numpy(), levels
 
 
 def _accumulate_compiled(ref: FusionView, candidates: np.ndarray, depth: np.ndarray, srcs: List[FusionView],
@@ -102,10 +105,11 @@ def _accumulate_compiled(ref: FusionView, candidates: np.ndarray, depth: np.ndar
     k_ref, e_ref = _cams([ref], torch.device("cpu"))
     k_src, e_src = _cams(srcs, torch.device("cpu"))
     a, a_t, b, b_t = round_trip_matrices(k_ref[0], e_ref[0], k_src, e_src)
-    pool = pool or PaddedDepths(len(srcs))
+    if pool is None:
+        pool = PaddedDepths(len(srcs))
     slots = pool.slots(srcs)
-    return round_trip(candidates, ref.depth.shape[1], depth, torch.cat([a, a_t], 2).numpy(), torch.cat([b, b_t], 2).numpy(),
-                      pool.pool, slots, dynamic=options.method == "dynamic",
+    return round_trip(candidates, ref.depth.shape[1], depth, torch.cat([a, a_t], 2).numpy(),
+                      torch.cat([b, b_t], 2).numpy(), pool.pool, slots, dynamic=options.method == "dynamic",
                       pix_thresh=options.pix_thresh, rel_thresh=options.rel_depth_thresh,
                       dist_base=options.dist_base, rel_base=options.rel_diff_base)
 
@@ -147,10 +151,13 @@ def fuse_reference(ref: FusionView, srcs: List[FusionView], options: FusionOptio
     flat = ref.depth.reshape(-1)
     candidates = np.flatnonzero(photo.reshape(-1) & (flat > 0))
     depth = flat[candidates].astype(np.float32)
-    accumulate = _accumulate_compiled if use_compiled(options) else _accumulate_torch
-    count, depth_sum, level_counts = accumulate(ref, candidates, depth, srcs, options, pool)
+    if use_compiled(options):
+        count, depth_sum, level_counts = _accumulate_compiled(ref, candidates, depth, srcs, options, pool)
+    else:
+        count, depth_sum, level_counts = _accumulate_torch(ref, candidates, depth, srcs, options)
     averaged = ((depth_sum + depth) / (count + 1)).astype(np.float32)  # the reference depth counts once
-    return ViewFusion(photo, candidates, consistent_enough(count, level_counts, len(srcs), options), averaged)
+    geo = consistent_enough(count, level_counts, len(srcs), options)
+    return ViewFusion(photo, candidates, geo, averaged)
 
 
 def lift(view: FusionView, fused: ViewFusion):
@@ -218,5 +225,5 @@ def fuse_scene(pair_path: PathLike, depth_scene: PathLike, out_ply: Optional[Pat
     return result
 
 
-__all__ = ["FusionView", "ViewFusion", "FusionResult", "fuse_reference", "use_compiled", "fuse_views", "fuse_scene", "lift",
-           "photo_mask"]
+__all__ = ["FusionView", "ViewFusion", "FusionResult", "fuse_reference", "use_compiled", "fuse_views",
+           "fuse_scene", "lift", "photo_mask"]

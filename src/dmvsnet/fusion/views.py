@@ -9,10 +9,10 @@ from pathlib import Path
 from typing import Dict, Optional
 
 import numpy as np
-from PIL import Image
 
 from dmvsnet.errors import FormatError
 from dmvsnet.io import read_cam, read_pfm
+from dmvsnet.io.images import read_image_uint8
 
 
 @dataclass
@@ -76,11 +76,7 @@ def _load_confidence(cdir: Path, view: int, shape) -> Dict[str, np.ndarray]:
 def _load_image(ipath: Path, shape) -> Optional[np.ndarray]:
     if not ipath.exists():
         return None
-    try:
-        with Image.open(ipath) as im:
-            image = np.asarray(im.convert("RGB"))
-    except OSError as e:
-        raise FormatError(ipath, f"not a readable image: {e}") from None
+    image = read_image_uint8(ipath)
     if image.shape[:2] != shape:
         raise FormatError(ipath, f"image is {image.shape[1]}x{image.shape[0]} but the depth map is "
                                  f"{shape[1]}x{shape[0]}")

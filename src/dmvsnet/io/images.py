@@ -19,19 +19,23 @@ from dmvsnet.io.atomic import atomic_path
 IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png", ".bmp", ".tif", ".tiff")
 
 
-def read_image(path: PathLike) -> np.ndarray:
-    """Read an image as float32 ``(H, W, 3)`` RGB in [0, 1] (grey/alpha images are converted)."""
+def read_image_uint8(path: PathLike) -> np.ndarray:
+    """Read an image as uint8 ``(H, W, 3)`` RGB (grey/alpha images are converted)."""
     try:
         with Image.open(path) as img:
             img.load()
             if img.mode != "RGB":
                 img = img.convert("RGB")
-            arr = np.array(img, dtype=np.float32)
+            return np.array(img, dtype=np.uint8)
     except FileNotFoundError:
         raise FormatError(path, "image not found") from None
     except (UnidentifiedImageError, OSError, SyntaxError) as e:
         raise FormatError(path, f"not a readable image: {e}") from None
-    return arr / 255.0
+
+
+def read_image(path: PathLike) -> np.ndarray:
+    """Read an image as float32 ``(H, W, 3)`` RGB in [0, 1] (grey/alpha images are converted)."""
+    return read_image_uint8(path).astype(np.float32) / 255.0
 
 
 def image_size(path: PathLike) -> Tuple[int, int]:
@@ -66,4 +70,4 @@ def write_image(path: PathLike, image: np.ndarray, jpeg_quality: int = 95) -> No
             raise FormatError(path, f"cannot write an image with suffix {suffix!r}")
 
 
-__all__ = ["read_image", "write_image", "image_size", "to_uint8", "IMAGE_SUFFIXES"]
+__all__ = ["read_image", "read_image_uint8", "write_image", "image_size", "to_uint8", "IMAGE_SUFFIXES"]

@@ -10,7 +10,7 @@ import numpy as np
 from plyfile import PlyData, PlyParseError
 
 from dmvsnet.errors import FormatError, PathLike
-from dmvsnet.io.atomic import atomic_path
+from dmvsnet.io.atomic import atomic_open
 
 
 @dataclass
@@ -51,7 +51,7 @@ def write_ply(path: PathLike, points: np.ndarray, colors: Optional[np.ndarray] =
     header = ["ply", "format binary_little_endian 1.0", f"element vertex {len(points)}"]
     header += [f"property {kinds[t]} {name}" for name, t, _ in columns] + ["end_header", ""]
     buffer = np.empty(min(len(points), _CHUNK), dtype=[(name, t) for name, t, _ in columns])
-    with atomic_path(path) as tmp, open(tmp, "wb") as f:
+    with atomic_open(path) as f:
         f.write("\n".join(header).encode("ascii"))
         for start in range(0, len(points), _CHUNK):
             part = buffer[:min(_CHUNK, len(points) - start)]

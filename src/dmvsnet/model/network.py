@@ -125,14 +125,15 @@ class DMVSNet(nn.Module):
             prev_depth = depth
         return DMVSNetOutput(stages)
 
-    def _volume(self, features: List[torch.Tensor], projs: List[torch.Tensor], hyp: torch.Tensor) -> torch.Tensor:
+    def _volume(self, features: List[torch.Tensor], projs: List[torch.Tensor], hyp: torch.Tensor
+                ) -> torch.Tensor:
         """Cost volume of the reference ``features[0]`` against the source views; the compiled fused
         warp-and-correlate on CPU once :func:`~dmvsnet.model.fast.prepare_for_inference` has run."""
-        if (getattr(self, "fast_inference", False) and not torch.is_grad_enabled() and hyp.device.type == "cpu"
-                and hyp.dtype == torch.float32 and features[0].dtype == torch.float32):
-            return fused_correlation_volume(features[0], features[1:], projs[0], projs[1:], hyp, self.options.groups)
-        return correlation_volume(features[0], features[1:], projs[0], projs[1:], hyp, self.options.groups,
-                                  self.depth_chunk)
+        ref, srcs, groups = features[0], features[1:], self.options.groups
+        if (getattr(self, "fast_inference", False) and not torch.is_grad_enabled()
+                and hyp.device.type == "cpu" and hyp.dtype == torch.float32 and ref.dtype == torch.float32):
+            return fused_correlation_volume(ref, srcs, projs[0], projs[1:], hyp, groups)
+        return correlation_volume(ref, srcs, projs[0], projs[1:], hyp, groups, self.depth_chunk)
 
     def _cascade_dual_depths(self, s: int, dual: torch.Tensor, features, projs) -> torch.Tensor:
         """The cascade dual-depth pass of stage ``s`` (sec. 4.3): 4 hypotheses per pixel from the first
