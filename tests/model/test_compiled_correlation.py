@@ -3,36 +3,16 @@ import numpy as np
 import pytest
 import torch
 
-from dmvsnet.geometry.homography import projection_matrix
 from dmvsnet.model.compiled_correlation import fused_correlation_volume
 from dmvsnet.model.cost_volume import correlation_volume
 
 
-def _cameras(views: int, h: int, w: int):
-    k = torch.tensor([[w * 0.9, 0, w / 2], [0, w * 0.9, h / 2], [0, 0, 1.0]])
-    projs = []
-    for i in range(views):
-        a = 0.08 * i
-        e = torch.eye(4)
-        e[:3, :3] = torch.tensor([[np.cos(a), 0, np.sin(a)], [0, 1, 0], [-np.sin(a), 0, np.cos(a)]],
-                                 dtype=torch.float32)
-        e[0, 3] = -40.0 * i  # wide baseline: part of each hypothesis falls outside the source image
-        projs.append(projection_matrix(k[None], e[None]))
-    return projs
-
-
-def _smooth(c: int, h: int, w: int, gen: torch.Generator) -> torch.Tensor:
-    # features vary smoothly, as CNN features do: position rounding then changes values little
-    coarse = torch.randn(1, c, h // 4 + 1, w // 4 + 1, generator=gen)
-    return torch.nn.functional.interpolate(coarse, size=(h, w), mode="bilinear", align_corners=True)
-
-
 @pytest.mark.parametrize("channels,groups,depths", [(16, 2, 6), (8, 2, 4), (12, 4, 3)])
-def test_matches_torch_correlation_volume(channels, groups, depths):
+def test_matches_torch_correlation_volume(channels, groups, depths, cameras, features):
     h, w = 24, 40
     gen = torch.Generator().manual_seed(channels)
-    projs = _cameras(4, h, w)
-    feats = [_smooth(channels, h, w, gen) for _ in range(4)]
+    projs = cameras(4, h, w)
+    feats = [features(channels, h, w, gen) for _ in range(4)]
     depth = 60 + 10 * torch.rand(1, 1, h, w, generator=gen) + 3.0 * torch.arange(depths).view(1, -1, 1, 1)
     with torch.no_grad():
         want = correlation_volume(feats[0], feats[1:], projs[0], projs[1:], depth, groups)
@@ -43,12 +23,12 @@ def test_matches_torch_correlation_volume(channels, groups, depths):
     torch.testing.assert_close(got, want, rtol=1e-4, atol=1e-5)
 
 
-def test_batch_items_use_their_own_cameras():
+def test_batch_items_use_their_own_cameras(cameras, features):
     h, w = 16, 24
     gen = torch.Generator().manual_seed(3)
-    projs = _cameras(3, h, w)
+    projs = cameras(3, h, w)
     swapped = [torch.cat([p, q]) for p, q in zip(projs, [projs[0], projs[2], projs[1]])]
-    feats = [_smooth(8, h, w, gen).repeat(2, 1, 1, 1) for _ in range(3)]
+    feats = [features(8, h, w, gen).repeat(2, 1, 1, 1) for _ in range(3)]
     depth = (50 + 2.0 * torch.arange(3)).view(1, -1, 1, 1).expand(2, 3, h, w).contiguous()
     with torch.no_grad():
         want = correlation_volume(feats[0], feats[1:], swapped[0], swapped[1:], depth)

@@ -20,7 +20,7 @@ import torch.nn.functional as F
 
 from dmvsnet.model.compiled_correlation import tile_channels
 from dmvsnet.model.layers import _ConvBNReLU
-from dmvsnet.model.regularization import CostRegNet3d, DualBranch, RefineRegNet
+from dmvsnet.model.regularization import CostRegNet3d, DualBranch, RefineRegNet, unet_forward
 
 _PAD_IN = 8
 
@@ -94,25 +94,7 @@ class FastDualRegNet(nn.Module):
         if _PAD_IN % x.shape[1]:
             raise ValueError(f"volume has {x.shape[1]} channels; expected a divisor of {_PAD_IN}")
         x = tile_channels(x, 2 * _PAD_IN // x.shape[1])
-        conv0 = self.conv0(x)
-        del x
-        conv2 = self.conv2(self.conv1(conv0))
-        conv4 = self.conv4(self.conv3(conv2))
-        if self.refine:
-            conv4 = conv4.squeeze(2)
-        y = self.conv7(self.conv6(self.conv5(conv4)))
-        y += conv4
-        del conv4
-        if self.refine:
-            y = y.unsqueeze(2)
-        y = self.conv9(y)
-        y += conv2
-        del conv2
-        y = self.conv11(y)
-        y += conv0
-        del conv0
-        return self.prob(y).contiguous()
-
+        return unet_forward(lambda name, t: getattr(self, name)(t), x, self.refine, inplace=True).contiguous()
 
 
 def _fold_module(module: nn.Module) -> nn.Module:

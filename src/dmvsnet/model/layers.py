@@ -1,12 +1,43 @@
 """Convolution + BatchNorm + ReLU blocks.
 
 Attribute names (``conv``, ``bn``) follow the released checkpoints so their state_dicts load as is.
+
+3-D convolutions on the CPU go through :func:`conv3d`: for a batch of one, PyTorch sends ungrouped 3-D
+convolutions of these small volumes to its reference kernel (and oneDNN's ungrouped kernel is slow at
+batch 1 too), while oneDNN's grouped kernel is 5-10x faster, forward and backward. A convolution equals
+a 2-group convolution of its input repeated twice, each group producing half of the output channels,
+so that is what runs; the arithmetic is the same up to float32 summation order.
 """
 from __future__ import annotations
 
 import torch
 import torch.nn as nn
 import torch.nn.functional as F
+
+
+def _split_groups(conv: nn.Module, x: torch.Tensor) -> bool:
+    """Whether ``conv`` on ``x`` is run as the 2-group convolution of the repeated input."""
+    out_channels = conv.out_channels
+    return (x.device.type == "cpu" and x.shape[0] == 1 and conv.groups == 1 and out_channels % 2 == 0
+            and x.dtype in (torch.float32, torch.bfloat16))
+
+
+def conv3d(conv: nn.Module, x: torch.Tensor) -> torch.Tensor:
+    """``conv(x)`` for an ``nn.Conv3d`` or ``nn.ConvTranspose3d`` with the fast CPU kernel where it
+    applies (see the module doc). x: ``(B, C, D, H, W)``; channels-last 3-D input gives the fastest
+    kernels and a channels-last output."""
+    if not _split_groups(conv, x):
+        return conv(x)
+    x2 = torch.cat((x, x), 1)
+    w = conv.weight
+    if isinstance(conv, nn.ConvTranspose3d):
+        # weight (C_in, C_out, k...): group g maps its input copy to output channels of half g
+        half = w.shape[1] // 2
+        w = torch.cat((w[:, :half], w[:, half:]), 0)
+        return F.conv_transpose3d(x2, w, conv.bias, conv.stride, conv.padding, conv.output_padding, 2,
+                                  conv.dilation)
+    # weight (C_out, C_in, k...): its two halves along C_out are already the two groups' weights
+    return F.conv3d(x2, w, conv.bias, conv.stride, conv.padding, conv.dilation, 2)
 
 
 class _ConvBNReLU(nn.Module):
@@ -25,7 +56,7 @@ class _ConvBNReLU(nn.Module):
         self.relu = relu
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        x = self.conv(x)
+        x = conv3d(self.conv, x) if self.conv.weight.dim() == 5 else self.conv(x)
         if self.bn is not None:
             x = self.bn(x)
         return F.relu(x, inplace=True) if self.relu else x

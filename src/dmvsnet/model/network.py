@@ -15,6 +15,7 @@ from dmvsnet.model.dual_depth import depth_regression, interval_confidence
 from dmvsnet.model.features import FeaturePyramid
 from dmvsnet.model.hypotheses import cascade_hypotheses, initial_hypotheses, refinement_hypotheses
 from dmvsnet.model.options import ModelOptions
+from dmvsnet.model.trainable_correlation import trainable_correlation_volume
 from dmvsnet.model.regularization import CostRegNet3d, DualBranch, RefineRegNet, SingleBranch
 from dmvsnet.model.variants import (as_two_branches, centred_cascade_hypotheses, centred_initial_hypotheses,
                                     photometric_confidence, select_depth)
@@ -70,6 +71,8 @@ class DMVSNet(nn.Module):
         self.cost_regularization_refine = nn.ModuleList(
             [branches(RefineRegNet, o.groups, o.base_channels, 2) for _ in o.ndepths] if spec.cascade else [])
         self.depth_chunk = 0  # >0 warps that many hypotheses at a time (inference memory bound)
+        # training on the CPU warps and correlates in a compiled loop (False: grid_sample, as released)
+        self.compiled_training = True
 
     @property
     def variant(self) -> str:
@@ -95,9 +98,7 @@ class DMVSNet(nn.Module):
         for s, num_depth in enumerate(o.ndepths):
             scale = 2 ** (len(o.ndepths) - 1 - s)
             h, w = height // scale, width // scale
-            k = intrinsics.clone()
-            k[:, :, :2] = k[:, :, :2] / scale
-            projs = [projection_matrix(k[:, i], extrinsics[:, i]) for i in range(v)]
+            projs = self._projections(intrinsics, extrinsics, scale)
             if s == 0:
                 initial = initial_hypotheses if spec.dual_depth else centred_initial_hypotheses
                 hyp, interval = initial(planes, num_depth, h, w, o.inverse_depth)
@@ -125,6 +126,16 @@ class DMVSNet(nn.Module):
             prev_depth = depth
         return DMVSNetOutput(stages)
 
+    @staticmethod
+    def _projections(intrinsics: torch.Tensor, extrinsics: torch.Tensor, scale: int) -> List[torch.Tensor]:
+        """Per view ``(B, 4, 4)`` projections at 1/``scale`` resolution, in float32 even under autocast
+        (a bfloat16 matrix product would move the warped pixels by whole pixels)."""
+        with torch.autocast(intrinsics.device.type, enabled=False):
+            k = intrinsics.float().clone()
+            k[:, :, :2] = k[:, :, :2] / scale
+            e = extrinsics.float()
+            return [projection_matrix(k[:, i], e[:, i]) for i in range(k.shape[1])]
+
     def _volume(self, features: List[torch.Tensor], projs: List[torch.Tensor], hyp: torch.Tensor
                 ) -> torch.Tensor:
         """Cost volume of the reference ``features[0]`` against the source views; the compiled fused
@@ -133,6 +144,8 @@ class DMVSNet(nn.Module):
         if (getattr(self, "fast_inference", False) and not torch.is_grad_enabled()
                 and hyp.device.type == "cpu" and hyp.dtype == torch.float32 and ref.dtype == torch.float32):
             return fused_correlation_volume(ref, srcs, projs[0], projs[1:], hyp, groups)
+        if torch.is_grad_enabled() and hyp.device.type == "cpu" and self.compiled_training:
+            return trainable_correlation_volume(ref, srcs, projs[0], projs[1:], hyp, groups)
         return correlation_volume(ref, srcs, projs[0], projs[1:], hyp, groups, self.depth_chunk)
 
     def _cascade_dual_depths(self, s: int, dual: torch.Tensor, features, projs) -> torch.Tensor:

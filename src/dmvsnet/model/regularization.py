@@ -8,15 +8,52 @@ branch of the single-branch variants.
 """
 from __future__ import annotations
 
+from typing import Callable
+
 import torch
 import torch.nn as nn
 
-from dmvsnet.model.layers import ConvBNReLU2d, ConvBNReLU3d, DeconvBNReLU2d, DeconvBNReLU3d
+from dmvsnet.model.layers import ConvBNReLU2d, ConvBNReLU3d, DeconvBNReLU2d, DeconvBNReLU3d, conv3d
+
+
+LayerFn = Callable[[str, torch.Tensor], torch.Tensor]
+
+
+def unet_forward(layer: LayerFn, x: torch.Tensor, refine: bool, inplace: bool = False) -> torch.Tensor:
+    """The U-Net's topology, written once for the trained network and the fast inference rewrite.
+
+    Args:
+        layer: runs the named layer (``conv0`` ... ``conv11``, ``prob``) on a tensor.
+        x: ``(B, C, D, H, W)`` volume; refine: the bottom level is 2-D (depth axis 1 there).
+        inplace: add the skip connections in place (inference only: autograd needs the ReLU outputs).
+    """
+    def add(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+        return a.add_(b) if inplace else a + b
+
+    conv0 = layer("conv0", x)
+    del x
+    conv2 = layer("conv2", layer("conv1", conv0))
+    conv4 = layer("conv4", layer("conv3", conv2))
+    if refine:
+        conv4 = conv4.squeeze(2)
+    y = add(layer("conv7", layer("conv6", layer("conv5", conv4))), conv4)
+    del conv4
+    if refine:
+        y = y.unsqueeze(2)
+    y = add(layer("conv9", y), conv2)
+    del conv2
+    y = add(layer("conv11", y), conv0)
+    del conv0
+    return layer("prob", y)
 
 
 class _UNet(nn.Module):
     """The shared shape of both U-Nets: a 3-D encoder of two strided levels (conv0-conv4), a bottom
-    level, and 3-D decoder levels with skip connections; subclasses build the bottom level."""
+    level, and 3-D decoder levels with skip connections; subclasses build the bottom level.
+
+    On the CPU the volume runs in channels-last 3-D layout, where oneDNN's kernels are fastest."""
+
+    refine = False
 
     def __init__(self, in_channels: int, base_channels: int, out_channels: int):
         super().__init__()
@@ -34,6 +71,16 @@ class _UNet(nn.Module):
     def _build_bottom(self, c: int) -> None:
         raise NotImplementedError
 
+    def _layer(self, name: str, x: torch.Tensor) -> torch.Tensor:
+        module = getattr(self, name)
+        return conv3d(module, x) if name == "prob" else module(x)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """``(B, G, D, H, W)`` volume -> ``(B, K, D, H, W)`` logits (contiguous)."""
+        if x.device.type == "cpu":
+            x = x.contiguous(memory_format=torch.channels_last_3d)
+        return unet_forward(self._layer, x, self.refine).contiguous()
+
 
 class CostRegNet3d(_UNet):
     """``(B, G, D, H, W)`` similarity volume -> ``(B, K, D, H, W)`` logits; D, H, W divisible by 8."""
@@ -46,19 +93,11 @@ class CostRegNet3d(_UNet):
         self.conv6 = ConvBNReLU3d(8 * c, 8 * c)
         self.conv7 = DeconvBNReLU3d(8 * c, 4 * c, stride=2, output_padding=1)
 
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
-        conv0 = self.conv0(x)
-        conv2 = self.conv2(self.conv1(conv0))
-        conv4 = self.conv4(self.conv3(conv2))
-        x = self.conv6(self.conv5(conv4))
-        x = conv4 + self.conv7(x)
-        x = conv2 + self.conv9(x)
-        x = conv0 + self.conv11(x)
-        return self.prob(x)
-
 
 class RefineRegNet(_UNet):
     """``(B, G, 4, H, W)`` volume of the 4 refinement hypotheses -> ``(B, K, 4, H, W)`` logits."""
+
+    refine = True
 
     def __init__(self, in_channels: int = 2, base_channels: int = 8, out_channels: int = 2):
         super().__init__(in_channels, base_channels, out_channels)
@@ -72,13 +111,7 @@ class RefineRegNet(_UNet):
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         if x.shape[2] != 4:
             raise ValueError(f"the refinement volume must have 4 hypotheses, got {x.shape[2]}")
-        conv0 = self.conv0(x)
-        conv2 = self.conv2(self.conv1(conv0))
-        conv4 = self.conv4(self.conv3(conv2)).squeeze(2)
-        x = conv4 + self.conv7(self.conv6(self.conv5(conv4)))
-        x = conv2 + self.conv9(x.unsqueeze(2))
-        x = conv0 + self.conv11(x)
-        return self.prob(x)
+        return super().forward(x)
 
 
 class DualBranch(nn.Module):
@@ -105,4 +138,4 @@ class SingleBranch(nn.Module):
         return self.cosR_small(x)
 
 
-__all__ = ["CostRegNet3d", "RefineRegNet", "DualBranch", "SingleBranch"]
+__all__ = ["unet_forward", "CostRegNet3d", "RefineRegNet", "DualBranch", "SingleBranch"]

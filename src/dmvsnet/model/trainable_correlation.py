@@ -1,0 +1,140 @@
+"""The fused warp-and-correlate as an autograd function: the compiled CPU path for training.
+
+``grid_sample``'s CPU backward runs on one thread for a batch of one and the warped ``(C, D, H, W)``
+volumes it keeps for backward are the largest tensors of a training step. Here the forward pass is the
+compiled loop of :mod:`~dmvsnet.model.compiled_correlation` and the backward pass recomputes each
+bilinear tap from the features: only the feature maps are kept. Gradients flow to the reference and
+source features; the hypotheses are not differentiated (the warp's grid is built without gradients in
+:func:`~dmvsnet.geometry.homography.warp_features` as well).
+"""
+from __future__ import annotations
+
+import math
+from typing import Sequence, Tuple
+
+import numba
+import numpy as np
+import torch
+
+from dmvsnet.geometry.homography import relative_projection
+from dmvsnet.model.compiled_correlation import _channels_last, _correlate
+from dmvsnet.parallel import compiled_threads
+
+_JIT = dict(cache=True, error_model="numpy")
+
+
+@numba.njit(parallel=True, **_JIT)
+def _correlate_backward(ref, src, rot, trans, depth, grad_out, grad_ref, grad_src_parts):
+    """Gradients of one source view's term of :func:`_correlate`.
+
+    Args:
+        ref ``(H, W, C)``, src ``(H + 2, W + 2, C)`` (zero border), rot, trans, depth: as the forward;
+        grad_out: ``(D, H, W, G)`` gradient of the volume; grad_ref: ``(H, W, C)``, accumulated;
+        grad_src_parts: ``(T, H + 2, W + 2, C)`` zeros, one part per block of rows (the blocks run in
+        parallel and scatter into their own part; the caller sums them).
+    """
+    h, w, c = ref.shape
+    groups = grad_out.shape[3]
+    scale = np.float32(1.0 / (c // groups))
+    parts = grad_src_parts.shape[0]
+    rows = -(-h // parts)
+    for k in numba.prange(parts):
+        gs = grad_src_parts[k]
+        for y in range(k * rows, min(h, (k + 1) * rows)):
+            for d in range(depth.shape[0]):
+                for x in range(w):
+                    dd = depth[d, y, x]
+                    z = (rot[2, 0] * x + rot[2, 1] * y + rot[2, 2]) * dd + trans[2]
+                    if z == 0:
+                        z = z + 1e-5
+                    u = ((rot[0, 0] * x + rot[0, 1] * y + rot[0, 2]) * dd + trans[0]) / z
+                    v = ((rot[1, 0] * x + rot[1, 1] * y + rot[1, 2]) * dd + trans[1]) / z
+                    if not (u > -1 and v > -1 and u < w and v < h):
+                        continue
+                    x0 = math.floor(u)
+                    y0 = math.floor(v)
+                    fx = np.float32(u - x0)
+                    fy = np.float32(v - y0)
+                    ix = int(x0) + 1
+                    iy = int(y0) + 1
+                    w00 = (1 - fx) * (1 - fy)
+                    w01 = fx * (1 - fy)
+                    w10 = (1 - fx) * fy
+                    w11 = fx * fy
+                    for ch in range(c):
+                        g = grad_out[d, y, x, ch % groups] * scale
+                        sample = (w00 * src[iy, ix, ch] + w01 * src[iy, ix + 1, ch]
+                                  + w10 * src[iy + 1, ix, ch] + w11 * src[iy + 1, ix + 1, ch])
+                        grad_ref[y, x, ch] += g * sample
+                        gr = g * ref[y, x, ch]
+                        gs[iy, ix, ch] += w00 * gr
+                        gs[iy, ix + 1, ch] += w01 * gr
+                        gs[iy + 1, ix, ch] += w10 * gr
+                        gs[iy + 1, ix + 1, ch] += w11 * gr
+
+
+def _geometry(src_proj: torch.Tensor, ref_proj: torch.Tensor) -> Tuple[np.ndarray, np.ndarray]:
+    with torch.autocast("cpu", enabled=False):
+        rot, trans = relative_projection(src_proj.detach().float(), ref_proj.detach().float())
+    return rot[0].numpy().copy(), trans[0, :, 0].numpy().copy()
+
+
+class _CorrelationFn(torch.autograd.Function):
+    """(ref, depth, projections, groups, *sources) -> summed group-correlation volume."""
+
+    @staticmethod
+    def forward(ctx, ref_feature, depth, ref_proj, src_projs, groups, *src_features):
+        b, c, h, w = ref_feature.shape
+        depth_np = depth.detach().float().contiguous().numpy()
+        acc = np.zeros((b, depth.shape[1], h, w, groups), np.float32)
+        with compiled_threads():
+            for i in range(b):
+                ref = _channels_last(ref_feature[i].detach().float(), 0)
+                for src, proj in zip(src_features, src_projs):
+                    rot, trans = _geometry(proj[i:i + 1], ref_proj[i:i + 1])
+                    _correlate(ref, _channels_last(src[i].detach().float(), 1), rot, trans, depth_np[i], acc[i])
+        ctx.save_for_backward(ref_feature, *src_features)
+        ctx.geometry = (depth, ref_proj, src_projs)
+        return torch.from_numpy(acc).permute(0, 4, 1, 2, 3).to(ref_feature.dtype)
+
+    @staticmethod
+    def backward(ctx, grad_volume):
+        ref_feature, *src_features = ctx.saved_tensors
+        depth, ref_proj, src_projs = ctx.geometry
+        n = len(src_features)
+        b, c, h, w = ref_feature.shape
+        grad = grad_volume.detach().float().permute(0, 2, 3, 4, 1).contiguous().numpy()
+        depth_np = depth.detach().float().contiguous().numpy()
+        grad_ref = np.zeros((b, h, w, c), np.float32)
+        grad_srcs = [np.zeros((b, c, h, w), np.float32) for _ in range(n)]
+        with compiled_threads() as threads:
+            parts = max(1, min(threads, h))
+            for i in range(b):
+                ref = _channels_last(ref_feature[i].detach().float(), 0)
+                for s, (src, proj) in enumerate(zip(src_features, src_projs)):
+                    rot, trans = _geometry(proj[i:i + 1], ref_proj[i:i + 1])
+                    part = np.zeros((parts, h + 2, w + 2, c), np.float32)
+                    _correlate_backward(ref, _channels_last(src[i].detach().float(), 1), rot, trans, depth_np[i],
+                                        grad[i], grad_ref[i], part)
+                    grad_srcs[s][i] = part.sum(axis=0)[1:h + 1, 1:w + 1].transpose(2, 0, 1)
+        dtype = ref_feature.dtype
+        grad_ref_t = torch.from_numpy(grad_ref).permute(0, 3, 1, 2).to(dtype)
+        return (grad_ref_t, None, None, None, None) + tuple(torch.from_numpy(g).to(dtype) for g in grad_srcs)
+
+
+def trainable_correlation_volume(ref_feature: torch.Tensor, src_features: Sequence[torch.Tensor],
+                                 ref_proj: torch.Tensor, src_projs: Sequence[torch.Tensor], depth: torch.Tensor,
+                                 groups: int = 2) -> torch.Tensor:
+    """:func:`~dmvsnet.model.cost_volume.correlation_volume` on the CPU, differentiable in the features.
+
+    Args:
+        ref_feature: ``(B, C, H, W)``; src_features: each ``(B, C, H, W)``; projections ``(B, 4, 4)``;
+        depth: ``(B, D, H, W)`` hypotheses (not differentiated).
+    Returns:
+        ``(B, groups, D, H, W)`` in ``channels_last_3d`` memory format.
+    """
+    return _CorrelationFn.apply(ref_feature, depth.detach(), ref_proj.detach(),
+                                tuple(p.detach() for p in src_projs), groups, *src_features)
+
+
+__all__ = ["trainable_correlation_volume"]

@@ -1,0 +1,32 @@
+"""The CPU 3-D convolution path (a 2-group convolution of the repeated input) equals PyTorch's own."""
+import pytest
+import torch
+import torch.nn as nn
+
+from dmvsnet.model.layers import conv3d
+
+
+@pytest.mark.parametrize("transposed", [False, True])
+@pytest.mark.parametrize("cin,cout,stride", [(2, 8, 1), (8, 16, 2), (16, 8, 1), (8, 2, 1)])
+def test_matches_plain_convolution_and_gradients(transposed, cin, cout, stride):
+    torch.manual_seed(cin * cout + stride)
+    if transposed:
+        conv = nn.ConvTranspose3d(cin, cout, 3, stride=stride, padding=1, output_padding=stride - 1, bias=False)
+    else:
+        conv = nn.Conv3d(cin, cout, 3, stride=stride, padding=1, bias=False)
+    x = torch.randn(1, cin, 8, 12, 16).contiguous(memory_format=torch.channels_last_3d).requires_grad_()
+    want = conv(x)
+    got = conv3d(conv, x)
+    assert got.shape == want.shape
+    assert (got - want).abs().max() <= 1e-5 * want.abs().max()
+    g = torch.randn_like(want)
+    gx_want, gw_want = torch.autograd.grad(want, (x, conv.weight), g)
+    gx_got, gw_got = torch.autograd.grad(got, (x, conv.weight), g)
+    assert (gx_got - gx_want).abs().max() <= 1e-5 * gx_want.abs().max()
+    assert (gw_got - gw_want).abs().max() <= 1e-5 * gw_want.abs().max()
+
+
+def test_batches_above_one_use_the_module_itself():
+    conv = nn.Conv3d(4, 8, 3, padding=1)
+    x = torch.randn(2, 4, 4, 6, 6)
+    assert torch.equal(conv3d(conv, x), conv(x))
