@@ -5,6 +5,7 @@ import argparse
 import logging
 import time
 
+from dmvsnet.data.photo.options import PHOTO_PRESETS
 from dmvsnet.data.synthetic import LAYOUTS, SynthOptions, write_dataset
 
 log = logging.getLogger(__name__)
@@ -22,8 +23,11 @@ def register(subparsers) -> None:
                     "layout of a real dataset, plus DTU evaluation assets for the DTU layouts.")
     p.add_argument("--out", required=True, help="output folder (must be new or empty unless --overwrite)")
     p.add_argument("--layout", choices=LAYOUTS, default="dtu-test")
-    p.add_argument("--preset", choices=("dtu", "tanks", "blendedmvs", "tiny"), default=None,
-                   help="scene/camera preset (default: blendedmvs for that layout, dtu otherwise)")
+    p.add_argument("--preset", choices=("dtu", "tanks", "blendedmvs", "tiny") + tuple(PHOTO_PRESETS), default=None,
+                   help="scene/camera preset (default: blendedmvs for that layout, dtu otherwise); photo, "
+                        "photo-large (256x320), photo-tiny: closed rooms textured with real photographs, "
+                        "shadows, highlights and camera noise, 2-7 views per scene, in the BlendedMVS "
+                        "layout (training data for real photos)")
     p.add_argument("--scenes", type=int, default=1, help="number of scenes (scans)")
     p.add_argument("--views", type=int, default=None, help="views per scene (preset default: 49 for dtu)")
     p.add_argument("--height", type=int, default=None, help="image height, a multiple of 32")
@@ -36,6 +40,7 @@ def register(subparsers) -> None:
                    help="spacing of the STL surface samples (default 0.2 mm)")
     p.add_argument("--no-eval-assets", action="store_true", help="skip Points/ and ObsMask/ (DTU layouts)")
     p.add_argument("--overwrite", action="store_true", help="replace a non-empty --out")
+    p.add_argument("--workers", type=int, default=1, help="processes rendering photo scenes (default 1)")
     p.set_defaults(func=run)
 
 
@@ -50,7 +55,23 @@ def options_from_args(args: argparse.Namespace) -> SynthOptions:
     return SynthOptions.preset(preset, **changes)
 
 
+def run_photo(args: argparse.Namespace) -> int:
+    from dmvsnet.data.photo.dataset import write_photo_dataset
+
+    changes = {k: getattr(args, k) for k in ("height", "width") if getattr(args, k) is not None}
+    if args.views is not None:
+        changes["views"] = (2, args.views)
+    options = PHOTO_PRESETS[args.preset](**changes)
+    start = time.perf_counter()
+    out = write_photo_dataset(args.out, options, args.scenes, args.seed, progress=True, workers=args.workers)
+    print(f"photo: {args.scenes} scene(s) at {options.height}x{options.width} in {out} "
+          f"({time.perf_counter() - start:.1f} s)")
+    return 0
+
+
 def run(args: argparse.Namespace) -> int:
+    if args.preset in PHOTO_PRESETS:
+        return run_photo(args)
     options = options_from_args(args)
     start = time.perf_counter()
     out = write_dataset(args.out, options, args.layout, args.scenes, args.seed, overwrite=args.overwrite,

@@ -15,7 +15,7 @@ from dmvsnet.errors import DMVSNetError
 log = logging.getLogger(__name__)
 
 # flag -> TrainConfig field (training) or ModelOptions field (network)
-_TRAIN_FLAGS = ("data", "output", "train_list", "val_list", "views", "val_views", "lights", "batch_size",
+_TRAIN_FLAGS = ("data", "output", "train_list", "val_list", "views", "val_views", "min_views", "lights", "batch_size",
                 "accumulate", "epochs", "lr", "weight_decay", "warmup", "milestones", "lr_decay", "seed",
                 "workers", "augment", "sync_bn", "amp", "init", "checkpoint_every", "summary_every",
                 "val_every", "max_steps", "device")
@@ -48,7 +48,9 @@ def register(subparsers) -> None:
     p.add_argument("--batch-size", type=int, help="samples per process per step")
     p.add_argument("--accumulate", type=int, help="micro-batches per optimizer step")
     p.add_argument("--views", type=int, help="views per training sample (reference included)")
-    p.add_argument("--val-views", type=int)
+    p.add_argument("--val-views", type=int, help="views per validation sample")
+    p.add_argument("--min-views", type=int,
+                   help="draw each sample's view count from MIN..--views (BlendedMVS layout, batch 1)")
     p.add_argument("--lights", type=int, nargs="+", help="DTU light conditions (default all 7)")
     p.add_argument("--ndepths", type=int, nargs=3, help="hypotheses per stage")
     p.add_argument("--num-depth", type=int, help="plane-sweep planes")

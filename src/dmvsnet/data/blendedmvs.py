@@ -5,7 +5,10 @@
     {scene}/blended_images/{vid:08d}.jpg
     {scene}/rendered_depth_maps/{vid:08d}.pfm   valid where depth >= the cam's depth_min
 
-Each reference view with at least ``nviews - 1`` source views is one sample.
+Each reference view with at least ``nviews - 1`` source views is one sample; with ``min_views`` below
+``nviews``, references with fewer sources are samples too, and each sample takes a random number of
+views between ``min_views`` and what it has (at most ``nviews``): one network for 2-view pairs and
+larger sets (batches of one sample, as views differ).
 """
 from __future__ import annotations
 
@@ -36,22 +39,32 @@ class BlendedMVSDataset(TrainDataset):
     """
 
     def __init__(self, root: PathLike, scenes: ListSpec, nviews: int = 7, num_depth: int = 128,
-                 interval_scale: float = 1.06, augmentation: Optional[Augmentation] = None, seed: int = 0):
+                 interval_scale: float = 1.06, augmentation: Optional[Augmentation] = None, seed: int = 0,
+                 min_views: Optional[int] = None, median_depth: Optional[float] = None):
         super().__init__(augmentation, seed)
         self.root = Path(root)
         if not self.root.is_dir():
             raise DMVSNetError(f"{self.root}: BlendedMVS folder not found")
         if nviews < 2:
             raise DMVSNetError(f"need at least 2 views per sample, got {nviews}")
+        min_views = nviews if min_views is None else min_views
+        if not 2 <= min_views <= nviews:
+            raise DMVSNetError(f"min_views must be within 2..{nviews}, got {min_views}")
         self.nviews, self.num_depth, self.interval_scale = nviews, num_depth, interval_scale
+        self.min_views = min_views
+        # scenes of any size are rescaled so the reference view's median depth is this (the scale the
+        # SfM import gives a user's photos), so losses measured in depth units weigh scenes alike
+        self.median_depth = median_depth
         found = sorted(p.name for p in self.root.iterdir() if (p / "cams" / "pair.txt").is_file())
+        if isinstance(scenes, str) and not Path(scenes).is_file() and (self.root / scenes).is_file():
+            scenes = str(self.root / scenes)  # a list file inside the data folder
         self.scenes = read_scan_list(scenes, "blendedmvs", available=found)
         self.metas: List[Tuple[str, int, List[int]]] = []
         for scene in self.scenes:
             self.metas += self._scene_metas(scene)
         if not self.metas:
             raise DMVSNetError(f"{self.root}: no reference view of {len(self.scenes)} scenes has "
-                               f"{nviews - 1} source views")
+                               f"{min_views - 1} source views")
         firsts = {}
         for scene, ref, _ in self.metas:
             firsts.setdefault(scene, self.image_path(scene, ref))
@@ -75,7 +88,7 @@ class BlendedMVSDataset(TrainDataset):
         require_files([pair_path], "pair file")
         metas = []
         for p in read_pair(pair_path):
-            if len(p.srcs) < self.nviews - 1:  # as released: too few sources, not a sample
+            if len(p.srcs) < self.min_views - 1:  # as released: too few sources, not a sample
                 continue
             metas.append((scene, p.ref, p.srcs[: self.nviews - 1]))
         require_files((self.depth_path(scene, ref) for _, ref, _ in metas), "depth map")
@@ -87,6 +100,8 @@ class BlendedMVSDataset(TrainDataset):
     def __getitem__(self, index: int) -> Dict:
         scene, ref, srcs = self.metas[index]
         rng = self.rng(index)
+        if self.min_views < self.nviews:
+            srcs = srcs[:int(rng.integers(self.min_views, len(srcs) + 2)) - 1]
         images, ks, es = [], [], []
         depth_min = interval = None
         for i, vid in enumerate([ref] + srcs):
@@ -98,6 +113,12 @@ class BlendedMVSDataset(TrainDataset):
                 depth_min, interval = cam.depth_min, cam.depth_interval * self.interval_scale
         depth = read_pfm(self.depth_path(scene, ref))
         mask = (depth >= depth_min).astype(np.float32)
+        if self.median_depth is not None and mask.any():
+            s = self.median_depth / float(np.median(depth[mask > 0]))
+            depth, depth_min, interval = depth * s, depth_min * s, interval * s
+            es = [e.copy() for e in es]
+            for e in es:
+                e[:3, 3] *= s
         planes = plane_sweep_depths(depth_min, interval, self.num_depth, inverse=False)
         return make_sample(images, ks, es, planes, depth, mask, f"{scene}/view{ref:08d}")
 

@@ -21,7 +21,9 @@ class TrainConfig:
     dataset: training layout (``dtu`` also reads synthetic dtu-train folders); data: its root folder;
     train_list / val_list: scan lists (file, packaged name, or ``all``; val_list None: no validation);
     output: checkpoint and TensorBoard folder. model: network options (``model.variant`` picks the
-    ablation variant). views / val_views: views per sample; lights: DTU light conditions (None: all 7).
+    ablation variant). views / val_views: views per sample; min_views: when below ``views``, each sample
+    takes a random number of views in min_views..views (BlendedMVS layout, batch size 1); median_depth:
+    rescale each BlendedMVS-layout sample so its reference view's median depth is this; lights: DTU light conditions (None: all 7).
     batch_size: samples per process per step; accumulate: micro-batches per optimizer step.
     Optimiser: Adam(lr, weight_decay); LR: warm-up over ``warmup`` epochs from lr/3, then x lr_decay at
     each milestone epoch. stage_weights: loss weight per stage. augment: photometric augmentation of
@@ -40,6 +42,8 @@ class TrainConfig:
     model: ModelOptions = field(default_factory=ModelOptions.dtu)
     views: int = 5
     val_views: int = 5
+    min_views: Optional[int] = None
+    median_depth: Optional[float] = None
     lights: Optional[Tuple[int, ...]] = None
     batch_size: int = 2
     accumulate: int = 1
@@ -69,6 +73,13 @@ class TrainConfig:
             if getattr(self, name) < (2 if "views" in name else 1):
                 raise DMVSNetError(f"{name} must be at least {2 if 'views' in name else 1}, "
                                    f"got {getattr(self, name)}")
+        if self.min_views is not None:
+            if not 2 <= self.min_views <= min(self.views, self.val_views):
+                raise DMVSNetError(f"min_views must be within 2..{min(self.views, self.val_views)}, "
+                                   f"got {self.min_views}")
+            if self.dataset != "blendedmvs" or self.batch_size != 1:
+                raise DMVSNetError("min_views (a view count per sample) needs the blendedmvs layout and "
+                                   "batch size 1")
         if self.lr <= 0 or self.lr_decay <= 0 or self.warmup < 0:
             raise DMVSNetError(f"lr ({self.lr}) and lr_decay ({self.lr_decay}) must be positive, warmup "
                                f"({self.warmup}) not negative")
@@ -102,6 +113,19 @@ class TrainConfig:
         base = cls(val_list=None, workers=0, checkpoint_every=50, summary_every=10)
         return replace(base, **changes)
 
+    @classmethod
+    def photo(cls, **changes) -> "TrainConfig":
+        """CPU runs on photographic synthetic scenes (``dmvsnet synth --preset photo``, BlendedMVS
+        layout): the network and depth sampling the shipped weights and ``reconstruct`` use (192
+        inverse-depth planes, 48/32/8 hypotheses), 2 to 7 views per sample rescaled to a median depth of
+        600 (the scale ``dmvsnet sfm`` gives photos), batch 1, Adam 5e-4 with a
+        long constant phase, no extra augmentation (the scenes carry their own photometric variety),
+        checkpoints every 100 steps."""
+        base = cls(dataset="blendedmvs", train_list="training_list.txt", val_list=None, model=ModelOptions.dtu(),
+                   views=7, val_views=7, min_views=2, median_depth=600.0, batch_size=1, epochs=40, lr=5e-4, warmup=0.05,
+                   milestones=(30, 36), workers=0, checkpoint_every=100, summary_every=20)
+        return replace(base, **changes)
+
     def with_(self, **changes) -> "TrainConfig":
         return replace(self, **changes)
 
@@ -127,7 +151,8 @@ class TrainConfig:
         return cls(**values)
 
 
-PRESETS = {"dtu": TrainConfig.dtu, "blendedmvs": TrainConfig.blendedmvs, "synthetic": TrainConfig.synthetic}
+PRESETS = {"dtu": TrainConfig.dtu, "blendedmvs": TrainConfig.blendedmvs, "synthetic": TrainConfig.synthetic,
+           "photo": TrainConfig.photo}
 
 # settings a resumed run may change: where things are and how often it reports, not what it computes
 RUNTIME_FIELDS = frozenset({"data", "output", "workers", "checkpoint_every", "summary_every", "val_every",
