@@ -1,0 +1,74 @@
+"""Depth on a real stereo pair: DMVSNet weights against OpenCV's StereoSGBM, same pair, same grid.
+
+    python benchmarks/eval_real_pair.py [--checkpoint W.pt ...] [--max-h 512 --max-w 768] [--threads 2]
+
+Builds Middlebury 2014's motorcycle pair (scikit-image's copy, true disparity) as a 2-view scene,
+predicts the left view's depth with each checkpoint (default: the shipped weights) at the inference
+size, runs SGBM (block 5, HH mode) on the pair resized to that grid, and prints for each: the share of
+pixels with true depth within 2 % (a hole is a miss), the median relative error, coverage, and the
+saddle-cell and one-sided ratios of the error against the truth.
+"""
+from __future__ import annotations
+
+import argparse
+import logging
+import tempfile
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+import torch
+
+from dmvsnet.data.mvs_folder import MVSFolderScene
+from dmvsnet.evaluation.stereo_pair import MOTORCYCLE, motorcycle, pair_metrics, scaled, sgbm_depth, write_pair_scene
+from dmvsnet.inference import PredictOptions
+from dmvsnet.inference.model import build_model, default_checkpoint
+from dmvsnet.inference.runner import predict_view
+
+
+def main() -> int:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--checkpoint", nargs="+", default=None, help="weights to judge (default: shipped)")
+    p.add_argument("--max-h", type=int, default=512)
+    p.add_argument("--max-w", type=int, default=768)
+    p.add_argument("--threads", type=int, default=2)
+    args = p.parse_args()
+    logging.basicConfig(level=logging.WARNING)
+    torch.set_num_threads(args.threads)
+    left, right, truth = motorcycle()
+    z = truth[truth > 0]
+    depth_range = (0.8 * float(z.min()), 1.2 * float(z.max()))
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = write_pair_scene(Path(tmp) / "motorcycle", left, right, MOTORCYCLE, depth_range)
+        for ckpt in args.checkpoint or [default_checkpoint()]:
+            model, opts = build_model(ckpt, PredictOptions(num_views=2, max_h=args.max_h, max_w=args.max_w),
+                                      torch.device("cpu"), prefer_stored=True)
+            mo = opts.model
+            scene = MVSFolderScene(folder, 2, args.max_h, args.max_w, mo.num_depth, mo.interval_scale,
+                                   mo.inverse_depth)
+            start = time.perf_counter()
+            with torch.no_grad():
+                depth, _ = predict_view(model, scene.load(scene.pairs[0]), torch.device("cpu"))
+            rows.append((f"DMVSNet {Path(ckpt).name}", depth, time.perf_counter() - start))
+        h, w = scene.size
+        sx, sy = w / left.shape[1], h / left.shape[0]
+        grey = [cv2.cvtColor(cv2.resize(im, (w, h)), cv2.COLOR_RGB2GRAY) for im in (left, right)]
+        start = time.perf_counter()
+        sgbm = sgbm_depth(grey[0], grey[1], scaled(MOTORCYCLE, sx, sy))
+        rows.append(("OpenCV StereoSGBM (block 5, HH)", sgbm, time.perf_counter() - start))
+    truth_grid = cv2.resize(truth, (w, h), interpolation=cv2.INTER_NEAREST)
+    print(f"motorcycle pair at {w}x{h}, depth range {depth_range[0]:.0f}-{depth_range[1]:.0f} mm, "
+          f"{int((truth_grid > 0).sum())} pixels with true depth")
+    print(f"{'method':<44} {'within 2%':>9} {'median rel':>10} {'coverage':>8} {'saddle':>7} {'one-sided':>9} "
+          f"{'time s':>7}")
+    for name, depth, seconds in rows:
+        m = pair_metrics(depth, truth_grid)
+        print(f"{name:<44} {m['within']:>9.3f} {m['median_rel']:>10.4f} {m['coverage']:>8.3f} "
+              f"{m['saddle_ratio']:>7.3f} {m['one_sided_ratio']:>9.3f} {seconds:>7.2f}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
