@@ -24,7 +24,7 @@ import cv2
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-FIXTURE = ROOT.parent / "shared" / "fixtures" / "official-parity"
+FIXTURE = ROOT / "tests" / "fixtures" / "official-parity"
 sys.path.insert(0, str(ROOT / "src"))
 
 

@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-FIXTURE = ROOT.parent / "shared" / "fixtures" / "official-parity"
+FIXTURE = ROOT / "tests" / "fixtures" / "official-parity"
 
 
 def build_inputs(path: Path, height: int, width: int, views: int) -> None:

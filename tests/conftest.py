@@ -4,7 +4,8 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-PARITY = ROOT.parent / "shared" / "fixtures" / "official-parity"
+# Outputs of the authors' released code, carried in the repository (tests/fixtures/official-parity/README.md)
+PARITY = ROOT / "tests" / "fixtures" / "official-parity"
 
 
 @pytest.fixture(scope="session")

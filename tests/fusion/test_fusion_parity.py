@@ -21,6 +21,22 @@ def test_vanilla_matches_release_pcd(parity_dir, tmp_path, backend):
     assert (np.abs(got.colors[idx].astype(int) - exp.colors.astype(int)) <= 1).mean() > 0.99
 
 
+@pytest.mark.parametrize("backend", ["compiled", "torch"])
+def test_dynamic_matches_release_dypcd(parity_dir, tmp_path, backend):
+    """The release's 'dypcd' on the same input (its README gives the settings): same points within
+    0.5 % in number (measured +0.12 %), nearest neighbours a hundredth of a millimetre apart."""
+    opts = FusionOptions(method="dynamic", conf=(0.0, 0.0, 0.3), backend=backend)
+    fuse_scene(parity_dir / "data/scan1/pair.txt", parity_dir / "fusion/input", tmp_path / "d.ply", opts,
+               progress=False)
+    got, exp = read_ply(tmp_path / "d.ply"), read_ply(parity_dir / "fusion/expected_dypcd.ply")
+    assert len(exp) == 33295
+    assert abs(len(got) / len(exp) - 1) < 0.005
+    d, _ = cKDTree(exp.points).query(got.points)
+    assert np.median(d) < 0.05 and np.quantile(d, 0.99) < 2.0  # measured: 0.01 and 1.24 mm
+    d2, _ = cKDTree(got.points).query(exp.points)
+    assert np.median(d2) < 0.05
+
+
 def test_dynamic_runs_and_is_looser_than_strict_vanilla(parity_dir, tmp_path):
     strict = fuse_scene(parity_dir / "data/scan1/pair.txt", parity_dir / "fusion/input", None,
                         FusionOptions(conf=(0, 0, 0.3), min_views=3), progress=False)
