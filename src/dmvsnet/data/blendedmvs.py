@@ -40,7 +40,8 @@ class BlendedMVSDataset(TrainDataset):
 
     def __init__(self, root: PathLike, scenes: ListSpec, nviews: int = 7, num_depth: int = 128,
                  interval_scale: float = 1.06, augmentation: Optional[Augmentation] = None, seed: int = 0,
-                 min_views: Optional[int] = None, median_depth: Optional[float] = None):
+                 min_views: Optional[int] = None, median_depth: Optional[float] = None,
+                 inverse_depth: bool = False):
         super().__init__(augmentation, seed)
         self.root = Path(root)
         if not self.root.is_dir():
@@ -55,6 +56,7 @@ class BlendedMVSDataset(TrainDataset):
         # scenes of any size are rescaled so the reference view's median depth is this (the scale the
         # SfM import gives a user's photos), so losses measured in depth units weigh scenes alike
         self.median_depth = median_depth
+        self.inverse_depth = inverse_depth  # planes as the predictor builds them for such a network
         found = sorted(p.name for p in self.root.iterdir() if (p / "cams" / "pair.txt").is_file())
         if isinstance(scenes, str) and not Path(scenes).is_file() and (self.root / scenes).is_file():
             scenes = str(self.root / scenes)  # a list file inside the data folder
@@ -119,7 +121,7 @@ class BlendedMVSDataset(TrainDataset):
             es = [e.copy() for e in es]
             for e in es:
                 e[:3, 3] *= s
-        planes = plane_sweep_depths(depth_min, interval, self.num_depth, inverse=False)
+        planes = plane_sweep_depths(depth_min, interval, self.num_depth, inverse=self.inverse_depth)
         return make_sample(images, ks, es, planes, depth, mask, f"{scene}/view{ref:08d}")
 
 

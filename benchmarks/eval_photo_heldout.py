@@ -1,0 +1,81 @@
+"""Depth accuracy on held-out photographic synthetic scenes (paper Table 3 style), per checkpoint.
+
+    python benchmarks/eval_photo_heldout.py --checkpoint A.pt [B.pt ...] [--scenes 20 --seed 999]
+        [--views 5] [--size 128 160] [--threads 2] [--data DIR]
+
+Renders ``--scenes`` scenes of ``dmvsnet synth --preset photo`` with a seed no training set uses (or
+reads ``--data``), rescales each sample to a median depth of 600 (as training and the SfM import do),
+predicts every reference view with up to ``--views`` views, and reports per checkpoint: mean absolute
+depth error, the shares within 0.5 % and 2 % of the true depth, and the saddle-cell and one-sided
+ratios of the error (the cell geometry the paper is about).
+"""
+from __future__ import annotations
+
+import argparse
+import logging
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from dmvsnet.data.blendedmvs import BlendedMVSDataset
+from dmvsnet.data.photo.dataset import write_photo_dataset
+from dmvsnet.data.photo.options import PhotoOptions
+from dmvsnet.evaluation.depth_metrics import cell_geometry
+from dmvsnet.inference import PredictOptions
+from dmvsnet.inference.model import build_model
+
+
+def evaluate(model, data: BlendedMVSDataset) -> dict:
+    err, n, w05, w2, cells, saddle, one = 0.0, 0, 0, 0, 0, 0, 0
+    with torch.no_grad():
+        for i in range(len(data)):
+            s = data[i]
+            t = {k: torch.from_numpy(s[k])[None] for k in ("images", "intrinsics", "extrinsics", "planes")}
+            depth = model(t["images"], t["intrinsics"], t["extrinsics"], t["planes"]).depth[0].numpy()
+            truth, valid = s["depth"][2], s["mask"][2] > 0
+            e = depth.astype(np.float64) - truth
+            rel = np.abs(e[valid]) / truth[valid]
+            err += float(np.abs(e[valid]).sum())
+            n += int(valid.sum())
+            w05 += int((rel < 0.005).sum())
+            w2 += int((rel < 0.02).sum())
+            c = cell_geometry(e, valid)
+            cells, saddle, one = cells + c.cells, saddle + c.saddle, one + c.one_sided
+    return {"abs_error": err / n, "within_0.5%": w05 / n, "within_2%": w2 / n, "saddle": saddle / cells,
+            "one_sided": one / cells, "samples": len(data)}
+
+
+def main() -> int:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--checkpoint", nargs="+", required=True)
+    p.add_argument("--scenes", type=int, default=20)
+    p.add_argument("--seed", type=int, default=999)
+    p.add_argument("--views", type=int, default=5)
+    p.add_argument("--size", type=int, nargs=2, default=(128, 160), metavar=("H", "W"))
+    p.add_argument("--threads", type=int, default=2)
+    p.add_argument("--data", help="an existing photo dataset to evaluate on instead")
+    args = p.parse_args()
+    logging.basicConfig(level=logging.WARNING)
+    torch.set_num_threads(args.threads)
+    with tempfile.TemporaryDirectory() as tmp:
+        root = Path(args.data) if args.data else write_photo_dataset(
+            Path(tmp) / "heldout", PhotoOptions.train(height=args.size[0], width=args.size[1]), args.scenes,
+            args.seed, progress=True)
+        print(f"held-out photo scenes: {root} ({args.scenes} scenes, seed {args.seed}), up to {args.views} views")
+        print(f"{'checkpoint':<40} {'variant':<13} {'abs err':>8} {'<0.5%':>7} {'<2%':>7} {'saddle':>7} "
+              f"{'one-sided':>9}")
+        for ckpt in args.checkpoint:
+            model, opts = build_model(ckpt, PredictOptions(), torch.device("cpu"), prefer_stored=True)
+            mo = opts.model
+            data = BlendedMVSDataset(root, "all", args.views, mo.num_depth, mo.interval_scale, min_views=2,
+                                     median_depth=600.0, inverse_depth=mo.inverse_depth)
+            r = evaluate(model, data)
+            print(f"{Path(ckpt).name:<40} {mo.variant:<13} {r['abs_error']:>8.3f} {r['within_0.5%']:>7.3f} "
+                  f"{r['within_2%']:>7.3f} {r['saddle']:>7.3f} {r['one_sided']:>9.3f}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
