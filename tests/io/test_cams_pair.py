@@ -43,6 +43,14 @@ def test_roundtrip_with_full_depth_line(tmp_path):
     (lambda s: s.split("intrinsic")[0], r"missing 'intrinsic'"),
     (lambda s: s.replace("0.970263", "2.0"), r"not orthonormal"),
     (lambda s: s.replace("425.0 2.5", "425.0"), r"depth line"),
+    (lambda s: s.replace("425.0 2.5", "425.0 2.5 0"), r":12: num_depth .* integer of at least 2, got 0"),
+    (lambda s: s.replace("425.0 2.5", "425.0 2.5 -192"), r"num_depth .* got -192"),
+    (lambda s: s.replace("425.0 2.5", "425.0 2.5 191.5"), r"num_depth .* got 191.5"),
+    (lambda s: s.replace("425.0 2.5", "425.0 2.5 192 400"), r"depth_max 400.0 must exceed depth_min 425.0"),
+    (lambda s: s.replace("425.0 2.5", "1e38 1e37"), r"overflows float32"),
+    (lambda s: s.replace("425.0 2.5", "-425.0 2.5"), r"must not be negative"),
+    (lambda s: s.replace("0 2883.18 619.071", "2892.33 2883.18 619.071"), r":9: intrinsic must be upper-triangular"),
+    (lambda s: s.replace("0.970263 0.00747983 0.241939", "-0.970263 -0.00747983 -0.241939"), r"reflection"),
 ])
 def test_bad_cam_files_name_file_and_line(tmp_path, mutate, msg):
     p = tmp_path / "bad_cam.txt"

@@ -7,7 +7,7 @@ from dmvsnet.model.layers import conv3d
 
 
 @pytest.mark.parametrize("transposed", [False, True])
-@pytest.mark.parametrize("cin,cout,stride", [(2, 8, 1), (8, 16, 2), (16, 8, 1), (8, 2, 1)])
+@pytest.mark.parametrize("cin,cout,stride", [(2, 8, 1), (8, 16, 2), (16, 8, 1), (8, 2, 1), (8, 1, 1), (4, 3, 2)])
 def test_matches_plain_convolution_and_gradients(transposed, cin, cout, stride):
     torch.manual_seed(cin * cout + stride)
     if transposed:

@@ -69,7 +69,9 @@ def read_cam(path: PathLike, require_depth_range: bool = False) -> CamFile:
     Raises:
         FormatError: naming the file and line when a section is missing, a count is wrong, a value is
             not a finite number, the extrinsic's last row is not ``0 0 0 1``, its rotation is not
-            orthonormal, the focal lengths are not positive, or (with ``require_depth_range``) the depth
+            orthonormal or is a reflection, the intrinsic is not upper-triangular with positive focal
+            lengths, ``num_depth`` is not an integer >= 2, ``depth_max`` is not above ``depth_min``, the
+            range is negative or overflows float32 planes, or (with ``require_depth_range``) the depth
             range is missing or not positive.
     """
     try:
@@ -118,11 +120,17 @@ def read_cam(path: PathLike, require_depth_range: bool = False) -> CamFile:
     if not np.allclose(R @ R.T, np.eye(3), atol=1e-3):
         raise FormatError(path, "extrinsic rotation is not orthonormal (is this a world-to-camera matrix?)",
                           sections["extrinsic"][0][1])
+    if np.linalg.det(R) < 0:
+        raise FormatError(path, "extrinsic rotation is a reflection (determinant -1): flip an axis of the "
+                                "camera frame", sections["extrinsic"][0][1])
     if K[0, 0] <= 0 or K[1, 1] <= 0:
         raise FormatError(path, f"intrinsic focal lengths must be positive, got fx={K[0, 0]}, fy={K[1, 1]}",
                           intr_tokens[0][1])
     if not np.allclose(K[2], [0, 0, 1], atol=1e-6):
         raise FormatError(path, f"intrinsic last row must be '0 0 1', got {K[2].tolist()}", intr_end)
+    if K[1, 0] != 0:
+        raise FormatError(path, f"intrinsic must be upper-triangular ('fx s cx / 0 fy cy / 0 0 1'), got "
+                                f"{K[1, 0]} below fx", intr_tokens[3][1])
     cam = CamFile(extrinsic=E.astype(np.float32), intrinsic=K.astype(np.float32), path=str(path))
     if len(depth) >= 2:
         cam.depth_min, cam.depth_interval = float(depth[0]), float(depth[1])
@@ -130,6 +138,18 @@ def read_cam(path: PathLike, require_depth_range: bool = False) -> CamFile:
         cam.num_depth = float(depth[2])
     if len(depth) >= 4:
         cam.depth_max = float(depth[3])
+    line = rest[0][1] if rest else intr_end
+    if cam.has_depth_range and cam.num_depth is not None and not (cam.num_depth >= 2 and float(cam.num_depth).is_integer()):
+        raise FormatError(path, f"num_depth (the third depth field) must be an integer of at least 2, got "
+                                f"{rest[2][0]}", line)
+    if cam.has_depth_range and cam.depth_max is not None and not cam.depth_max > cam.depth_min:
+        raise FormatError(path, f"depth_max {cam.depth_max} must exceed depth_min {cam.depth_min}", line)
+    if len(depth) >= 2 and (cam.depth_min < 0 or cam.depth_interval < 0):
+        raise FormatError(path, f"depth range must not be negative, got {cam.depth_min} {cam.depth_interval}",
+                          line)
+    if len(depth) >= 2 and not np.isfinite(np.float32(cam.depth_min + 1024 * cam.depth_interval)):
+        raise FormatError(path, f"depth range {cam.depth_min} {cam.depth_interval} overflows float32 depth "
+                                "planes", line)
     if require_depth_range and not cam.has_depth_range:
         raise FormatError(path, f"depth range must be positive ('depth_min depth_interval'), got "
                                 f"{cam.depth_min} {cam.depth_interval}", rest[0][1] if rest else intr_end)

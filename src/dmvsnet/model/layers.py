@@ -17,8 +17,7 @@ import torch.nn.functional as F
 
 def _split_groups(conv: nn.Module, x: torch.Tensor) -> bool:
     """Whether ``conv`` on ``x`` is run as the 2-group convolution of the repeated input."""
-    out_channels = conv.out_channels
-    return (x.device.type == "cpu" and x.shape[0] == 1 and conv.groups == 1 and out_channels % 2 == 0
+    return (x.device.type == "cpu" and x.shape[0] == 1 and conv.groups == 1
             and x.dtype in (torch.float32, torch.bfloat16))
 
 
@@ -29,15 +28,22 @@ def conv3d(conv: nn.Module, x: torch.Tensor) -> torch.Tensor:
     if not _split_groups(conv, x):
         return conv(x)
     x2 = torch.cat((x, x), 1)
-    w = conv.weight
-    if isinstance(conv, nn.ConvTranspose3d):
+    w, bias = conv.weight, conv.bias
+    transposed = isinstance(conv, nn.ConvTranspose3d)
+    odd = conv.out_channels % 2
+    if odd:  # one zero output channel more, dropped afterwards (e.g. a single-depth probability layer)
+        w = torch.cat((w, w.new_zeros((w.shape[0], 1) + w.shape[2:]) if transposed
+                       else w.new_zeros((1,) + w.shape[1:])), 1 if transposed else 0)
+        bias = None if bias is None else torch.cat((bias, bias.new_zeros(1)))
+    if transposed:
         # weight (C_in, C_out, k...): group g maps its input copy to output channels of half g
         half = w.shape[1] // 2
         w = torch.cat((w[:, :half], w[:, half:]), 0)
-        return F.conv_transpose3d(x2, w, conv.bias, conv.stride, conv.padding, conv.output_padding, 2,
-                                  conv.dilation)
-    # weight (C_out, C_in, k...): its two halves along C_out are already the two groups' weights
-    return F.conv3d(x2, w, conv.bias, conv.stride, conv.padding, conv.dilation, 2)
+        y = F.conv_transpose3d(x2, w, bias, conv.stride, conv.padding, conv.output_padding, 2, conv.dilation)
+    else:
+        # weight (C_out, C_in, k...): its two halves along C_out are already the two groups' weights
+        y = F.conv3d(x2, w, bias, conv.stride, conv.padding, conv.dilation, 2)
+    return y[:, :conv.out_channels] if odd else y
 
 
 class _ConvBNReLU(nn.Module):
