@@ -4,7 +4,6 @@ from __future__ import annotations
 import argparse
 import json
 
-
 from dmvsnet.errors import DMVSNetError
 from dmvsnet.inference.model import default_checkpoint
 from dmvsnet.model import DMVSNet
@@ -51,8 +50,15 @@ def run(args: argparse.Namespace) -> int:
         print(f"variant      {opts.variant}; hypotheses {list(opts.ndepths)}, ratios "
               f"{list(opts.interval_ratios)}, {opts.num_depth} planes, inverse depth {opts.inverse_depth}")
         for k, v in implied.items():
-            print(f"{k:<12} {v}")
+            if k != "variant":  # printed above, from the same weights
+                print(f"{k:<12} {v}")
         for k, v in info["extra"].items():
-            if k != "epoch":
+            if k in ("epoch", "variant", "options"):
+                continue
+            if isinstance(v, dict):
+                print(f"{k}")
+                for sub, value in v.items():
+                    print(f"  {sub:<18} {value}")
+            else:
                 print(f"{k:<12} {v}")
     return 0

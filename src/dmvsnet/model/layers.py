@@ -17,7 +17,8 @@ import torch.nn.functional as F
 
 def _split_groups(conv: nn.Module, x: torch.Tensor) -> bool:
     """Whether ``conv`` on ``x`` is run as the 2-group convolution of the repeated input."""
-    return (x.device.type == "cpu" and x.shape[0] == 1 and conv.groups == 1
+    # a module with forward hooks (e.g. the MAC counter's) runs itself so its hooks see the call
+    return (x.device.type == "cpu" and x.shape[0] == 1 and conv.groups == 1 and not conv._forward_hooks
             and x.dtype in (torch.float32, torch.bfloat16))
 
 
