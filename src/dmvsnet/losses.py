@@ -4,7 +4,7 @@ Per stage s (weight w_s = 0.5, 1, 2), on the first pass (``dual``) and on the ca
 (``dual_refined``) alike:
 
 * L_est (eq. 4): smooth-L1 of every predicted depth to the ground truth;
-* L_int (eq. 6): smooth-L1 of each branch's dual-depth interval to its larger deviation from the truth;
+* L_int (eq. 5): smooth-L1 of each branch's dual-depth interval to its larger deviation from the truth;
 * L_sub: smooth-L1 at the sub-pixel centres (x + 0.5, y + 0.5) of each branch's two checkerboard maps
   (min where x%2 == y%2 and max elsewhere, and the opposite phase), counted where all four
   neighbours are valid.
@@ -50,7 +50,7 @@ def estimation_loss(depths: torch.Tensor, gt: torch.Tensor, valid: torch.Tensor,
 
 
 def interval_loss(pair: torch.Tensor, gt: torch.Tensor, valid: torch.Tensor, weight: float) -> torch.Tensor:
-    """L_int (eq. 6) of one branch: ``|a - b|`` regressed to ``max(|a - gt|, |b - gt|)``.
+    """L_int (eq. 5) of one branch: ``|a - b|`` regressed to ``max(|a - gt|, |b - gt|)``.
 
     Zero where the interval equals the larger deviation, i.e. where the truth lies between a and b;
     the target is not detached (as released), so the depths are also pulled towards the truth.
@@ -84,7 +84,7 @@ def subpixel_loss(depth: torch.Tensor, gt: torch.Tensor, valid: torch.Tensor, we
 
 
 def checkerboard_maps(pair: torch.Tensor) -> Tuple[torch.Tensor, torch.Tensor]:
-    """A branch's two checkerboard depth maps (eq. 7 and its opposite phase): ``where(cb, lo, hi)``
+    """A branch's two checkerboard depth maps (eq. 6 and its opposite phase): ``where(cb, lo, hi)``
     and ``where(~cb, lo, hi)`` with cb = (x%2 == y%2). pair ``(B, 2, H, W)`` -> two ``(B, H, W)``."""
     lo, hi = pair.min(1)[0], pair.max(1)[0]
     cb = checkerboard_mask(pair.shape[-2], pair.shape[-1], pair.device)

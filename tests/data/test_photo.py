@@ -7,7 +7,7 @@ import pytest
 
 from dmvsnet.data.blendedmvs import BlendedMVSDataset
 from dmvsnet.data.photo.bank import EXCLUDED, photo_bank
-from dmvsnet.data.photo.dataset import SETTINGS, scene_name, write_photo_dataset
+from dmvsnet.data.photo.dataset import MAX_RANGE_RATIO, SETTINGS, scene_name, write_photo_dataset
 from dmvsnet.data.photo.options import PhotoOptions
 from dmvsnet.data.photo.render import render_view
 from dmvsnet.data.photo.scene import build_scene
@@ -71,7 +71,9 @@ def test_dataset_is_read_by_the_trainer_and_resumes(tmp_path):
     assert all(len(p.srcs) == len(pairs) - 1 for p in pairs)
     cam = read_cam(out / scene_name(2) / "cams" / "00000000_cam.txt")
     depth = read_pfm(out / scene_name(2) / "rendered_depth_maps" / "00000000.pfm")
-    assert cam.depth_min < depth.min() and depth.max() < cam.depth_max
+    valid = depth > 0
+    assert valid.mean() > 0.5 and cam.depth_min <= depth[valid].min() and depth[valid].max() <= cam.depth_max
+    assert cam.depth_max / cam.depth_min <= MAX_RANGE_RATIO * (1 + 1e-6)
     data = BlendedMVSDataset(out, "all", nviews=4, num_depth=48, min_views=2, median_depth=600.0)
     counts = set()
     for i in range(len(data)):

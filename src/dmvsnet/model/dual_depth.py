@@ -23,7 +23,7 @@ def depth_regression(prob: torch.Tensor, hypotheses: torch.Tensor) -> torch.Tens
 
 
 def checkerboard_select(d_min: torch.Tensor, d_max: torch.Tensor) -> torch.Tensor:
-    """Checkerboard selection (paper eq. 7): ``min(D)`` where x%2 == y%2, ``max(D)`` elsewhere.
+    """Checkerboard selection (paper eq. 6): ``min(D)`` where x%2 == y%2, ``max(D)`` elsewhere.
 
     Args:
         d_min, d_max: ``(..., H, W)``.
@@ -35,7 +35,7 @@ def checkerboard_select(d_min: torch.Tensor, d_max: torch.Tensor) -> torch.Tenso
 def dual_checkerboard_select(dual: torch.Tensor) -> torch.Tensor:
     """Final depth from the two branches' dual depths, as the released network selects it.
 
-    Eq. 7 applied with the branch chosen by row parity: even rows use branch 1, odd rows branch 2.
+    Eq. 6 applied with the branch chosen by row parity: even rows use branch 1, odd rows branch 2.
 
     Args:
         dual: ``(B, 4, H, W)``: channels 0-1 branch 1, 2-3 branch 2.
@@ -58,7 +58,7 @@ def min_select(dual: torch.Tensor) -> torch.Tensor:
 
 
 def interval_confidence(dual: torch.Tensor, interval: torch.Tensor, eps: float = 1e-5) -> torch.Tensor:
-    """Confidence from the spread of the predicted depths (paper eq. 8).
+    """Confidence from the spread of the predicted depths (paper eq. 7).
 
     The paper writes ``F = 2 sigmoid(1 / U) - 1`` with U the dual-depth interval; the released network
     measures U as the standard deviation of the pixel's predicted depths in units of the stage's

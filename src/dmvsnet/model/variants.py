@@ -67,7 +67,7 @@ def variant_of(dual_depth: bool, dual_branch: bool, cascade: bool) -> str:
 def select_depth(dual: torch.Tensor, selection: str = "checkerboard") -> torch.Tensor:
     """The final depth from a pass's ``(B, K, H, W)`` depths, K = 4 (two branches), 2 (one branch) or 1.
 
-    ``checkerboard``: eq. 7 (for K = 4 per branch, branch by row parity); ``min``: the one-sided
+    ``checkerboard``: eq. 6 (for K = 4 per branch, branch by row parity); ``min``: the one-sided
     alternative of Table 4. Returns ``(B, H, W)``.
     """
     k = dual.shape[1]
@@ -127,7 +127,7 @@ def centred_cascade_hypotheses(prev_depth: torch.Tensor, num_depth: int, interva
 
 def photometric_confidence(prob: torch.Tensor) -> torch.Tensor:
     """Confidence of a single-depth pass: probability mass of the 4 hypotheses around the regressed
-    index (the CasMVSNet measure; the interval confidence of eq. 8 needs two depths).
+    index (the CasMVSNet measure; the interval confidence of eq. 7 needs two depths).
 
     Args:
         prob: ``(B, 1, D, H, W)`` softmax over D.

@@ -63,12 +63,23 @@ def pair_scores(scene: PhotoScene, depths: List[np.ndarray], rng: np.random.Gene
     return view_selection_scores(points, vis, np.stack([c.center for c in scene.cameras]))
 
 
+MAX_RANGE_RATIO = 12.0  # depth_max / depth_min at most: wider ranges put the first stage's near
+#                         hypotheses behind the camera (interval = range / 47 > depth_min)
+
+
 def cam_for(camera, depth: np.ndarray, options: PhotoOptions, rng: np.random.Generator) -> CamFile:
-    """The view's cam file. Its depth range brackets the visible depths with random margins (as an SfM
-    range from sparse points does, never exactly), so the network meets loose and tight ranges."""
+    """The view's cam file, and ``depth`` set to 0 (no ground truth) outside its range, in place.
+
+    The range brackets the visible depths (0.5 and 99.5 percentiles) with random margins, as an SfM
+    range from sparse points does (never exactly), so the network meets loose and tight ranges; it is
+    at most :data:`MAX_RANGE_RATIO` deep, nearer surfaces (an object right in front of the lens) having
+    no ground truth, as in real data sets.
+    """
     z = depth[depth > 0]
-    lo = float(z.min()) * rng.uniform(0.7, 1.0 - options.depth_margin)
-    hi = float(z.max()) * rng.uniform(1.0 + options.depth_margin, 1.35)
+    hi = float(np.percentile(z, 99.5)) * rng.uniform(1.0 + options.depth_margin, 1.35)
+    lo = float(np.percentile(z, 0.5)) * rng.uniform(0.7, 1.0 - options.depth_margin)
+    lo = max(lo, hi / MAX_RANGE_RATIO)
+    depth[(depth < lo) | (depth > hi)] = 0.0
     cam = CamFile(camera.extrinsic.copy(), camera.intrinsic.copy(), lo, (hi - lo) / (options.num_depth - 1))
     cam.num_depth, cam.depth_max = float(options.num_depth), hi
     return cam
@@ -89,8 +100,9 @@ def write_scene(folder: Path, options: PhotoOptions, seed: int, index: int) -> i
         if not ok:
             raise DMVSNetError(f"{folder}: JPEG encoding failed")
         (folder / "blended_images" / f"{v:08d}.jpg").write_bytes(buf.tobytes())
+        cam = cam_for(camera, depth, options, rng)
         write_pfm(folder / "rendered_depth_maps" / f"{v:08d}.pfm", depth)
-        write_cam(folder / "cams" / f"{v:08d}_cam.txt", cam_for(camera, depth, options, rng))
+        write_cam(folder / "cams" / f"{v:08d}_cam.txt", cam)
         depths.append(depth)
     scores = pair_scores(scene, depths, rng)
     write_pair(folder / "cams" / "pair.txt", select_views(scores, num_src=len(depths) - 1))
@@ -168,4 +180,5 @@ def write_photo_dataset(out: PathLike, options: PhotoOptions, num_scenes: int, s
     return out
 
 
-__all__ = ["write_photo_dataset", "write_scene", "scene_name", "pair_scores", "cam_for", "SETTINGS"]
+__all__ = ["write_photo_dataset", "write_scene", "scene_name", "pair_scores", "cam_for", "SETTINGS",
+           "MAX_RANGE_RATIO"]
