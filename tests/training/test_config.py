@@ -1,0 +1,24 @@
+"""Training settings check themselves; the photo preset is the one real photos need."""
+import pytest
+
+from dmvsnet.errors import DMVSNetError
+from dmvsnet.training.config import PRESETS, TrainConfig
+
+
+def test_photo_preset_matches_what_reconstruct_predicts_with():
+    c = PRESETS["photo"]()
+    assert c.dataset == "blendedmvs" and c.batch_size == 1 and (c.min_views, c.views) == (2, 7)
+    assert c.model.inverse_depth and c.model.num_depth == 192 and tuple(c.model.ndepths) == (48, 32, 8)
+    assert c.median_depth == 600.0
+    assert TrainConfig.from_dict(c.to_dict()) == c  # stored in checkpoints and read back for --resume
+
+
+@pytest.mark.parametrize("changes,fragment", [
+    ({"min_views": 1}, "min_views must be within 2..7"),
+    ({"min_views": 8}, "min_views must be within 2..7"),
+    ({"batch_size": 2}, "batch size 1"),
+    ({"dataset": "dtu"}, "blendedmvs layout"),
+])
+def test_view_count_range_needs_single_samples_of_the_blendedmvs_layout(changes, fragment):
+    with pytest.raises(DMVSNetError, match=fragment):
+        TrainConfig.photo(**changes)
