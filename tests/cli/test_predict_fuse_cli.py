@@ -72,3 +72,14 @@ def test_wrong_architecture_checkpoint(parity_dir, tmp_path, caplog):
     rc = main(["-q", "predict", "--data", str(parity_dir / "data"), "--out", str(tmp_path / "out"),
                "--checkpoint", str(tmp_path / "other.ckpt")])
     assert rc == 2 and "missing" in caplog.text and "feature.conv1.0.conv.weight" in caplog.text
+
+
+def test_bad_predict_options_exit_2_with_one_line_and_write_nothing(parity_dir, tmp_path, capsys, caplog):
+    for flags, fragment in ((["--num-views", "1"], "num_views must be an integer of at least 2, got 1"),
+                            (["--max-h", "16"], "max_h must be an integer of at least 32, got 16")):
+        rc = main(["-q", "predict", "--data", str(parity_dir / "data"), "--out", str(tmp_path / "o"),
+                   "--checkpoint", str(parity_dir / "checkpoint.ckpt"), "--threads", "1", *flags])
+        err = capsys.readouterr().err + caplog.text
+        caplog.clear()
+        assert rc == 2 and fragment in err and "Traceback" not in err
+        assert not (tmp_path / "o").exists()

@@ -46,9 +46,7 @@ def options_from_args(args):
     if changes:
         opts = opts.with_(per_scene_size=False, **changes) if {"max_h", "max_w"} & changes.keys() \
             else opts.with_(**changes)
-    if opts.num_views < 2:
-        raise SystemExit("--num-views must be at least 2")
-    return opts
+    return opts.check()
 
 
 def run(args: argparse.Namespace) -> int:

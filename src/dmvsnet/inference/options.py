@@ -1,9 +1,11 @@
 """Settings of ``dmvsnet predict``."""
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, field, replace
 
 from dmvsnet.data.tanks import tanks_scene
+from dmvsnet.errors import DMVSNetError
 from dmvsnet.model.options import ModelOptions
 
 
@@ -52,6 +54,16 @@ class PredictOptions:
 
     def with_(self, **changes) -> "PredictOptions":
         return replace(self, **changes)
+
+    def check(self) -> "PredictOptions":
+        """Raise one :class:`DMVSNetError` naming the first bad setting and what it allows; return self."""
+        for name, low in (("num_views", 2), ("max_h", 32), ("max_w", 32)):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < low:
+                raise DMVSNetError(f"predict: {name} must be an integer of at least {low}, got {value!r}")
+        if not re.fullmatch(r"cpu|cuda(:\d+)?", str(self.device)):
+            raise DMVSNetError(f"predict: device must be cpu, cuda or cuda:N, got {self.device!r}")
+        return self
 
 
 PREDICT_PRESETS = {"dtu": PredictOptions.dtu, "tanks": PredictOptions.tanks,
