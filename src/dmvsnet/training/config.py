@@ -118,11 +118,12 @@ class TrainConfig:
         """CPU runs on photographic synthetic scenes (``dmvsnet synth --preset photo``, BlendedMVS
         layout): the network and depth sampling the shipped weights and ``reconstruct`` use (192
         inverse-depth planes, 48/32/8 hypotheses), 2 to 7 views per sample rescaled to a median depth of
-        600 (the scale ``dmvsnet sfm`` gives photos), batch 1, Adam 5e-4 with a
+        600 (the scale ``dmvsnet sfm`` gives photos), batch 1, Adam 1e-4 (5e-4 diverged from the shipped
+        weights within 300 steps) with a
         long constant phase, no extra augmentation (the scenes carry their own photometric variety),
         checkpoints every 100 steps."""
         base = cls(dataset="blendedmvs", train_list="training_list.txt", val_list=None, model=ModelOptions.dtu(),
-                   views=7, val_views=7, min_views=2, median_depth=600.0, batch_size=1, epochs=40, lr=5e-4, warmup=0.05,
+                   views=7, val_views=7, min_views=2, median_depth=600.0, batch_size=1, epochs=40, lr=1e-4, warmup=0.02,
                    milestones=(30, 36), workers=0, checkpoint_every=100, summary_every=20)
         return replace(base, **changes)
 
