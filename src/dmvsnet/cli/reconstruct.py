@@ -4,6 +4,7 @@ from __future__ import annotations
 import argparse
 
 from dmvsnet.cli.common import add_device_arg, resolve_device
+from dmvsnet.cli.sfm import add_mapping_args
 
 
 def register(sub) -> None:
@@ -14,21 +15,35 @@ def register(sub) -> None:
     p.add_argument("--max-h", type=int, default=864, help="inference image height limit (default 864)")
     p.add_argument("--max-w", type=int, default=1152, help="inference image width limit (default 1152)")
     p.add_argument("--num-views", type=int, default=5, help="views per prediction (default 5)")
-    p.add_argument("--min-views", type=int, default=3, help="consistent views a fused point needs (default 3)")
-    p.add_argument("--matcher", choices=["auto", "exhaustive", "sequential", "spatial"], default="auto")
+    p.add_argument("--min-views", type=int, default=3,
+                   help="consistent views a fused point needs (default 3: photo sets are smaller than DTU's "
+                        "49 views, for which `fuse` defaults to 5)")
+    p.add_argument("--matcher", choices=["auto", "exhaustive", "sequential", "spatial"], default=None,
+                   help="SfM matcher (auto: exhaustive up to 50 photos, else sequential)")
+    p.add_argument("--camera-model", default=None, help="COLMAP camera model (default SIMPLE_RADIAL)")
+    p.add_argument("--max-size", type=int, default=None,
+                   help="shrink the scene's images so the longer side is at most this many pixels")
+    p.add_argument("--shared-camera", choices=("auto", "yes", "no"), default=None,
+                   help="one camera for all photos (auto: when sizes and EXIF camera agree)")
+    p.add_argument("--max-features", type=int, default=None, help="SIFT features per photo (default 8192)")
+    p.add_argument("--threads", type=int, default=-1, help="CPU threads for COLMAP (-1: all; default -1)")
+    p.add_argument("--preset", choices=("photos", "video", "synthetic"), default="photos",
+                   help="SfM preset (default photos)")
+    add_mapping_args(p)
+    p.add_argument("--overwrite", action="store_true", help="redo the scene's camera poses")
     add_device_arg(p)
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    from dmvsnet.data.sfm import SfmOptions
+    from dmvsnet.cli.sfm import options_from_args
     from dmvsnet.fusion import FusionOptions
     from dmvsnet.inference import PredictOptions
     from dmvsnet.pipeline.reconstruct import ReconstructOptions, reconstruct
 
     resolve_device(args)
     opts = ReconstructOptions(
-        sfm=SfmOptions(matcher=args.matcher),
+        sfm=options_from_args(args),
         predict=PredictOptions.dtu(num_views=args.num_views, max_h=args.max_h, max_w=args.max_w, device=args.device),
         fusion=FusionOptions.dtu(min_views=args.min_views, device=args.device),
         checkpoint=args.checkpoint)

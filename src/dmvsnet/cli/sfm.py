@@ -33,9 +33,18 @@ def register(subparsers) -> None:
                    help="shrink the scene's images so the longer side is at most this many pixels")
     p.add_argument("--max-features", type=int, default=None,
                    help="SIFT features per photo (default 8192; fewer is faster, less complete)")
-    p.add_argument("--threads", type=int, default=-1, help="CPU threads for COLMAP (-1: all)")
+    add_mapping_args(p)
+    p.add_argument("--threads", type=int, default=-1, help="CPU threads for COLMAP (-1: all; default -1)")
     p.add_argument("--overwrite", action="store_true", help="replace an existing scene folder")
     p.set_defaults(func=run)
+
+
+def add_mapping_args(p: argparse.ArgumentParser) -> None:
+    """The SfM settings that decide whether nearby photos get placed (shared with ``reconstruct``)."""
+    p.add_argument("--init-min-angle", type=float, default=None, metavar="DEGREES",
+                   help="triangulation angle the first photo pair needs (default 16, COLMAP's)")
+    p.add_argument("--no-relax", action="store_true",
+                   help="do not map again with a 2-degree first-pair angle when too few photos are placed")
 
 
 def options_from_args(args: argparse.Namespace):
@@ -50,6 +59,10 @@ def options_from_args(args: argparse.Namespace):
         changes["max_num_features"] = args.max_features
     if args.camera_model is not None:
         changes["camera_model"] = args.camera_model
+    if getattr(args, "init_min_angle", None) is not None:
+        changes["init_min_tri_angle"] = args.init_min_angle
+    if getattr(args, "no_relax", False):
+        changes["relax"] = False
     if args.shared_camera is not None:
         changes["shared_camera"] = {"auto": None, "yes": True, "no": False}[args.shared_camera]
     changes["import_options"] = dataclasses.replace(

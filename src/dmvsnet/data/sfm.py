@@ -27,7 +27,10 @@ from dmvsnet.io.atomic import atomic_dir
 log = logging.getLogger(__name__)
 
 MATCHERS = ("auto", "exhaustive", "sequential", "spatial")
-MIN_PHOTOS = 3
+MIN_PHOTOS = 3  # two photos (a stereo pair) do not initialise COLMAP's mapper even with a 1-degree angle
+# the relaxed second attempt: COLMAP's initial pair needs a median triangulation angle of 16 degrees by
+# default, which photos taken from nearby spots (a stereo pair, a few steps along a facade) never reach
+RELAXED_INIT_ANGLE = 2.0
 SPARSE_DIR = "sparse"
 # SfM knows no units: scenes are scaled so views see their points at a median depth of 600, as on DTU
 # (millimetres), so DTU-tuned settings (fusion, depth planes) apply to them unchanged.
@@ -50,6 +53,9 @@ class SfmOptions:
             (COLMAP's default keeps it: refining it is ill-posed for most photo sets).
         max_image_size: photos are shrunk to this longer side for feature extraction.
         max_num_features: SIFT features per photo.
+        init_min_tri_angle: median triangulation angle (degrees) the initial pair needs (COLMAP: 16).
+        relax: when too few photos are placed, map once more with an initial-pair angle of
+            :data:`RELAXED_INIT_ANGLE` and lower inlier counts before giving up.
         min_registered, min_registered_fraction: fewer registered photos than either is a failure.
         num_threads: CPU threads for COLMAP (-1: all).
         seed: COLMAP's random seed, for repeatable models.
@@ -65,6 +71,8 @@ class SfmOptions:
     refine_principal_point: bool = False
     max_image_size: int = 3200
     max_num_features: int = 8192
+    init_min_tri_angle: float = 16.0
+    relax: bool = True
     min_registered: int = MIN_PHOTOS
     min_registered_fraction: float = 0.5
     num_threads: int = -1
@@ -139,10 +147,12 @@ def check_photos(images_dir: PathLike, options: SfmOptions) -> Tuple[List[str], 
     """Validate options and a photo folder before any work: ``(names, shared_camera)``.
 
     Raises:
-        DMVSNetError / FormatError: unknown matcher or camera model, no folder, no photos, fewer than 3,
-            an unreadable photo, photos of different shapes.
+        DMVSNetError / FormatError: unknown matcher or camera model, a bad angle, no folder, no photos,
+            fewer than 3, an unreadable photo, photos of different shapes.
     """
     check_camera_model(options.camera_model)
+    if not 0 < options.init_min_tri_angle < 90:
+        raise DMVSNetError(f"init_min_tri_angle must be in (0, 90) degrees, got {options.init_min_tri_angle}")
     names = list_images(images_dir)
     choose_matcher(options, len(names))
     if len(names) < MIN_PHOTOS:
@@ -170,7 +180,19 @@ def _pycolmap_options(options: SfmOptions):
     mapping.num_threads = options.num_threads
     mapping.random_seed = options.seed
     mapping.ba_refine_principal_point = options.refine_principal_point
+    mapping.mapper.init_min_tri_angle = options.init_min_tri_angle
+    mapping.min_model_size = min(mapping.min_model_size, options.min_registered)
     return reader, extraction, matching, mapping
+
+
+def relaxed(mapping):
+    """``mapping`` options for nearby viewpoints: a small initial-pair angle, fewer inliers needed."""
+    mapping.mapper.init_min_tri_angle = min(mapping.mapper.init_min_tri_angle, RELAXED_INIT_ANGLE)
+    mapping.mapper.init_min_num_inliers = min(mapping.mapper.init_min_num_inliers, 50)
+    mapping.mapper.abs_pose_min_num_inliers = min(mapping.mapper.abs_pose_min_num_inliers, 15)
+    mapping.triangulation.min_angle = min(mapping.triangulation.min_angle, 0.5)
+    mapping.mapper.filter_min_tri_angle = min(mapping.mapper.filter_min_tri_angle, 0.5)
+    return mapping
 
 
 def _match(database: Path, matcher: str, matching, options: SfmOptions) -> None:
@@ -212,11 +234,25 @@ def sparse_reconstruction(images_dir: PathLike, names: Sequence[str], work: Path
         log.info("matching features (%s)", matcher)
         _match(database, matcher, matching, options)
         log.info("incremental mapping")
-        with tqdm(total=len(names), desc="registering photos", unit="photo", disable=None) as bar:
-            models = pycolmap.incremental_mapping(database, images_dir, work / "models", options=mapping,
-                                                  next_image_callback=lambda: bar.update(1))
-    best = max(models.values(), key=lambda r: r.num_reg_images(), default=None)
+        best = _map(database, images_dir, work / "models", mapping, len(names))
+        need = max(options.min_registered, options.min_registered_fraction * len(names))
+        if options.relax and (best is None or best.num_reg_images() < need):
+            log.info("%s of %d photos placed; mapping again for nearby viewpoints (initial-pair angle %g "
+                     "degrees instead of %g)", 0 if best is None else best.num_reg_images(), len(names),
+                     RELAXED_INIT_ANGLE, options.init_min_tri_angle)
+            shutil.rmtree(work / "models")
+            (work / "models").mkdir()
+            retry = _map(database, images_dir, work / "models", relaxed(mapping), len(names))
+            if retry is not None and (best is None or retry.num_reg_images() > best.num_reg_images()):
+                best = retry
     return best, matcher
+
+
+def _map(database: Path, images_dir: Path, models_dir: Path, mapping, count: int):
+    with tqdm(total=count, desc="registering photos", unit="photo", disable=None) as bar:
+        models = pycolmap.incremental_mapping(database, images_dir, models_dir, options=mapping,
+                                              next_image_callback=lambda: bar.update(1))
+    return max(models.values(), key=lambda r: r.num_reg_images(), default=None)
 
 
 def _match_counts(database: Path, min_inliers: int = 15) -> Tuple[Dict[str, int], Dict[str, int]]:
@@ -245,10 +281,20 @@ def registration_failure(names: Sequence[str], registered: Sequence[str], databa
     failed = [n for n in names if n not in set(registered)]
     shown = ", ".join(f"{n} ({features.get(n, 0)} features, matched with {partners.get(n, 0)} photos)"
                       for n in failed[:10]) + (", ..." if len(failed) > 10 else "")
+    unmatched = [n for n in failed if partners.get(n, 0) == 0]
+    if unmatched and len(unmatched) == len(failed):
+        cause = (f"too few matches: {len(unmatched)} of them share no verified features with any other "
+                 f"photo. Take photos that overlap (neighbouring photos 10-20 degrees apart, each part of "
+                 f"the scene in 3 or more), of surfaces with texture (not blank, shiny or transparent), "
+                 f"without motion blur")
+    else:
+        angle = min(options.init_min_tri_angle, RELAXED_INIT_ANGLE) if options.relax \
+            else options.init_min_tri_angle
+        cause = (f"they match each other but too little parallax was found to place them (the first pair "
+                 f"needs {angle:g} degrees of triangulation angle): move the camera sideways between photos "
+                 f"rather than turning it on the spot, or lower --init-min-angle")
     return (f"only {len(registered)} of {len(names)} photos could be placed (need {math.ceil(need)}); not "
-            f"placed: {shown}. Take photos with more overlap (neighbouring photos 10-20 degrees apart, each "
-            f"part of the scene in 3 or more), of surfaces with texture (not blank, shiny or transparent), "
-            f"without motion blur")
+            f"placed: {shown}. Cause: {cause}")
 
 
 def run_sfm(images_dir: PathLike, out_scene: PathLike, options: Optional[SfmOptions] = None) -> SfmResult:
@@ -289,5 +335,5 @@ def run_sfm(images_dir: PathLike, out_scene: PathLike, options: Optional[SfmOpti
                      scene_import=scene_import)
 
 
-__all__ = ["SfmOptions", "SfmResult", "MATCHERS", "choose_matcher", "check_camera_model", "check_photos",
+__all__ = ["SfmOptions", "SfmResult", "MATCHERS", "MIN_PHOTOS", "RELAXED_INIT_ANGLE", "relaxed", "choose_matcher", "check_camera_model", "check_photos",
            "sparse_reconstruction", "registration_failure", "run_sfm"]

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import logging
+import shutil
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -44,7 +45,10 @@ def reconstruct(images: Path, out: Path, options: ReconstructOptions, progress: 
     scene = out / "scene"
     seconds: Dict[str, float] = {}
     t = time.perf_counter()
-    if (scene / "pair.txt").exists():
+    redo = options.sfm.import_options.overwrite
+    if redo and (out / "depths").is_dir():
+        shutil.rmtree(out / "depths")  # depth maps of the old poses must not be reused
+    if (scene / "pair.txt").exists() and not redo:
         logger.info("1/4 camera poses: reusing %s", scene)
         photos = registered = len(list((scene / "images").iterdir()))
     else:
