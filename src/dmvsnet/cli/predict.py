@@ -6,6 +6,7 @@ import logging
 
 from dmvsnet.cli.common import add_device_arg, resolve_device
 from dmvsnet.inference import PREDICT_PRESETS, list_scenes, predict_scene
+from dmvsnet.inference.runner import open_scene
 from dmvsnet.inference.model import build_model
 
 logger = logging.getLogger(__name__)
@@ -54,6 +55,8 @@ def run(args: argparse.Namespace) -> int:
     opts = options_from_args(args)
     scenes = list_scenes(args.data, args.scenes)
     model, opts = build_model(args.checkpoint, opts, device, prefer_stored=args.preset is None)
+    for scene in scenes:  # every scene's pair file, cams and images are checked before any is predicted
+        open_scene(scene, opts)
     total_views, total_s = 0, 0.0
     for scene in scenes:
         r = predict_scene(model, scene, args.out, opts, device)

@@ -26,7 +26,6 @@ def register(sub) -> None:
     p.add_argument("--shared-camera", choices=("auto", "yes", "no"), default=None,
                    help="one camera for all photos (auto: when sizes and EXIF camera agree)")
     p.add_argument("--max-features", type=int, default=None, help="SIFT features per photo (default 8192)")
-    p.add_argument("--threads", type=int, default=-1, help="CPU threads for COLMAP (-1: all; default -1)")
     p.add_argument("--preset", choices=("photos", "video", "synthetic"), default="photos",
                    help="SfM preset (default photos)")
     add_mapping_args(p)

@@ -52,7 +52,8 @@ def options_from_args(args: argparse.Namespace):
     from dmvsnet.data.sfm import SfmOptions
 
     options = getattr(SfmOptions, args.preset)()
-    changes = {"num_threads": args.threads}
+    threads = args.threads or -1  # reconstruct shares --threads with torch (0: all cores)
+    changes = {"num_threads": threads}
     if args.matcher is not None:
         changes["matcher"] = args.matcher
     if args.max_features is not None:
@@ -66,7 +67,7 @@ def options_from_args(args: argparse.Namespace):
     if args.shared_camera is not None:
         changes["shared_camera"] = {"auto": None, "yes": True, "no": False}[args.shared_camera]
     changes["import_options"] = dataclasses.replace(
-        options.import_options, max_size=args.max_size, overwrite=args.overwrite, num_threads=args.threads)
+        options.import_options, max_size=args.max_size, overwrite=args.overwrite, num_threads=threads)
     return dataclasses.replace(options, **changes)
 
 

@@ -7,6 +7,7 @@ from typing import Optional, Tuple
 import torch
 
 from dmvsnet.errors import DMVSNetError, PathLike
+from dmvsnet.inference.manifest import file_digest
 from dmvsnet.inference.options import PredictOptions
 from dmvsnet.model import DMVSNet
 from dmvsnet.model.checkpoint import (check_compatible, default_weights_path, extract_state_dict,
@@ -36,7 +37,7 @@ def build_model(checkpoint: Optional[PathLike], options: PredictOptions, device:
     ckpt = read_checkpoint(path)
     base = None if prefer_stored and isinstance(ckpt.get("options"), dict) else options.model
     model_opts = options_from_checkpoint(ckpt, path, base).with_(selection=options.model.selection)
-    options = options.with_(model=model_opts)
+    options = options.with_(model=model_opts, weights=file_digest(path))
     sd = extract_state_dict(ckpt, path)
     model = DMVSNet(model_opts)
     check_compatible(model, sd, path)

@@ -24,6 +24,7 @@ class PredictOptions:
     amp: bool = False
     overwrite: bool = False
     per_scene_size: bool = False  # look scene names up in the Tanks and Temples table
+    weights: str = ""  # SHA-256 of the weights used (set by build_model; recorded with the outputs)
 
     @classmethod
     def dtu(cls, **kw) -> "PredictOptions":

@@ -16,6 +16,8 @@ from tqdm import tqdm
 
 from dmvsnet.data.mvs_folder import MVSFolderScene, ViewSample
 from dmvsnet.errors import DMVSNetError, PathLike
+from dmvsnet.inference.manifest import (check_current, pfm_complete, remove_leftovers, scene_lock, settings_of,
+                                        write_manifest)
 from dmvsnet.inference.options import PredictOptions
 from dmvsnet.io import CamFile, write_cam, write_image, write_pfm
 
@@ -74,33 +76,52 @@ def write_view(out_scene: Path, sample: ViewSample, depth: np.ndarray, conf: np.
     write_image(paths["image"], sample.images[0].transpose(1, 2, 0))
 
 
+def open_scene(scene_dir: PathLike, options: PredictOptions) -> MVSFolderScene:
+    """The scene as ``options`` will predict it; validates its pair file, cams and image sizes."""
+    opts = options.for_scene(Path(scene_dir).name)
+    mo = opts.model
+    return MVSFolderScene(scene_dir, opts.num_views, opts.max_h, opts.max_w, mo.num_depth, mo.interval_scale,
+                          mo.inverse_depth)
+
+
+def view_done(out_scene: Path, view: int) -> bool:
+    """All four outputs of ``view`` are there and its depth and confidence maps are complete."""
+    paths = output_paths(out_scene, view)
+    return (all(p.is_file() and p.stat().st_size > 0 for p in paths.values())
+            and pfm_complete(paths["depth"]) and pfm_complete(paths["confidence"]))
+
+
 def predict_scene(model: torch.nn.Module, scene_dir: PathLike, out_root: PathLike, options: PredictOptions,
                   device: Optional[torch.device] = None, progress: bool = True) -> SceneResult:
-    """Predict every reference view of one scene (views whose outputs exist are skipped unless
-    ``options.overwrite``)."""
+    """Predict every reference view of one scene.
+
+    Views already written with the same settings (see :mod:`~dmvsnet.inference.manifest`) and complete
+    are skipped unless ``options.overwrite``; outputs of other settings are refused, never mixed.
+    """
     device = device or torch.device(options.device)
     scene_dir = Path(scene_dir)
     opts = options.for_scene(scene_dir.name)
-    mo = opts.model
-    scene = MVSFolderScene(scene_dir, opts.num_views, opts.max_h, opts.max_w, mo.num_depth, mo.interval_scale,
-                           mo.inverse_depth)
+    scene = open_scene(scene_dir, options)
     out_scene = Path(out_root) / scene.name
-    todo, skipped = [], 0
-    for pair in scene.pairs:
-        if not opts.overwrite and all(p.exists() for p in output_paths(out_scene, pair.ref).values()):
-            skipped += 1
-        else:
-            todo.append(pair)
-    logger.info("%s: %d views at %dx%d (%d already done)", scene.name, len(todo), scene.size[1], scene.size[0],
-                skipped)
-    start = time.perf_counter()
-    for pair in tqdm(todo, desc=scene.name, unit="view", disable=not progress):
-        sample = scene.load(pair)
-        depth, conf = predict_view(model, sample, device, opts.amp)
-        if not (np.isfinite(depth).all() and np.isfinite(conf).all()):
-            raise DMVSNetError(f"{scene.name} view {pair.ref}: the network produced non-finite depth "
-                               "(check the cam file's depth range and the checkpoint)")
-        write_view(out_scene, sample, depth, conf)
+    settings = settings_of(opts, scene.size)
+    with scene_lock(out_scene):
+        keep = check_current(out_scene, settings, opts.overwrite) and not opts.overwrite
+        removed = remove_leftovers(out_scene)
+        if removed:
+            logger.info("%s: removed %d temporary files of an interrupted run", out_scene, removed)
+        todo = [p for p in scene.pairs if not (keep and view_done(out_scene, p.ref))]
+        skipped = len(scene.pairs) - len(todo)
+        write_manifest(out_scene, settings)
+        logger.info("%s: %d views at %dx%d (%d already done)", scene.name, len(todo), scene.size[1],
+                    scene.size[0], skipped)
+        start = time.perf_counter()
+        for pair in tqdm(todo, desc=scene.name, unit="view", disable=not progress):
+            sample = scene.load(pair)
+            depth, conf = predict_view(model, sample, device, opts.amp)
+            if not (np.isfinite(depth).all() and np.isfinite(conf).all()):
+                raise DMVSNetError(f"{scene.name} view {pair.ref}: the network produced non-finite depth "
+                                   "(check the cam file's depth range and the checkpoint)")
+            write_view(out_scene, sample, depth, conf)
     return SceneResult(scene.name, len(todo), skipped, time.perf_counter() - start, scene.size)
 
 
@@ -123,4 +144,5 @@ def list_scenes(data_root: PathLike, scenes: Optional[List[str]] = None) -> List
     return dirs
 
 
-__all__ = ["SceneResult", "output_paths", "predict_view", "write_view", "predict_scene", "list_scenes"]
+__all__ = ["SceneResult", "output_paths", "predict_view", "write_view", "open_scene", "view_done", "predict_scene",
+           "list_scenes"]

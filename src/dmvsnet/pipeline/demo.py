@@ -2,7 +2,9 @@
 against its exact ground truth, and a self-contained HTML report."""
 from __future__ import annotations
 
+import json
 import logging
+import shutil
 
 import time
 from dataclasses import dataclass, field
@@ -18,6 +20,8 @@ from dmvsnet.evaluation.dtu import evaluate_dtu_points
 from dmvsnet.evaluation.dtu_assets import load_dtu_assets
 from dmvsnet.fusion import FusionOptions, fuse_scene
 from dmvsnet.inference import PredictOptions, predict_scene
+from dmvsnet.inference.manifest import check_current, settings_of
+from dmvsnet.inference.runner import open_scene
 from dmvsnet.inference.model import build_model
 from dmvsnet.io import read_pfm
 from dmvsnet.pipeline.report_pages import ORANGE_BLUE_LEGEND, cloud_section, view_section
@@ -77,8 +81,17 @@ def run_demo(out: Path, options: DemoOptions, progress: bool = True) -> DemoResu
                 options.height, options.seed)
     synth = SynthOptions.dtu(height=options.height, width=options.width, num_views=options.views,
                              stl_spacing=options.stl_spacing)
-    scan_dir = write_dtu_test_scene(data, synth, seed=options.seed) if not (data / "scan1").exists() \
-        else data / "scan1"
+    # a scene rendered with other options is rendered again (its depth maps with it)
+    key = {"views": options.views, "height": options.height, "width": options.width, "seed": options.seed,
+           "stl_spacing": options.stl_spacing}
+    stamp = data / "demo_scene.json"
+    if (data / "scan1").exists() and (not stamp.is_file() or json.loads(stamp.read_text()) != key):
+        shutil.rmtree(data)
+        shutil.rmtree(depths, ignore_errors=True)
+    if not (data / "scan1").exists():
+        write_dtu_test_scene(data, synth, seed=options.seed)
+        stamp.write_text(json.dumps(key))
+    scan_dir = data / "scan1"
     seconds["render"] = time.perf_counter() - t
 
     t = time.perf_counter()
@@ -87,7 +100,9 @@ def run_demo(out: Path, options: DemoOptions, progress: bool = True) -> DemoResu
     popts = PredictOptions.synthetic(num_views=options.num_views, max_h=options.height, max_w=options.width,
                                      device=options.device)
     model, popts = build_model(options.checkpoint, popts, device, prefer_stored=True)
-    predict_scene(model, scan_dir, depths, popts, device, progress=progress)
+    # depth maps of other weights or settings are redone, not reported
+    current = check_current(depths / "scan1", settings_of(popts, open_scene(scan_dir, popts).size), overwrite=True)
+    predict_scene(model, scan_dir, depths, popts.with_(overwrite=not current), device, progress=progress)
     seconds["predict"] = time.perf_counter() - t
 
     t = time.perf_counter()
