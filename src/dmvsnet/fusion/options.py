@@ -1,10 +1,12 @@
 """Settings of ``dmvsnet fuse``."""
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, replace
 from typing import Optional, Tuple
 
 from dmvsnet.data.tanks import tanks_scene
+from dmvsnet.errors import DMVSNetError
 
 METHODS = ("vanilla", "dynamic")
 BACKENDS = ("auto", "torch", "compiled")
@@ -37,12 +39,32 @@ class FusionOptions:
     per_scene_conf: bool = False
 
     def __post_init__(self):
+        self.check()
+
+    def check(self) -> "FusionOptions":
+        """Raise one :class:`DMVSNetError` naming the first bad setting and what it allows; return self."""
+        def fail(message: str) -> None:
+            raise DMVSNetError(f"fusion: {message}")
+
         if self.method not in METHODS:
-            raise ValueError(f"unknown fusion method {self.method!r}; choose from {METHODS}")
+            fail(f"unknown method {self.method!r}; choose from {', '.join(METHODS)}")
         if self.backend not in BACKENDS:
-            raise ValueError(f"unknown fusion backend {self.backend!r}; choose from {BACKENDS}")
+            fail(f"unknown backend {self.backend!r}; choose from {', '.join(BACKENDS)}")
         if len(self.conf) != 3:
-            raise ValueError("conf takes three thresholds (stage 1, stage 2, final)")
+            fail("conf takes three thresholds (stage 1, stage 2, final)")
+        if not all(0.0 <= c <= 1.0 for c in self.conf):
+            fail(f"confidence thresholds must be in [0, 1] (confidence is a probability), got {list(self.conf)}")
+        if isinstance(self.min_views, bool) or not isinstance(self.min_views, int) or self.min_views < 1:
+            fail(f"min_views must be an integer of at least 1 (0 would switch the consistency check off), "
+                 f"got {self.min_views!r}")
+        for name in ("pix_thresh", "rel_depth_thresh", "dist_base", "rel_diff_base"):
+            if not getattr(self, name) > 0:
+                fail(f"{name} must be positive, got {getattr(self, name)}")
+        if self.src_batch < 1 or (self.max_src_views is not None and self.max_src_views < 1):
+            fail(f"src_batch and max_src_views must be at least 1, got {self.src_batch}, {self.max_src_views}")
+        if not re.fullmatch(r"cpu|cuda(:\d+)?", str(self.device)):
+            fail(f"device must be cpu, cuda or cuda:N, got {self.device!r}")
+        return self
 
     @classmethod
     def dtu(cls, **kw) -> "FusionOptions":
