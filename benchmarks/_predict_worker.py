@@ -25,7 +25,8 @@ def main() -> None:
     cfg = json.loads(sys.argv[1])
     torch.set_num_threads(cfg["threads"])
     data = np.load(cfg["inputs"])
-    imgs, intr, extr, planes = (torch.from_numpy(data[k]) for k in ("images", "intrinsics", "extrinsics", "planes"))
+    imgs, intr, extr, planes = (torch.from_numpy(data[k])
+                                for k in ("images", "intrinsics", "extrinsics", "planes"))
     sd = torch.load(cfg["checkpoint"], map_location="cpu", weights_only=True)["model"]
     if cfg["impl"] == "reference":
         sys.path.insert(0, cfg["reference"])

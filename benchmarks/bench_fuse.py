@@ -37,8 +37,10 @@ def build_scene(dst: Path, scale: int) -> None:
         d = read_pfm(src / f"depth_est/{v:08d}.pfm")
         c = read_pfm(src / f"confidence/{v:08d}.pfm")
         h, w = d.shape
-        write_pfm(dst / f"depth_est/{v:08d}.pfm", cv2.resize(d, (w * scale, h * scale), interpolation=cv2.INTER_NEAREST))
-        write_pfm(dst / f"confidence/{v:08d}.pfm", cv2.resize(c, (w * scale, h * scale), interpolation=cv2.INTER_NEAREST))
+        write_pfm(dst / f"depth_est/{v:08d}.pfm",
+                  cv2.resize(d, (w * scale, h * scale), interpolation=cv2.INTER_NEAREST))
+        write_pfm(dst / f"confidence/{v:08d}.pfm",
+                  cv2.resize(c, (w * scale, h * scale), interpolation=cv2.INTER_NEAREST))
         img = cv2.imread(str(src / f"images/{v:08d}.jpg"))
         cv2.imwrite(str(dst / f"images/{v:08d}.jpg"), cv2.resize(img, (w * scale, h * scale)))
         cam = read_cam(src / f"cams/{v:08d}_cam.txt")
@@ -96,7 +98,8 @@ def main() -> None:
         cfg = {"impl": impl, "reference": args.reference, "threads": args.threads, "pair_dir": str(tmp),
                "scene": str(tmp / "scene"), "out": str(tmp / f"{impl}.ply"), "min_views": args.min_views,
                "method": args.method, "src": str(ROOT / "src")}
-        out = subprocess.run([sys.executable, str(Path(__file__).with_name("_fuse_worker.py")), json.dumps(cfg)],
+        out = subprocess.run([sys.executable, str(Path(__file__).with_name("_fuse_worker.py")),
+                              json.dumps(cfg)],
                              capture_output=True, text=True)
         if out.returncode != 0:
             raise SystemExit(f"{impl} failed:\n{out.stderr[-3000:]}")
@@ -107,7 +110,8 @@ def main() -> None:
     print(f"{views} views at {w}x{h}, {args.threads} threads, best of {args.repeats}")
     ref_name = "pcd  " if args.method == "vanilla" else "dypcd"
     print(f"reference {ref_name}{res['reference']:7.2f} s  {n_ref} points")
-    print(f"dmvsnet fuse   {res['dmvsnet']:7.2f} s  {n_ours} points  time x{res['dmvsnet'] / res['reference']:.3f}")
+    print(f"dmvsnet fuse   {res['dmvsnet']:7.2f} s  {n_ours} points  "
+          f"time x{res['dmvsnet'] / res['reference']:.3f}")
     if not args.workdir:
         shutil.rmtree(tmp)
 

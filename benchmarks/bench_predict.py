@@ -32,7 +32,8 @@ def build_inputs(path: Path, height: int, width: int, views: int) -> None:
     s = scene.load(scene.pairs[0])
     ids = list(range(s.images.shape[0]))
     ids = (ids * views)[:views]  # repeat views when more are asked than the fixture has
-    imgs = np.stack([cv2.resize(s.images[i].transpose(1, 2, 0), (width, height)).transpose(2, 0, 1) for i in ids])
+    imgs = np.stack([cv2.resize(s.images[i].transpose(1, 2, 0), (width, height)).transpose(2, 0, 1)
+                     for i in ids])
     k = s.intrinsics[ids].copy()
     k[:, 0] *= width / 160
     k[:, 1] *= height / 128
@@ -55,17 +56,21 @@ def main() -> None:
     build_inputs(tmp / "inputs.npz", args.height, args.width, args.views)
     results = {}
     for impl in args.impls:
-        cfg = {"impl": impl, "threads": args.threads, "inputs": str(tmp / "inputs.npz"), "repeats": args.repeats,
-               "checkpoint": args.checkpoint, "reference": args.reference, "output": str(tmp / f"{impl}.npy")}
+        cfg = {"impl": impl, "threads": args.threads, "inputs": str(tmp / "inputs.npz"),
+               "repeats": args.repeats, "checkpoint": args.checkpoint, "reference": args.reference,
+               "output": str(tmp / f"{impl}.npy")}
         env_path = str(ROOT / "src")
-        out = subprocess.run([sys.executable, str(Path(__file__).with_name("_predict_worker.py")), json.dumps(cfg)],
-                             capture_output=True, text=True, env={"PYTHONPATH": env_path, "PATH": "/usr/bin:/bin"})
+        out = subprocess.run([sys.executable, str(Path(__file__).with_name("_predict_worker.py")),
+                              json.dumps(cfg)],
+                             capture_output=True, text=True,
+                             env={"PYTHONPATH": env_path, "PATH": "/usr/bin:/bin"})
         if out.returncode != 0:
             raise SystemExit(f"{impl} failed:\n{out.stderr[-3000:]}")
         results[impl] = json.loads(out.stdout.strip().splitlines()[-1])
     ref = results.get("reference")
     ref_out = np.load(tmp / "reference.npy") if ref else None
-    print(f"size {args.width}x{args.height}, {args.views} views, {args.threads} threads, best of {args.repeats}")
+    print(f"size {args.width}x{args.height}, {args.views} views, {args.threads} threads, "
+          f"best of {args.repeats}")
     for impl, r in results.items():
         best = min(r["times"])
         mem = r["peak_rss_mb"] - r["rss_before_mb"]
@@ -73,7 +78,8 @@ def main() -> None:
         if ref and impl != "reference":
             o = np.load(tmp / f"{impl}.npy")
             rel = np.abs(o[0] - ref_out[0]) / np.abs(ref_out[0])
-            line += (f"  time x{best / min(ref['times']):.2f}  memory x{mem / (ref['peak_rss_mb'] - ref['rss_before_mb']):.2f}"
+            line += (f"  time x{best / min(ref['times']):.2f}"
+                     f"  memory x{mem / (ref['peak_rss_mb'] - ref['rss_before_mb']):.2f}"
                      f"  depth rel diff max {rel.max():.1e} (>1e-4: {(rel > 1e-4).mean() * 100:.3f}%)"
                      f"  conf abs diff max {np.abs(o[1] - ref_out[1]).max():.1e}")
         print(line)

@@ -34,9 +34,11 @@ def build_inputs(path: Path, height: int, width: int, views: int) -> None:
     cams = scene.cams
     planes = plane_sweep_depths(cams[0].depth_min, cams[0].depth_interval * 1.06, 192, inverse=True)
     s = make_sample([scene.images[i, 0] for i in range(views)], [c.intrinsic for c in cams],
-                    [c.extrinsic for c in cams], planes, scene.depths[0], (scene.depths[0] > 0).astype(np.float32), "x")
-    np.savez(path, images=s["images"], intrinsics=s["intrinsics"], extrinsics=s["extrinsics"], planes=s["planes"],
-             **{f"depth{i}": d for i, d in enumerate(s["depth"])}, **{f"mask{i}": m for i, m in enumerate(s["mask"])})
+                    [c.extrinsic for c in cams], planes, scene.depths[0],
+                    (scene.depths[0] > 0).astype(np.float32), "x")
+    np.savez(path, images=s["images"], intrinsics=s["intrinsics"], extrinsics=s["extrinsics"],
+             planes=s["planes"], **{f"depth{i}": d for i, d in enumerate(s["depth"])},
+             **{f"mask{i}": m for i, m in enumerate(s["mask"])})
 
 
 def main() -> None:
@@ -61,9 +63,10 @@ def main() -> None:
                 subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", str(worktree),
                                 args.baseline_commit], check=True, capture_output=True)
                 src = worktree / "src"
-            cfg = {"impl": impl, "threads": args.threads, "inputs": str(tmp / "inputs.npz"), "steps": args.steps,
-                   "amp": impl == "amp"}
-            out = subprocess.run([sys.executable, str(Path(__file__).with_name("_train_worker.py")), json.dumps(cfg)],
+            cfg = {"impl": impl, "threads": args.threads, "inputs": str(tmp / "inputs.npz"),
+                   "steps": args.steps, "amp": impl == "amp"}
+            out = subprocess.run([sys.executable, str(Path(__file__).with_name("_train_worker.py")),
+                                  json.dumps(cfg)],
                                  capture_output=True, text=True,
                                  env={"PYTHONPATH": str(src), "PATH": "/usr/bin:/bin", "HOME": str(tmp)})
             if out.returncode != 0:

@@ -63,7 +63,8 @@ def main() -> int:
         root = Path(args.data) if args.data else write_photo_dataset(
             Path(tmp) / "heldout", PhotoOptions.train(height=args.size[0], width=args.size[1]), args.scenes,
             args.seed, progress=True)
-        print(f"held-out photo scenes: {root} ({args.scenes} scenes, seed {args.seed}), up to {args.views} views")
+        print(f"held-out photo scenes: {root} ({args.scenes} scenes, seed {args.seed}), "
+              f"up to {args.views} views")
         print(f"{'checkpoint':<40} {'variant':<13} {'abs err':>8} {'<0.5%':>7} {'<2%':>7} {'saddle':>7} "
               f"{'one-sided':>9}")
         for ckpt in args.checkpoint:

@@ -17,11 +17,11 @@ import time
 from pathlib import Path
 
 import cv2
-import numpy as np
 import torch
 
 from dmvsnet.data.mvs_folder import MVSFolderScene
-from dmvsnet.evaluation.stereo_pair import MOTORCYCLE, motorcycle, pair_metrics, scaled, sgbm_depth, write_pair_scene
+from dmvsnet.evaluation.stereo_pair import (MOTORCYCLE, motorcycle, pair_metrics, scaled, sgbm_depth,
+                                            write_pair_scene)
 from dmvsnet.inference import PredictOptions
 from dmvsnet.inference.model import build_model, default_checkpoint
 from dmvsnet.inference.runner import predict_view
@@ -61,8 +61,8 @@ def main() -> int:
     truth_grid = cv2.resize(truth, (w, h), interpolation=cv2.INTER_NEAREST)
     print(f"motorcycle pair at {w}x{h}, depth range {depth_range[0]:.0f}-{depth_range[1]:.0f} mm, "
           f"{int((truth_grid > 0).sum())} pixels with true depth")
-    print(f"{'method':<44} {'within 2%':>9} {'median rel':>10} {'coverage':>8} {'saddle':>7} {'one-sided':>9} "
-          f"{'time s':>7}")
+    print(f"{'method':<44} {'within 2%':>9} {'median rel':>10} {'coverage':>8} {'saddle':>7} "
+          f"{'one-sided':>9} {'time s':>7}")
     for name, depth, seconds in rows:
         m = pair_metrics(depth, truth_grid)
         print(f"{name:<44} {m['within']:>9.3f} {m['median_rel']:>10.4f} {m['coverage']:>8.3f} "

@@ -3,7 +3,8 @@ metrics behave on it."""
 import numpy as np
 
 from dmvsnet.data.mvs_folder import MVSFolderScene
-from dmvsnet.evaluation.stereo_pair import MOTORCYCLE, motorcycle, pair_metrics, scaled, sgbm_depth, write_pair_scene
+from dmvsnet.evaluation.stereo_pair import (MOTORCYCLE, motorcycle, pair_metrics, scaled, sgbm_depth,
+                                            write_pair_scene)
 from dmvsnet.io import read_cam
 
 

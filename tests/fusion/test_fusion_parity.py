@@ -59,7 +59,8 @@ def test_negative_depth_rejected_nothing_written(parity_dir, tmp_path):
     d[3, 4] = -1
     write_pfm(scene / "depth_est/00000002.pfm", d)
     with pytest.raises(FormatError, match=r"00000002.pfm: negative depth"):
-        fuse_scene(parity_dir / "data/scan1/pair.txt", scene, tmp_path / "out.ply", FusionOptions(), progress=False)
+        fuse_scene(parity_dir / "data/scan1/pair.txt", scene, tmp_path / "out.ply", FusionOptions(),
+                   progress=False)
     assert not (tmp_path / "out.ply").exists()
 
 
@@ -67,5 +68,6 @@ def test_missing_view_reported_before_work(parity_dir, tmp_path):
     scene = _copy_input(parity_dir, tmp_path / "scan1")
     (scene / "depth_est/00000003.pfm").unlink()
     with pytest.raises(DMVSNetError, match=r"no depth map for view\(s\) \[3\]"):
-        fuse_scene(parity_dir / "data/scan1/pair.txt", scene, tmp_path / "out.ply", FusionOptions(), progress=False)
+        fuse_scene(parity_dir / "data/scan1/pair.txt", scene, tmp_path / "out.ply", FusionOptions(),
+                   progress=False)
     assert not (tmp_path / "out.ply").exists()

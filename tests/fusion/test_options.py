@@ -21,7 +21,8 @@ def test_bad_settings_name_the_setting(changes, fragment):
         FusionOptions(**changes)
 
 
-@pytest.mark.parametrize("flags,fragment", [(["--min-views", "0"], "min_views"), (["--conf", "-0.5"], "[0, 1]")])
+@pytest.mark.parametrize("flags,fragment", [(["--min-views", "0"], "min_views"),
+                                            (["--conf", "-0.5"], "[0, 1]")])
 def test_cli_exits_2_and_writes_nothing(parity_dir, tmp_path, caplog, flags, fragment):
     rc = main(["-q", "fuse", "--data", str(parity_dir / "data"), "--depths", str(parity_dir / "fusion"),
                "--out", str(tmp_path / "ply"), *flags])

@@ -49,7 +49,8 @@ def test_roundtrip_with_full_depth_line(tmp_path):
     (lambda s: s.replace("425.0 2.5", "425.0 2.5 192 400"), r"depth_max 400.0 must exceed depth_min 425.0"),
     (lambda s: s.replace("425.0 2.5", "1e38 1e37"), r"overflows float32"),
     (lambda s: s.replace("425.0 2.5", "-425.0 2.5"), r"must not be negative"),
-    (lambda s: s.replace("0 2883.18 619.071", "2892.33 2883.18 619.071"), r":9: intrinsic must be upper-triangular"),
+    (lambda s: s.replace("0 2883.18 619.071", "2892.33 2883.18 619.071"),
+     r":9: intrinsic must be upper-triangular"),
     (lambda s: s.replace("0.970263 0.00747983 0.241939", "-0.970263 -0.00747983 -0.241939"), r"reflection"),
 ])
 def test_bad_cam_files_name_file_and_line(tmp_path, mutate, msg):

@@ -1,5 +1,4 @@
 """The fused compiled warp-and-correlate against the torch warp (grid_sample) + group correlation."""
-import numpy as np
 import pytest
 import torch
 

@@ -7,11 +7,13 @@ from dmvsnet.model.layers import conv3d
 
 
 @pytest.mark.parametrize("transposed", [False, True])
-@pytest.mark.parametrize("cin,cout,stride", [(2, 8, 1), (8, 16, 2), (16, 8, 1), (8, 2, 1), (8, 1, 1), (4, 3, 2)])
+@pytest.mark.parametrize("cin,cout,stride",
+                         [(2, 8, 1), (8, 16, 2), (16, 8, 1), (8, 2, 1), (8, 1, 1), (4, 3, 2)])
 def test_matches_plain_convolution_and_gradients(transposed, cin, cout, stride):
     torch.manual_seed(cin * cout + stride)
     if transposed:
-        conv = nn.ConvTranspose3d(cin, cout, 3, stride=stride, padding=1, output_padding=stride - 1, bias=False)
+        conv = nn.ConvTranspose3d(cin, cout, 3, stride=stride, padding=1, output_padding=stride - 1,
+                                  bias=False)
     else:
         conv = nn.Conv3d(cin, cout, 3, stride=stride, padding=1, bias=False)
     x = torch.randn(1, cin, 8, 12, 16).contiguous(memory_format=torch.channels_last_3d).requires_grad_()

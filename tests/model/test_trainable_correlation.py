@@ -36,6 +36,7 @@ def test_batch_of_two_is_two_samples(cameras, features):
     depth = 60 + 5 * torch.rand(2, 4, h, w, generator=gen)
     both = trainable_correlation_volume(feats[0], feats[1:], projs[0], projs[1:], depth, 2)
     for i in range(2):
-        one = trainable_correlation_volume(feats[0][i:i + 1], [f[i:i + 1] for f in feats[1:]], projs[0][i:i + 1],
-                                           [p[i:i + 1] for p in projs[1:]], depth[i:i + 1], 2)
+        one = trainable_correlation_volume(feats[0][i:i + 1], [f[i:i + 1] for f in feats[1:]],
+                                           projs[0][i:i + 1], [p[i:i + 1] for p in projs[1:]],
+                                           depth[i:i + 1], 2)
         assert torch.equal(both[i:i + 1], one)

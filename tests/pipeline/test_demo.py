@@ -7,8 +7,8 @@ from dmvsnet.io import read_ply
 
 def test_demo_writes_a_self_contained_report(parity_dir, tmp_path, capsys):
     out = tmp_path / "demo"
-    rc = main(["-q", "demo", "--out", str(out), "--checkpoint", str(parity_dir / "checkpoint.ckpt"), "--views", "6",
-               "--height", "128", "--width", "160", "--threads", "1"])
+    rc = main(["-q", "demo", "--out", str(out), "--checkpoint", str(parity_dir / "checkpoint.ckpt"),
+               "--views", "6", "--height", "128", "--width", "160", "--threads", "1"])
     assert rc == 0
     html = (out / "report/index.html").read_text()
     # every picture embedded, nothing fetched from elsewhere

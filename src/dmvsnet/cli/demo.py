@@ -7,7 +7,8 @@ from dmvsnet.cli.common import add_device_arg, resolve_device
 
 
 def register(sub) -> None:
-    p = sub.add_parser("demo", help="render a synthetic scene, reconstruct it, evaluate, write an HTML report")
+    p = sub.add_parser("demo",
+                       help="render a synthetic scene, reconstruct it, evaluate, write an HTML report")
     p.add_argument("--out", default="demo_out", help="output folder (default: demo_out)")
     p.add_argument("--checkpoint", help="weights (default: the shipped synthetic-trained weights)")
     p.add_argument("--views", type=int, default=16, help="views of the scene (default 16)")

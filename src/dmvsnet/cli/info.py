@@ -35,10 +35,14 @@ def run(args: argparse.Namespace) -> int:
     macs = count_macs(model.eval(), args.height, args.width, args.views)
     macs_thop = count_macs(model, args.height, args.width, args.views, convention="thop")
     info = {"checkpoint": str(path), "epoch": ckpt.get("epoch"), "parameters": params,
-            "macs_G": round(macs / 1e9, 1), "macs_thop_G": round(macs_thop / 1e9, 1), "mac_size": f"{args.width}x{args.height}x{args.views}",
-            "variant": opts.variant, "ndepths": list(opts.ndepths), "interval_ratios": list(opts.interval_ratios),
-            "num_depth": opts.num_depth, "inverse_depth": opts.inverse_depth, "implied": implied, "dtypes": sorted({str(v.dtype).replace("torch.", "") for v in sd.values()}),
-            "extra": {k: v for k, v in ckpt.items() if k not in ("model", "optimizer", "lr_scheduler", "state_dict")
+            "macs_G": round(macs / 1e9, 1), "macs_thop_G": round(macs_thop / 1e9, 1),
+            "mac_size": f"{args.width}x{args.height}x{args.views}",
+            "variant": opts.variant, "ndepths": list(opts.ndepths),
+            "interval_ratios": list(opts.interval_ratios),
+            "num_depth": opts.num_depth, "inverse_depth": opts.inverse_depth, "implied": implied,
+            "dtypes": sorted({str(v.dtype).replace("torch.", "") for v in sd.values()}),
+            "extra": {k: v for k, v in ckpt.items()
+                      if k not in ("model", "optimizer", "lr_scheduler", "state_dict")
                       and isinstance(v, (int, float, str, list, dict))}}
     if args.json:
         print(json.dumps(info, indent=2, default=str))

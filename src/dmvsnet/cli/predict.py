@@ -14,8 +14,9 @@ logger = logging.getLogger(__name__)
 
 def register(sub) -> None:
     p = sub.add_parser("predict", help="predict depth maps (MVSNet test layout in, released layout out)",
-                       description="Predict depth and confidence maps. Writes OUT/SCENE/depth_est, confidence, "
-                                   "cams and images; views already written are skipped (--overwrite to redo).")
+                       description="Predict depth and confidence maps. Writes OUT/SCENE/depth_est, "
+                                   "confidence, cams and images; views already written are skipped "
+                                   "(--overwrite to redo).")
     p.add_argument("--data", required=True, help="folder of scene folders (or one scene folder)")
     p.add_argument("--scenes", nargs="*", help="scene folder names (default: every scene in --data)")
     p.add_argument("--checkpoint", help="checkpoint (.ckpt/.pt); default: the weights shipped with dmvsnet "

@@ -43,7 +43,8 @@ def run(args: argparse.Namespace) -> int:
     resolve_device(args)
     opts = ReconstructOptions(
         sfm=options_from_args(args),
-        predict=PredictOptions.dtu(num_views=args.num_views, max_h=args.max_h, max_w=args.max_w, device=args.device),
+        predict=PredictOptions.dtu(num_views=args.num_views, max_h=args.max_h, max_w=args.max_w,
+                                   device=args.device),
         fusion=FusionOptions.dtu(min_views=args.min_views, device=args.device),
         checkpoint=args.checkpoint)
     res = reconstruct(args.images, args.out, opts)

@@ -23,7 +23,8 @@ def register(subparsers) -> None:
                     "layout of a real dataset, plus DTU evaluation assets for the DTU layouts.")
     p.add_argument("--out", required=True, help="output folder (must be new or empty unless --overwrite)")
     p.add_argument("--layout", choices=LAYOUTS, default="dtu-test")
-    p.add_argument("--preset", choices=("dtu", "tanks", "blendedmvs", "tiny") + tuple(PHOTO_PRESETS), default=None,
+    p.add_argument("--preset", choices=("dtu", "tanks", "blendedmvs", "tiny") + tuple(PHOTO_PRESETS),
+                   default=None,
                    help="scene/camera preset (default: blendedmvs for that layout, dtu otherwise); photo, "
                         "photo-large (256x320), photo-tiny: closed rooms textured with real photographs, "
                         "shadows, highlights and camera noise, 2-7 views per scene, in the BlendedMVS "

@@ -15,10 +15,10 @@ from dmvsnet.errors import DMVSNetError
 log = logging.getLogger(__name__)
 
 # flag -> TrainConfig field (training) or ModelOptions field (network)
-_TRAIN_FLAGS = ("data", "output", "train_list", "val_list", "views", "val_views", "min_views", "lights", "batch_size",
-                "accumulate", "epochs", "lr", "weight_decay", "warmup", "milestones", "lr_decay", "seed",
-                "workers", "augment", "sync_bn", "amp", "init", "checkpoint_every", "summary_every",
-                "val_every", "max_steps", "device")
+_TRAIN_FLAGS = ("data", "output", "train_list", "val_list", "views", "val_views", "min_views", "lights",
+                "batch_size", "accumulate", "epochs", "lr", "weight_decay", "warmup", "milestones",
+                "lr_decay", "seed", "workers", "augment", "sync_bn", "amp", "init", "checkpoint_every",
+                "summary_every", "val_every", "max_steps", "device")
 _MODEL_FLAGS = ("variant", "ndepths", "num_depth", "interval_scale", "inverse_depth")
 
 

@@ -126,8 +126,9 @@ class MVSFolderScene:
         interval = self.plane_interval(ref_cam)
         planes = plane_sweep_depths(ref_cam.depth_min, interval, self.num_depth, self.inverse_depth)
         if not np.isfinite(planes).all() or (planes <= 0).any():
-            raise FormatError(self.cam_path(pair.ref), f"depth range {ref_cam.depth_min} + {self.num_depth} x "
-                                                       f"{interval} gives non-positive planes")
+            raise FormatError(self.cam_path(pair.ref),
+                              f"depth range {ref_cam.depth_min} + {self.num_depth} x "
+                              f"{interval} gives non-positive planes")
         return ViewSample(pair.ref, ids, np.stack(images).astype(np.float32), np.stack(ks), np.stack(es),
                           planes, ref_cam)
 

@@ -335,5 +335,6 @@ def run_sfm(images_dir: PathLike, out_scene: PathLike, options: Optional[SfmOpti
                      scene_import=scene_import)
 
 
-__all__ = ["SfmOptions", "SfmResult", "MATCHERS", "MIN_PHOTOS", "RELAXED_INIT_ANGLE", "relaxed", "choose_matcher", "check_camera_model", "check_photos",
-           "sparse_reconstruction", "registration_failure", "run_sfm"]
+__all__ = ["SfmOptions", "SfmResult", "MATCHERS", "MIN_PHOTOS", "RELAXED_INIT_ANGLE", "relaxed",
+           "choose_matcher", "check_camera_model", "check_photos", "sparse_reconstruction",
+           "registration_failure", "run_sfm"]

@@ -53,7 +53,8 @@ class FusionOptions:
         if len(self.conf) != 3:
             fail("conf takes three thresholds (stage 1, stage 2, final)")
         if not all(0.0 <= c <= 1.0 for c in self.conf):
-            fail(f"confidence thresholds must be in [0, 1] (confidence is a probability), got {list(self.conf)}")
+            fail(f"confidence thresholds must be in [0, 1] (confidence is a probability), "
+                 f"got {list(self.conf)}")
         if isinstance(self.min_views, bool) or not isinstance(self.min_views, int) or self.min_views < 1:
             fail(f"min_views must be an integer of at least 1 (0 would switch the consistency check off), "
                  f"got {self.min_views!r}")
@@ -61,7 +62,8 @@ class FusionOptions:
             if not getattr(self, name) > 0:
                 fail(f"{name} must be positive, got {getattr(self, name)}")
         if self.src_batch < 1 or (self.max_src_views is not None and self.max_src_views < 1):
-            fail(f"src_batch and max_src_views must be at least 1, got {self.src_batch}, {self.max_src_views}")
+            fail(f"src_batch and max_src_views must be at least 1, "
+                 f"got {self.src_batch}, {self.max_src_views}")
         if not re.fullmatch(r"cpu|cuda(:\d+)?", str(self.device)):
             fail(f"device must be cpu, cuda or cuda:N, got {self.device!r}")
         return self

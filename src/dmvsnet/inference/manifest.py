@@ -40,7 +40,8 @@ def settings_of(options, size) -> Dict:
     """The settings that decide a scene's outputs (``options``: PredictOptions; ``size``: (H, W))."""
     m = options.model
     return {"weights_sha256": options.weights, "size": [int(size[0]), int(size[1])],
-            "num_views": options.num_views, "ndepths": list(m.ndepths), "interval_ratios": list(m.interval_ratios),
+            "num_views": options.num_views, "ndepths": list(m.ndepths),
+            "interval_ratios": list(m.interval_ratios),
             "num_depth": m.num_depth, "interval_scale": m.interval_scale, "inverse_depth": m.inverse_depth,
             "selection": m.selection, "variant": m.variant, "amp": options.amp}
 
@@ -120,8 +121,8 @@ def scene_lock(out_scene: Path) -> Iterator[None]:
             fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError as e:
             if e.errno in (errno.EAGAIN, errno.EACCES):
-                raise DMVSNetError(f"{out_scene}: another dmvsnet process is writing this folder; wait for it "
-                                   "or use another --out") from None
+                raise DMVSNetError(f"{out_scene}: another dmvsnet process is writing this folder; "
+                                   "wait for it or use another --out") from None
             raise
         try:
             yield
@@ -129,5 +130,5 @@ def scene_lock(out_scene: Path) -> Iterator[None]:
             fcntl.flock(f, fcntl.LOCK_UN)
 
 
-__all__ = ["MANIFEST", "LOCK", "file_digest", "settings_of", "read_manifest", "check_current", "write_manifest",
-           "pfm_complete", "remove_leftovers", "scene_lock"]
+__all__ = ["MANIFEST", "LOCK", "file_digest", "settings_of", "read_manifest", "check_current",
+           "write_manifest", "pfm_complete", "remove_leftovers", "scene_lock"]

@@ -16,8 +16,8 @@ from tqdm import tqdm
 
 from dmvsnet.data.mvs_folder import MVSFolderScene, ViewSample
 from dmvsnet.errors import DMVSNetError, PathLike
-from dmvsnet.inference.manifest import (check_current, pfm_complete, remove_leftovers, scene_lock, settings_of,
-                                        write_manifest)
+from dmvsnet.inference.manifest import (check_current, pfm_complete, remove_leftovers, scene_lock,
+                                        settings_of, write_manifest)
 from dmvsnet.inference.options import PredictOptions
 from dmvsnet.io import CamFile, write_cam, write_image, write_pfm
 
@@ -144,5 +144,5 @@ def list_scenes(data_root: PathLike, scenes: Optional[List[str]] = None) -> List
     return dirs
 
 
-__all__ = ["SceneResult", "output_paths", "predict_view", "write_view", "open_scene", "view_done", "predict_scene",
-           "list_scenes"]
+__all__ = ["SceneResult", "output_paths", "predict_view", "write_view", "open_scene", "view_done",
+           "predict_scene", "list_scenes"]

@@ -7,7 +7,7 @@ from dmvsnet.io.pfm import read_pfm, read_pfm_with_scale, write_pfm
 from dmvsnet.io.ply import PointCloud, read_ply, write_ply
 
 __all__ = [
-    "atomic_dir", "atomic_open", "atomic_path", "CamFile", "format_cam", "read_cam", "write_cam", "image_size",
-    "read_image", "write_image", "ViewPair", "read_pair", "write_pair", "read_pfm",
+    "atomic_dir", "atomic_open", "atomic_path", "CamFile", "format_cam", "read_cam", "write_cam",
+    "image_size", "read_image", "write_image", "ViewPair", "read_pair", "write_pair", "read_pfm",
     "read_pfm_with_scale", "write_pfm", "PointCloud", "read_ply", "write_ply",
 ]

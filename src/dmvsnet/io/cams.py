@@ -50,7 +50,8 @@ class CamFile:
 def _numbers(tokens: List[Tuple[str, int]], count: int, what: str, path: PathLike) -> Tuple[np.ndarray, int]:
     if len(tokens) < count:
         last = tokens[-1][1] if tokens else None
-        raise FormatError(path, f"{what}: expected {count} numbers, found {len(tokens)} (file truncated?)", last)
+        raise FormatError(path, f"{what}: expected {count} numbers, found {len(tokens)} (file truncated?)",
+                          last)
     values = []
     for text, line in tokens[:count]:
         try:
@@ -139,7 +140,8 @@ def read_cam(path: PathLike, require_depth_range: bool = False) -> CamFile:
     if len(depth) >= 4:
         cam.depth_max = float(depth[3])
     line = rest[0][1] if rest else intr_end
-    if cam.has_depth_range and cam.num_depth is not None and not (cam.num_depth >= 2 and float(cam.num_depth).is_integer()):
+    if cam.has_depth_range and cam.num_depth is not None and not (cam.num_depth >= 2
+                                                                  and float(cam.num_depth).is_integer()):
         raise FormatError(path, f"num_depth (the third depth field) must be an integer of at least 2, got "
                                 f"{rest[2][0]}", line)
     if cam.has_depth_range and cam.depth_max is not None and not cam.depth_max > cam.depth_min:

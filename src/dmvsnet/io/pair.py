@@ -97,7 +97,8 @@ def format_pair(pairs: List[ViewPair]) -> str:
     out = [str(len(pairs))]
     for p in pairs:
         out.append(str(p.ref))
-        items = " ".join(f"{s} {sc:.6g}" if isinstance(sc, float) else f"{s} {sc}" for s, sc in zip(p.srcs, p.scores))
+        items = " ".join(f"{s} {sc:.6g}" if isinstance(sc, float) else f"{s} {sc}"
+                         for s, sc in zip(p.srcs, p.scores))
         out.append(f"{len(p.srcs)} {items}".rstrip())
     return "\n".join(out) + "\n"
 

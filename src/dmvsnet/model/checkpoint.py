@@ -1,4 +1,5 @@
-"""Loading and saving checkpoints in the released layout ``{"epoch", "model", "optimizer", "lr_scheduler"}``."""
+"""Loading and saving checkpoints in the released layout
+``{"epoch", "model", "optimizer", "lr_scheduler"}``."""
 from __future__ import annotations
 
 import dataclasses
@@ -32,7 +33,8 @@ def read_checkpoint(path: PathLike) -> Dict[str, Any]:
     return dict(ckpt)
 
 
-def extract_state_dict(ckpt: Mapping[str, Any], path: PathLike = "<checkpoint>") -> "OrderedDict[str, torch.Tensor]":
+def extract_state_dict(ckpt: Mapping[str, Any],
+                       path: PathLike = "<checkpoint>") -> "OrderedDict[str, torch.Tensor]":
     """The model weights of a checkpoint: its ``model`` (or ``state_dict``) entry, or the dict itself;
     a DataParallel/DDP ``module.`` prefix is removed."""
     sd = ckpt

@@ -46,7 +46,8 @@ def fold_batchnorm(block: nn.Module) -> Tuple[torch.Tensor, torch.Tensor]:
 class FusedConv(nn.Module):
     """A (transposed) 2-D/3-D convolution with bias and optional in-place ReLU."""
 
-    def __init__(self, template: nn.Module, weight: torch.Tensor, bias: torch.Tensor, groups: int, relu: bool):
+    def __init__(self, template: nn.Module, weight: torch.Tensor, bias: torch.Tensor, groups: int,
+                 relu: bool):
         super().__init__()
         conv = template.conv if isinstance(template, _ConvBNReLU) else template
         self.transposed = isinstance(conv, (nn.ConvTranspose2d, nn.ConvTranspose3d))
@@ -81,7 +82,8 @@ def _merged(a: nn.Module, b: nn.Module, shared_input: bool = False) -> FusedConv
 class FastDualRegNet(nn.Module):
     """Both branches of a :class:`DualBranch` (of CostRegNet3d or RefineRegNet) as one grouped network."""
 
-    _LAYERS = ["conv0", "conv1", "conv2", "conv3", "conv4", "conv5", "conv6", "conv7", "conv9", "conv11", "prob"]
+    _LAYERS = ["conv0", "conv1", "conv2", "conv3", "conv4", "conv5", "conv6", "conv7", "conv9", "conv11",
+               "prob"]
 
     def __init__(self, dual: DualBranch):
         super().__init__()
@@ -116,7 +118,8 @@ def prepare_for_inference(model: nn.Module) -> nn.Module:
     for attr in ("cost_regularization", "cost_regularization_refine"):
         nets: List[nn.Module] = list(getattr(model, attr))
         setattr(model, attr, nn.ModuleList(
-            [FastDualRegNet(n) if isinstance(n, DualBranch) and isinstance(n.cosR_small, (CostRegNet3d, RefineRegNet))
+            [FastDualRegNet(n)
+             if isinstance(n, DualBranch) and isinstance(n.cosR_small, (CostRegNet3d, RefineRegNet))
              else _fold_module(n) for n in nets]))
     for p in model.parameters():
         p.requires_grad_(False)

@@ -92,7 +92,8 @@ class _CorrelationFn(torch.autograd.Function):
                 ref = _channels_last(ref_feature[i].detach().float(), 0)
                 for src, proj in zip(src_features, src_projs):
                     rot, trans = _geometry(proj[i:i + 1], ref_proj[i:i + 1])
-                    _correlate(ref, _channels_last(src[i].detach().float(), 1), rot, trans, depth_np[i], acc[i])
+                    _correlate(ref, _channels_last(src[i].detach().float(), 1), rot, trans, depth_np[i],
+                               acc[i])
         ctx.save_for_backward(ref_feature, *src_features)
         ctx.geometry = (depth, ref_proj, src_projs)
         return torch.from_numpy(acc).permute(0, 4, 1, 2, 3).to(ref_feature.dtype)
@@ -114,8 +115,8 @@ class _CorrelationFn(torch.autograd.Function):
                 for s, (src, proj) in enumerate(zip(src_features, src_projs)):
                     rot, trans = _geometry(proj[i:i + 1], ref_proj[i:i + 1])
                     part = np.zeros((parts, h + 2, w + 2, c), np.float32)
-                    _correlate_backward(ref, _channels_last(src[i].detach().float(), 1), rot, trans, depth_np[i],
-                                        grad[i], grad_ref[i], part)
+                    _correlate_backward(ref, _channels_last(src[i].detach().float(), 1), rot, trans,
+                                        depth_np[i], grad[i], grad_ref[i], part)
                     grad_srcs[s][i] = part.sum(axis=0)[1:h + 1, 1:w + 1].transpose(2, 0, 1)
         dtype = ref_feature.dtype
         grad_ref_t = torch.from_numpy(grad_ref).permute(0, 3, 1, 2).to(dtype)
@@ -123,8 +124,8 @@ class _CorrelationFn(torch.autograd.Function):
 
 
 def trainable_correlation_volume(ref_feature: torch.Tensor, src_features: Sequence[torch.Tensor],
-                                 ref_proj: torch.Tensor, src_projs: Sequence[torch.Tensor], depth: torch.Tensor,
-                                 groups: int = 2) -> torch.Tensor:
+                                 ref_proj: torch.Tensor, src_projs: Sequence[torch.Tensor],
+                                 depth: torch.Tensor, groups: int = 2) -> torch.Tensor:
     """:func:`~dmvsnet.model.cost_volume.correlation_volume` on the CPU, differentiable in the features.
 
     Args:

@@ -101,7 +101,8 @@ def run_demo(out: Path, options: DemoOptions, progress: bool = True) -> DemoResu
                                      device=options.device)
     model, popts = build_model(options.checkpoint, popts, device, prefer_stored=True)
     # depth maps of other weights or settings are redone, not reported
-    current = check_current(depths / "scan1", settings_of(popts, open_scene(scan_dir, popts).size), overwrite=True)
+    current = check_current(depths / "scan1", settings_of(popts, open_scene(scan_dir, popts).size),
+                            overwrite=True)
     predict_scene(model, scan_dir, depths, popts.with_(overwrite=not current), device, progress=progress)
     seconds["predict"] = time.perf_counter() - t
 
@@ -122,8 +123,9 @@ def run_demo(out: Path, options: DemoOptions, progress: bool = True) -> DemoResu
     depth_row = {"depth error (mm)": stats.mean_abs_error, "< 2 mm": stats.share_under(2.0),
                  "< 4 mm": stats.share_under(4.0), "< 8 mm": stats.share_under(8.0),
                  "saddle-cell ratio": stats.saddle_ratio, "one-sided ratio": stats.one_sided_ratio}
-    dtu_row = {"accuracy (mm)": dtu.accuracy, "completeness (mm)": dtu.completeness, "overall (mm)": dtu.overall,
-               "points": len(fused.cloud), "after 0.2 mm reduction": dtu.num_reduced}
+    dtu_row = {"accuracy (mm)": dtu.accuracy, "completeness (mm)": dtu.completeness,
+               "overall (mm)": dtu.overall, "points": len(fused.cloud),
+               "after 0.2 mm reduction": dtu.num_reduced}
     _write_report(report_dir, depths / "scan1", scan_dir, fused.cloud, depth_row, dtu_row, options, seconds)
     seconds["report"] = time.perf_counter() - t
     return DemoResult(report_dir / "index.html", ply, depth_row, dtu_row, seconds, len(fused.cloud))
@@ -164,7 +166,8 @@ def print_summary(res: DemoResult) -> None:
     print("dmvsnet demo finished in {:.0f} s ({})".format(
         total, ", ".join(f"{k} {v:.0f} s" for k, v in res.seconds.items())))
     print(f"  depth error {res.depth['depth error (mm)']:.2f} mm, "
-          f"{100 * res.depth['< 2 mm']:.1f}% under 2 mm, saddle-cell ratio {res.depth['saddle-cell ratio']:.3f} "
+          f"{100 * res.depth['< 2 mm']:.1f}% under 2 mm, "
+          f"saddle-cell ratio {res.depth['saddle-cell ratio']:.3f} "
           f"(one-sided {res.depth['one-sided ratio']:.3f})")
     print(f"  fused {res.points} points: accuracy {res.dtu['accuracy (mm)']:.3f} mm, completeness "
           f"{res.dtu['completeness (mm)']:.3f} mm, overall {res.dtu['overall (mm)']:.3f} mm")

@@ -39,7 +39,8 @@ class ReconstructResult:
     seconds: Dict[str, float]
 
 
-def reconstruct(images: Path, out: Path, options: ReconstructOptions, progress: bool = True) -> ReconstructResult:
+def reconstruct(images: Path, out: Path, options: ReconstructOptions,
+                progress: bool = True) -> ReconstructResult:
     """Run the whole chain; every step's output is kept, and a rerun skips the steps already done."""
     out = Path(out)
     scene = out / "scene"
@@ -56,7 +57,8 @@ def reconstruct(images: Path, out: Path, options: ReconstructOptions, progress: 
         sfm = run_sfm(images, scene, options.sfm)
         photos, registered = len(sfm.photos), len(sfm.photos) - len(sfm.unregistered)
         if sfm.unregistered:
-            logger.warning("%d photo(s) did not register: %s", len(sfm.unregistered), ", ".join(sfm.unregistered[:10]))
+            logger.warning("%d photo(s) did not register: %s", len(sfm.unregistered),
+                           ", ".join(sfm.unregistered[:10]))
     seconds["sfm"] = time.perf_counter() - t
 
     t = time.perf_counter()
@@ -90,7 +92,8 @@ def reconstruct(images: Path, out: Path, options: ReconstructOptions, progress: 
     r.heading("Time (s)")
     r.table([seconds], digits=1)
     r.write(report_dir / "index.html")
-    return ReconstructResult(scene, ply, report_dir / "index.html", len(fused.cloud), registered, photos, seconds)
+    return ReconstructResult(scene, ply, report_dir / "index.html", len(fused.cloud), registered, photos,
+                             seconds)
 
 
 __all__ = ["ReconstructOptions", "ReconstructResult", "reconstruct"]

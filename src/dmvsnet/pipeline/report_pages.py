@@ -6,8 +6,8 @@ from typing import List, Optional, Sequence
 
 import numpy as np
 
-from dmvsnet.evaluation.visualize import (BEYOND_COLOR, BELOW_COLOR, confidence_to_rgb, depth_to_rgb, error_to_rgb,
-                                          geometry_to_rgb)
+from dmvsnet.evaluation.visualize import (BEYOND_COLOR, BELOW_COLOR, confidence_to_rgb, depth_to_rgb,
+                                          error_to_rgb, geometry_to_rgb)
 from dmvsnet.io import PointCloud, read_image, read_pfm
 from dmvsnet.report import HtmlReport, orbit_cameras, render_cloud
 
@@ -15,12 +15,14 @@ def _css(color) -> str:
     return "#%02x%02x%02x" % tuple(color)
 
 
-ORANGE_BLUE_LEGEND = (f'<p class="legend">Geometry view: <span style="background:{_css(BEYOND_COLOR)}"></span>'
+ORANGE_BLUE_LEGEND = (f'<p class="legend">Geometry view: '
+                      f'<span style="background:{_css(BEYOND_COLOR)}"></span>'
                       f'estimate beyond the true surface <span style="background:{_css(BELOW_COLOR)}"></span>'
                       'in front of it. Saddle-shaped cells show as a fine checkerboard.</p>')
 
 
-def zoom(image: np.ndarray, size: int = 24, scale: int = 8, centre: Optional[Sequence[int]] = None) -> np.ndarray:
+def zoom(image: np.ndarray, size: int = 24, scale: int = 8,
+         centre: Optional[Sequence[int]] = None) -> np.ndarray:
     """A ``size`` x ``size`` crop around ``centre`` enlarged ``scale`` times without smoothing."""
     h, w = image.shape[:2]
     cy, cx = (h // 2, w // 2) if centre is None else centre
@@ -30,7 +32,8 @@ def zoom(image: np.ndarray, size: int = 24, scale: int = 8, centre: Optional[Seq
     return np.repeat(np.repeat(crop, scale, axis=0), scale, axis=1)
 
 
-def view_section(report: HtmlReport, depth_scene: Path, views: Sequence[int], gt_dir: Optional[Path] = None) -> None:
+def view_section(report: HtmlReport, depth_scene: Path, views: Sequence[int],
+                 gt_dir: Optional[Path] = None) -> None:
     """Input, depth, confidence and (with ground truth) error and geometry pictures of some views."""
     for v in views:
         image = read_image(depth_scene / "images" / f"{v:08d}.jpg")

@@ -42,8 +42,9 @@ def orbit_cameras(points: np.ndarray, count: int = 3, elevation_deg: float = 35.
     return cams
 
 
-def render_cloud(points: np.ndarray, colors: np.ndarray, extrinsic: np.ndarray, size: Tuple[int, int] = (480, 640),
-                 fov_deg: float = 40.0, point_px: int = 2, background: int = 255) -> np.ndarray:
+def render_cloud(points: np.ndarray, colors: np.ndarray, extrinsic: np.ndarray,
+                 size: Tuple[int, int] = (480, 640), fov_deg: float = 40.0, point_px: int = 2,
+                 background: int = 255) -> np.ndarray:
     """Render ``points`` (N, 3) with ``colors`` (N, 3) uint8 seen by ``extrinsic``: (H, W, 3) uint8.
 
     Nearest point wins per pixel; each point covers ``point_px`` x ``point_px`` pixels.

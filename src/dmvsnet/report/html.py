@@ -48,13 +48,15 @@ class HtmlReport:
     def raw(self, markup: str) -> None:
         self._parts.append(markup)
 
-    def figures(self, images: Sequence[np.ndarray], captions: Sequence[str], width: Optional[int] = None) -> None:
+    def figures(self, images: Sequence[np.ndarray], captions: Sequence[str],
+                width: Optional[int] = None) -> None:
         style = f' style="width:{width}px"' if width else ""
         items = [f'<figure class="fig"{style}><img src="{png_data_uri(im)}" alt="{html.escape(c)}">'
                  f"<figcaption>{html.escape(c)}</figcaption></figure>" for im, c in zip(images, captions)]
         self._parts.append('<div class="grid">' + "".join(items) + "</div>")
 
-    def table(self, rows: Sequence[Dict[str, Any]], columns: Optional[Sequence[str]] = None, digits: int = 3) -> None:
+    def table(self, rows: Sequence[Dict[str, Any]], columns: Optional[Sequence[str]] = None,
+              digits: int = 3) -> None:
         if not rows:
             return
         cols = list(columns or rows[0].keys())
@@ -65,11 +67,13 @@ class HtmlReport:
             return html.escape(str(v))
 
         head = "".join(f"<th>{html.escape(c)}</th>" for c in cols)
-        body = "".join("<tr>" + "".join(f"<td>{cell(r.get(c, ''))}</td>" for c in cols) + "</tr>" for r in rows)
+        body = "".join("<tr>" + "".join(f"<td>{cell(r.get(c, ''))}</td>" for c in cols) + "</tr>"
+                       for r in rows)
         self._parts.append(f"<table><tr>{head}</tr>{body}</table>")
 
     def render(self) -> str:
-        return (f"<!DOCTYPE html><html lang=\"en\"><head><meta charset=\"utf-8\"><title>{html.escape(self.title)}"
+        return (f"<!DOCTYPE html><html lang=\"en\"><head><meta charset=\"utf-8\">"
+                f"<title>{html.escape(self.title)}"
                 f"</title><style>{_STYLE}</style></head><body><h1>{html.escape(self.title)}</h1>"
                 + "\n".join(self._parts) + "</body></html>")
 

@@ -23,7 +23,8 @@ class TrainConfig:
     output: checkpoint and TensorBoard folder. model: network options (``model.variant`` picks the
     ablation variant). views / val_views: views per sample; min_views: when below ``views``, each sample
     takes a random number of views in min_views..views (BlendedMVS layout, batch size 1); median_depth:
-    rescale each BlendedMVS-layout sample so its reference view's median depth is this; lights: DTU light conditions (None: all 7).
+    rescale each BlendedMVS-layout sample so its reference view's median depth is this;
+    lights: DTU light conditions (None: all 7).
     batch_size: samples per process per step; accumulate: micro-batches per optimizer step.
     Optimiser: Adam(lr, weight_decay); LR: warm-up over ``warmup`` epochs from lr/3, then x lr_decay at
     each milestone epoch. stage_weights: loss weight per stage. augment: photometric augmentation of
@@ -122,9 +123,10 @@ class TrainConfig:
         weights within 300 steps) with a
         long constant phase, no extra augmentation (the scenes carry their own photometric variety),
         checkpoints every 100 steps."""
-        base = cls(dataset="blendedmvs", train_list="training_list.txt", val_list=None, model=ModelOptions.dtu(),
-                   views=7, val_views=7, min_views=2, median_depth=600.0, batch_size=1, epochs=40, lr=1e-4, warmup=0.02,
-                   milestones=(30, 36), workers=0, checkpoint_every=100, summary_every=20)
+        base = cls(dataset="blendedmvs", train_list="training_list.txt", val_list=None,
+                   model=ModelOptions.dtu(), views=7, val_views=7, min_views=2, median_depth=600.0,
+                   batch_size=1, epochs=40, lr=1e-4, warmup=0.02, milestones=(30, 36), workers=0,
+                   checkpoint_every=100, summary_every=20)
         return replace(base, **changes)
 
     def with_(self, **changes) -> "TrainConfig":

@@ -88,7 +88,8 @@ class PhotoOptions:
         for name, (low, high) in ranges.items():
             a, b = getattr(self, name)
             if not (a <= b and a >= low and (high is None or b <= high)):
-                fail(f"{name} must be a range min <= max within [{low}, {high if high is not None else 'inf'}]"
+                fail(f"{name} must be a range min <= max within "
+                     f"[{low}, {high if high is not None else 'inf'}]"
                      f", got {(a, b)}")
         if self.num_depth < 2:
             fail(f"num_depth must be at least 2, got {self.num_depth}")

@@ -58,7 +58,8 @@ class CameraEffects:
         x = np.clip(x, 0.0, None)
         sigma = np.sqrt(self.read_noise ** 2 + self.shot_noise * x)
         x = x + sigma * rng.standard_normal(x.shape).astype(np.float32)
-        srgb = np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(np.clip(x, 0.0031308, None), 1 / 2.4) - 0.055)
+        srgb = np.where(x <= 0.0031308, 12.92 * x,
+                        1.055 * np.power(np.clip(x, 0.0031308, None), 1 / 2.4) - 0.055)
         return np.clip(srgb * 255.0 + 0.5, 0, 255).astype(np.uint8)
 
 

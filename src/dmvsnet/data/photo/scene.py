@@ -136,8 +136,8 @@ def _view_count(options: PhotoOptions, layout: str, rng: np.random.Generator) ->
     return 2 if layout == "pair" else int(rng.integers(max(3, options.views[0]), options.views[1] + 1))
 
 
-def make_cameras(layout: str, count: int, options: PhotoOptions, rng: np.random.Generator, objects_radius: float,
-                 half: float, height: float) -> List[Camera]:
+def make_cameras(layout: str, count: int, options: PhotoOptions, rng: np.random.Generator,
+                 objects_radius: float, half: float, height: float) -> List[Camera]:
     """``count`` cameras of ``layout`` inside the room, outside the objects' circle (room units)."""
     h, w = options.height, options.width
     focal = float(rng.uniform(*options.focal))
@@ -157,7 +157,8 @@ def make_cameras(layout: str, count: int, options: PhotoOptions, rng: np.random.
                             min(dist * math.sin(e) + target[2], height - 0.2)])
             cams.append(Camera(K, look_at(eye, target, roll_deg=rng.uniform(-5, 5)), h, w))
         return cams
-    eye0 = np.array([dist * math.cos(azimuth), dist * math.sin(azimuth), rng.uniform(0.3, min(2.0, height - 0.3))])
+    eye0 = np.array([dist * math.cos(azimuth), dist * math.sin(azimuth),
+                     rng.uniform(0.3, min(2.0, height - 0.3))])
     look = look_at(eye0, target + rng.normal(0, 0.3, 3), roll_deg=rng.uniform(-4, 4))
     right, down = look[0, :3], look[1, :3]
     depth_scale = np.linalg.norm(target - eye0)
@@ -198,7 +199,8 @@ def build_scene(options: PhotoOptions, rng: np.random.Generator) -> PhotoScene:
     layouts = options.layouts
     weights = np.asarray(options.layout_weights, float)
     layout = str(rng.choice(layouts, p=weights / weights.sum()))
-    cameras = make_cameras(layout, _view_count(options, layout, rng), options, rng, objects_radius, half, height)
+    cameras = make_cameras(layout, _view_count(options, layout, rng), options, rng, objects_radius, half,
+                           height)
     scale = float(np.exp(rng.uniform(np.log(options.scale[0]), np.log(options.scale[1]))))
     vertices, faces, normals, face_part = merge_parts(parts)
     vertices = (vertices * scale).astype(np.float32).astype(np.float64)
@@ -215,4 +217,5 @@ def build_scene(options: PhotoOptions, rng: np.random.Generator) -> PhotoScene:
                       [_scaled(c, scale) for c in cameras], layout, scale)
 
 
-__all__ = ["Material", "PhotoScene", "room", "random_object", "random_material", "make_cameras", "build_scene"]
+__all__ = ["Material", "PhotoScene", "room", "random_object", "random_material", "make_cameras",
+           "build_scene"]
