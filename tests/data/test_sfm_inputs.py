@@ -62,7 +62,8 @@ def test_photos_that_do_not_overlap(tmp_path):
         img = getattr(skimage.data, name)()
         save(tmp_path / "photos", f"{name}.png", np.ascontiguousarray(img[:240, :320]))
     assert_refused(tmp_path, r"only \d of 4 photos could be placed \(need 3\); not placed: "
-                             r".*astronaut.png \(\d+ features, matched with \d photos\).*more overlap",
+                             r".*astronaut.png \(\d+ features, matched with \d photos\)"
+                             r".*Cause: too few matches.*photos that overlap",
                    options=SfmOptions(num_threads=1))
 
 

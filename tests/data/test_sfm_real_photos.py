@@ -45,4 +45,4 @@ def test_five_nearby_views_are_placed(photos, tmp_path):
 def test_without_the_retry_the_failure_names_parallax_not_overlap(photos, tmp_path):
     with pytest.raises(DMVSNetError, match="too little parallax") as e:
         run_sfm(photos, tmp_path / "scene", dataclasses.replace(SFM, relax=False))
-    assert "more overlap" not in str(e.value) and not (tmp_path / "scene").exists()
+    assert "too few matches" not in str(e.value) and not (tmp_path / "scene").exists()
