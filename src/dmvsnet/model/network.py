@@ -144,7 +144,9 @@ class DMVSNet(nn.Module):
         if (getattr(self, "fast_inference", False) and not torch.is_grad_enabled()
                 and hyp.device.type == "cpu" and hyp.dtype == torch.float32 and ref.dtype == torch.float32):
             return fused_correlation_volume(ref, srcs, projs[0], projs[1:], hyp, groups)
-        if torch.is_grad_enabled() and hyp.device.type == "cpu" and self.compiled_training:
+        # (not under CPU autocast: bf16 gradients are left to grid_sample's own backward)
+        if (torch.is_grad_enabled() and hyp.device.type == "cpu" and self.compiled_training
+                and not torch.is_autocast_enabled("cpu")):
             return trainable_correlation_volume(ref, srcs, projs[0], projs[1:], hyp, groups)
         return correlation_volume(ref, srcs, projs[0], projs[1:], hyp, groups, self.depth_chunk)
 
