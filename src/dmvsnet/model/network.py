@@ -71,8 +71,11 @@ class DMVSNet(nn.Module):
         self.cost_regularization_refine = nn.ModuleList(
             [branches(RefineRegNet, o.groups, o.base_channels, 2) for _ in o.ndepths] if spec.cascade else [])
         self.depth_chunk = 0  # >0 warps that many hypotheses at a time (inference memory bound)
-        # training on the CPU warps and correlates in a compiled loop (False: grid_sample, as released)
-        self.compiled_training = True
+        # True: training on the CPU warps and correlates in the compiled loop with its own backward
+        # (15 % faster steps). Off by default: a run resumed in another process then differed from an
+        # uninterrupted one at 1e-6 (tests/training/test_resume.py, under pytest -n 2), so exact resume
+        # would not hold; grid_sample's backward repeats bit for bit.
+        self.compiled_training = False
 
     @property
     def variant(self) -> str:

@@ -51,7 +51,8 @@ class _UNet(nn.Module):
     """The shared shape of both U-Nets: a 3-D encoder of two strided levels (conv0-conv4), a bottom
     level, and 3-D decoder levels with skip connections; subclasses build the bottom level.
 
-    On the CPU the volume runs in channels-last 3-D layout, where oneDNN's kernels are fastest."""
+    On the CPU the volume runs in channels-last 3-D layout, where oneDNN's kernels are fastest (in
+    float32; under bf16 autocast the layout is left as it comes, as released)."""
 
     refine = False
 
@@ -77,7 +78,7 @@ class _UNet(nn.Module):
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """``(B, G, D, H, W)`` volume -> ``(B, K, D, H, W)`` logits (contiguous)."""
-        if x.device.type == "cpu":
+        if x.device.type == "cpu" and not torch.is_autocast_enabled("cpu"):
             x = x.contiguous(memory_format=torch.channels_last_3d)
         return unet_forward(self._layer, x, self.refine).contiguous()
 

@@ -21,6 +21,9 @@ from dmvsnet.model.compiled_correlation import _channels_last, _correlate
 from dmvsnet.parallel import compiled_threads
 
 _JIT = dict(cache=True, error_model="numpy")
+# blocks of rows the backward pass scatters separately (then sums in order): a fixed count, so the
+# gradients are the same whatever the thread count
+_PARTS = 8
 
 
 @numba.njit(parallel=True, **_JIT)
@@ -86,7 +89,10 @@ class _CorrelationFn(torch.autograd.Function):
     def forward(ctx, ref_feature, depth, ref_proj, src_projs, groups, *src_features):
         b, c, h, w = ref_feature.shape
         depth_np = depth.detach().float().contiguous().numpy()
-        acc = np.zeros((b, depth.shape[1], h, w, groups), np.float32)
+        # buffers from torch's allocator (64-byte aligned, as every other tensor): oneDNN's kernels
+        # downstream then see the same alignment in every process, so runs repeat bit for bit
+        acc_t = torch.zeros((b, depth.shape[1], h, w, groups), dtype=torch.float32)
+        acc = acc_t.numpy()
         with compiled_threads():
             for i in range(b):
                 ref = _channels_last(ref_feature[i].detach().float(), 0)
@@ -96,7 +102,7 @@ class _CorrelationFn(torch.autograd.Function):
                                acc[i])
         ctx.save_for_backward(ref_feature, *src_features)
         ctx.geometry = (depth, ref_proj, src_projs)
-        return torch.from_numpy(acc).permute(0, 4, 1, 2, 3).to(ref_feature.dtype)
+        return acc_t.permute(0, 4, 1, 2, 3).to(ref_feature.dtype)
 
     @staticmethod
     def backward(ctx, grad_volume):
@@ -106,10 +112,12 @@ class _CorrelationFn(torch.autograd.Function):
         b, c, h, w = ref_feature.shape
         grad = grad_volume.detach().float().permute(0, 2, 3, 4, 1).contiguous().numpy()
         depth_np = depth.detach().float().contiguous().numpy()
-        grad_ref = np.zeros((b, h, w, c), np.float32)
-        grad_srcs = [np.zeros((b, c, h, w), np.float32) for _ in range(n)]
-        with compiled_threads() as threads:
-            parts = max(1, min(threads, h))
+        grad_ref_t = torch.zeros((b, h, w, c), dtype=torch.float32)
+        grad_ref = grad_ref_t.numpy()
+        grad_srcs_t = [torch.zeros((b, c, h, w), dtype=torch.float32) for _ in range(n)]
+        grad_srcs = [g.numpy() for g in grad_srcs_t]
+        with compiled_threads():
+            parts = min(_PARTS, h)
             for i in range(b):
                 ref = _channels_last(ref_feature[i].detach().float(), 0)
                 for s, (src, proj) in enumerate(zip(src_features, src_projs)):
@@ -119,8 +127,8 @@ class _CorrelationFn(torch.autograd.Function):
                                         depth_np[i], grad[i], grad_ref[i], part)
                     grad_srcs[s][i] = part.sum(axis=0)[1:h + 1, 1:w + 1].transpose(2, 0, 1)
         dtype = ref_feature.dtype
-        grad_ref_t = torch.from_numpy(grad_ref).permute(0, 3, 1, 2).to(dtype)
-        return (grad_ref_t, None, None, None, None) + tuple(torch.from_numpy(g).to(dtype) for g in grad_srcs)
+        return ((grad_ref_t.permute(0, 3, 1, 2).to(dtype), None, None, None, None)
+                + tuple(g.to(dtype) for g in grad_srcs_t))
 
 
 def trainable_correlation_volume(ref_feature: torch.Tensor, src_features: Sequence[torch.Tensor],
