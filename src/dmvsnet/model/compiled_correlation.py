@@ -21,6 +21,25 @@ from dmvsnet.parallel import compiled_threads
 _JIT = dict(cache=True, error_model="numpy")
 
 
+@numba.njit(inline="always", **_JIT)
+def bilinear_tap(rot, trans, x, y, dd, w, h):
+    """Where reference pixel (x, y) at depth ``dd`` lands in a source view of ``w x h`` pixels:
+    ``(inside, ix, iy, w00, w01, w10, w11)``, the top-left tap in the zero-bordered source features
+    and the four bilinear weights (``inside`` False also for NaN)."""
+    z = (rot[2, 0] * x + rot[2, 1] * y + rot[2, 2]) * dd + trans[2]
+    if z == 0:
+        z = z + 1e-5  # a point exactly on the source camera plane
+    u = ((rot[0, 0] * x + rot[0, 1] * y + rot[0, 2]) * dd + trans[0]) / z
+    v = ((rot[1, 0] * x + rot[1, 1] * y + rot[1, 2]) * dd + trans[1]) / z
+    if not (u > -1 and v > -1 and u < w and v < h):
+        return False, 0, 0, np.float32(0), np.float32(0), np.float32(0), np.float32(0)
+    x0 = math.floor(u)
+    y0 = math.floor(v)
+    fx = np.float32(u - x0)
+    fy = np.float32(v - y0)
+    return (True, int(x0) + 1, int(y0) + 1, (1 - fx) * (1 - fy), fx * (1 - fy), (1 - fx) * fy, fx * fy)
+
+
 @numba.njit(parallel=True, **_JIT)
 def _correlate(ref, src, rot, trans, depth, out):
     """Add one source view's group correlation to ``out``.
@@ -39,24 +58,9 @@ def _correlate(ref, src, rot, trans, depth, out):
         # hypotheses outermost within a row: depth and out are read and written along x
         for d in range(depth.shape[0]):
             for x in range(w):
-                dd = depth[d, y, x]
-                z = (rot[2, 0] * x + rot[2, 1] * y + rot[2, 2]) * dd + trans[2]
-                if z == 0:
-                    z = z + 1e-5  # a point exactly on the source camera plane
-                u = ((rot[0, 0] * x + rot[0, 1] * y + rot[0, 2]) * dd + trans[0]) / z
-                v = ((rot[1, 0] * x + rot[1, 1] * y + rot[1, 2]) * dd + trans[1]) / z
-                if not (u > -1 and v > -1 and u < w and v < h):  # also False for NaN
+                inside, ix, iy, w00, w01, w10, w11 = bilinear_tap(rot, trans, x, y, depth[d, y, x], w, h)
+                if not inside:
                     continue
-                x0 = math.floor(u)
-                y0 = math.floor(v)
-                fx = np.float32(u - x0)
-                fy = np.float32(v - y0)
-                ix = int(x0) + 1
-                iy = int(y0) + 1
-                w00 = (1 - fx) * (1 - fy)
-                w01 = fx * (1 - fy)
-                w10 = (1 - fx) * fy
-                w11 = fx * fy
                 for ch in range(c):  # contiguous channels: vectorised
                     tap[ch] = (w00 * src[iy, ix, ch] + w01 * src[iy, ix + 1, ch]
                                + w10 * src[iy + 1, ix, ch] + w11 * src[iy + 1, ix + 1, ch]) * ref[y, x, ch]
@@ -125,4 +129,4 @@ def tile_channels(volume: torch.Tensor, tile: int) -> torch.Tensor:
     return torch.from_numpy(out).permute(0, 4, 1, 2, 3)
 
 
-__all__ = ["fused_correlation_volume", "tile_channels"]
+__all__ = ["fused_correlation_volume", "tile_channels", "bilinear_tap"]

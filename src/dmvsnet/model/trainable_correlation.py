@@ -9,7 +9,6 @@ source features; the hypotheses are not differentiated (the warp's grid is built
 """
 from __future__ import annotations
 
-import math
 from typing import Sequence, Tuple
 
 import numba
@@ -17,7 +16,7 @@ import numpy as np
 import torch
 
 from dmvsnet.geometry.homography import relative_projection
-from dmvsnet.model.compiled_correlation import _channels_last, _correlate
+from dmvsnet.model.compiled_correlation import _channels_last, _correlate, bilinear_tap
 from dmvsnet.parallel import compiled_threads
 
 _JIT = dict(cache=True, error_model="numpy")
@@ -46,24 +45,9 @@ def _correlate_backward(ref, src, rot, trans, depth, grad_out, grad_ref, grad_sr
         for y in range(k * rows, min(h, (k + 1) * rows)):
             for d in range(depth.shape[0]):
                 for x in range(w):
-                    dd = depth[d, y, x]
-                    z = (rot[2, 0] * x + rot[2, 1] * y + rot[2, 2]) * dd + trans[2]
-                    if z == 0:
-                        z = z + 1e-5
-                    u = ((rot[0, 0] * x + rot[0, 1] * y + rot[0, 2]) * dd + trans[0]) / z
-                    v = ((rot[1, 0] * x + rot[1, 1] * y + rot[1, 2]) * dd + trans[1]) / z
-                    if not (u > -1 and v > -1 and u < w and v < h):
+                    inside, ix, iy, w00, w01, w10, w11 = bilinear_tap(rot, trans, x, y, depth[d, y, x], w, h)
+                    if not inside:
                         continue
-                    x0 = math.floor(u)
-                    y0 = math.floor(v)
-                    fx = np.float32(u - x0)
-                    fy = np.float32(v - y0)
-                    ix = int(x0) + 1
-                    iy = int(y0) + 1
-                    w00 = (1 - fx) * (1 - fy)
-                    w01 = fx * (1 - fy)
-                    w10 = (1 - fx) * fy
-                    w11 = fx * fy
                     for ch in range(c):
                         g = grad_out[d, y, x, ch % groups] * scale
                         sample = (w00 * src[iy, ix, ch] + w01 * src[iy, ix + 1, ch]
