@@ -32,3 +32,22 @@ def test_batches_above_one_use_the_module_itself():
     conv = nn.Conv3d(4, 8, 3, padding=1)
     x = torch.randn(2, 4, 4, 6, 6)
     assert torch.equal(conv3d(conv, x), conv(x))
+
+
+@pytest.mark.parametrize("depth", [1, 2, 3, 4])
+def test_bf16_autocast_weight_gradient_is_repeatable_and_close_to_float32(depth):
+    # PyTorch's CPU bf16 conv3d backward with an input of depth 2 returns a different, often inf or NaN,
+    # weight gradient on each call; the wrapper must not
+    torch.manual_seed(depth)
+    conv = nn.Conv3d(32, 32, 3, padding=1, bias=False)
+    x = torch.randn(1, 32, depth, 4, 8)
+    g = torch.randn(1, 32, depth, 4, 8)
+    want = torch.autograd.grad(conv(x), conv.weight, g)[0]
+    grads = []
+    for _ in range(4):
+        with torch.autocast("cpu", dtype=torch.bfloat16):
+            y = conv3d(conv, x)
+        grads.append(torch.autograd.grad(y, conv.weight, g)[0].float())
+    for got in grads:
+        assert torch.isfinite(got).all()
+        assert (got - want).abs().max() <= 0.02 * want.abs().max()

@@ -23,10 +23,25 @@ def _split_groups(conv: nn.Module, x: torch.Tensor) -> bool:
             and x.dtype == torch.float32 and not torch.is_autocast_enabled("cpu"))
 
 
+def _bf16_weight_grad_broken(conv: nn.Module, x: torch.Tensor) -> bool:
+    """Whether bf16 autocast would give ``conv`` on ``x`` a garbage weight gradient.
+
+    PyTorch 2.13's CPU bf16 backward of a stride-1 ``conv3d`` whose input has depth 2 (16 or more
+    channels) reads uninitialised memory: the weight gradient changes from call to call, now and then
+    inf or NaN (``tests/model/test_layers.py`` pins it). The U-Net hits it in the last cascade stage (8
+    hypotheses halve twice to 2), so such a convolution runs in float32; it is tiny.
+    """
+    return (x.device.type == "cpu" and torch.is_autocast_enabled("cpu") and x.shape[2] == 2
+            and isinstance(conv, nn.Conv3d) and conv.stride[0] == 1 and conv.weight.requires_grad)
+
+
 def conv3d(conv: nn.Module, x: torch.Tensor) -> torch.Tensor:
     """``conv(x)`` for an ``nn.Conv3d`` or ``nn.ConvTranspose3d`` with the fast CPU kernel where it
     applies (see the module doc). x: ``(B, C, D, H, W)``; channels-last 3-D input gives the fastest
     kernels and a channels-last output."""
+    if _bf16_weight_grad_broken(conv, x):
+        with torch.autocast("cpu", enabled=False):
+            return conv(x.float())
     if not _split_groups(conv, x):
         return conv(x)
     x2 = torch.cat((x, x), 1)
