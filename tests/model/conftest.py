@@ -3,10 +3,11 @@ import numpy as np
 import pytest
 import torch
 
-from dmvsnet.geometry.homography import projection_matrix
+from dmvsnet.geometry.homography import projection_matrix, source_from_reference
 
 
 def make_cameras(views: int, h: int, w: int):
+    """Source-from-reference matrices ``(1, 4, 4)`` of ``views - 1`` sources around a reference."""
     k = torch.tensor([[w * 0.9, 0, w / 2], [0, w * 0.9, h / 2], [0, 0, 1.0]])
     projs = []
     for i in range(views):
@@ -16,7 +17,7 @@ def make_cameras(views: int, h: int, w: int):
                                  dtype=torch.float32)
         e[0, 3] = -40.0 * i  # wide baseline: part of each hypothesis falls outside the source image
         projs.append(projection_matrix(k[None], e[None]))
-    return projs
+    return [source_from_reference(p, projs[0]) for p in projs[1:]]
 
 
 def smooth_features(c: int, h: int, w: int, gen: torch.Generator) -> torch.Tensor:

@@ -14,8 +14,8 @@ def test_matches_torch_correlation_volume(channels, groups, depths, cameras, fea
     feats = [features(channels, h, w, gen) for _ in range(4)]
     depth = 60 + 10 * torch.rand(1, 1, h, w, generator=gen) + 3.0 * torch.arange(depths).view(1, -1, 1, 1)
     with torch.no_grad():
-        want = correlation_volume(feats[0], feats[1:], projs[0], projs[1:], depth, groups)
-        got = fused_correlation_volume(feats[0], feats[1:], projs[0], projs[1:], depth, groups)
+        want = correlation_volume(feats[0], feats[1:], projs, depth, groups)
+        got = fused_correlation_volume(feats[0], feats[1:], projs, depth, groups)
     assert got.shape == want.shape == (1, groups, depths, h, w)
     outside = (want == 0).float().mean().item()
     assert 0.01 < outside < 0.9  # the check covers samples beyond the border too
@@ -26,12 +26,12 @@ def test_batch_items_use_their_own_cameras(cameras, features):
     h, w = 16, 24
     gen = torch.Generator().manual_seed(3)
     projs = cameras(3, h, w)
-    swapped = [torch.cat([p, q]) for p, q in zip(projs, [projs[0], projs[2], projs[1]])]
+    swapped = [torch.cat([p, q]) for p, q in zip(projs, [projs[1], projs[0]])]  # sources 1, 2 and 2, 1
     feats = [features(8, h, w, gen).repeat(2, 1, 1, 1) for _ in range(3)]
     depth = (50 + 2.0 * torch.arange(3)).view(1, -1, 1, 1).expand(2, 3, h, w).contiguous()
     with torch.no_grad():
-        want = correlation_volume(feats[0], feats[1:], swapped[0], swapped[1:], depth)
-        got = fused_correlation_volume(feats[0], feats[1:], swapped[0], swapped[1:], depth)
+        want = correlation_volume(feats[0], feats[1:], swapped, depth)
+        got = fused_correlation_volume(feats[0], feats[1:], swapped, depth)
     torch.testing.assert_close(got, want, rtol=1e-4, atol=1e-5)
 
 

@@ -14,8 +14,8 @@ def test_values_and_gradients_match_grid_sample(channels, groups, depths, views,
     projs = cameras(views, h, w)
     feats = [features(channels, h, w, gen).requires_grad_() for _ in range(views)]
     depth = 60 + 10 * torch.rand(1, 1, h, w, generator=gen) + 3.0 * torch.arange(depths).view(1, -1, 1, 1)
-    want = correlation_volume(feats[0], feats[1:], projs[0], projs[1:], depth, groups)
-    got = trainable_correlation_volume(feats[0], feats[1:], projs[0], projs[1:], depth, groups)
+    want = correlation_volume(feats[0], feats[1:], projs, depth, groups)
+    got = trainable_correlation_volume(feats[0], feats[1:], projs, depth, groups)
     assert got.shape == want.shape == (1, groups, depths, h, w)
     scale = want.abs().max()
     assert (got - want).abs().max() <= 1e-5 * scale
@@ -34,9 +34,9 @@ def test_batch_of_two_is_two_samples(cameras, features):
     projs = [torch.cat([p, p]) for p in cameras(3, h, w)]
     feats = [torch.cat([features(c, h, w, gen), features(c, h, w, gen)]).requires_grad_() for _ in range(3)]
     depth = 60 + 5 * torch.rand(2, 4, h, w, generator=gen)
-    both = trainable_correlation_volume(feats[0], feats[1:], projs[0], projs[1:], depth, 2)
+    both = trainable_correlation_volume(feats[0], feats[1:], projs, depth, 2)
     for i in range(2):
         one = trainable_correlation_volume(feats[0][i:i + 1], [f[i:i + 1] for f in feats[1:]],
-                                           projs[0][i:i + 1], [p[i:i + 1] for p in projs[1:]],
+                                           [p[i:i + 1] for p in projs],
                                            depth[i:i + 1], 2)
         assert torch.equal(both[i:i + 1], one)

@@ -20,11 +20,17 @@ def projection_matrix(intrinsic: torch.Tensor, extrinsic: torch.Tensor) -> torch
     return proj
 
 
-def relative_projection(src_proj: torch.Tensor, ref_proj: torch.Tensor):
-    """Rotation ``(B, 3, 3)`` and translation ``(B, 3, 1)`` of ``src_proj @ ref_proj^-1``: they map
-    ``depth * (x, y, 1)`` in the reference image to homogeneous source-image coordinates."""
-    proj = torch.matmul(src_proj, torch.inverse(ref_proj))
-    return proj[:, :3, :3], proj[:, :3, 3:4]
+def source_from_reference(src_proj: torch.Tensor, ref_proj: torch.Tensor) -> torch.Tensor:
+    """``src_proj @ ref_proj^-1`` ``(B, 4, 4)``: maps ``depth * (x, y, 1, 1/depth)`` of a reference pixel
+    to homogeneous source-image coordinates (the matrix COLMAP's learned-MVS interface passes as
+    ``source_from_reference``)."""
+    return torch.matmul(src_proj, torch.inverse(ref_proj))
+
+
+def relative_projection(src_from_ref: torch.Tensor):
+    """Rotation ``(B, 3, 3)`` and translation ``(B, 3, 1)`` of a :func:`source_from_reference` matrix:
+    they map ``depth * (x, y, 1)`` in the reference image to homogeneous source-image coordinates."""
+    return src_from_ref[:, :3, :3], src_from_ref[:, :3, 3:4]
 
 
 def warping_grid(rot: torch.Tensor, trans: torch.Tensor, depth: torch.Tensor, height: int, width: int
@@ -55,22 +61,21 @@ def warping_grid(rot: torch.Tensor, trans: torch.Tensor, depth: torch.Tensor, he
     return grid.view(batch, num_depth * height, width, 2)
 
 
-def warp_features(src_feature: torch.Tensor, src_proj: torch.Tensor, ref_proj: torch.Tensor,
-                  depth: torch.Tensor) -> torch.Tensor:
+def warp_features(src_feature: torch.Tensor, src_from_ref: torch.Tensor, depth: torch.Tensor) -> torch.Tensor:
     """Warp source features into the reference frustum.
 
     Args:
-        src_feature: ``(B, C, H, W)``; src_proj, ref_proj: ``(B, 4, 4)`` from :func:`projection_matrix`;
+        src_feature: ``(B, C, H, W)``; src_from_ref: ``(B, 4, 4)`` from :func:`source_from_reference`;
         depth: ``(B, D, H, W)``.
     Returns:
         ``(B, C, D, H, W)``; zeros where the source pixel falls outside the image.
     """
     batch, channels, height, width = src_feature.shape
     with torch.no_grad():
-        rot, trans = relative_projection(src_proj, ref_proj)
+        rot, trans = relative_projection(src_from_ref)
         grid = warping_grid(rot, trans, depth, height, width)
     warped = F.grid_sample(src_feature, grid, mode="bilinear", padding_mode="zeros", align_corners=True)
     return warped.view(batch, channels, depth.shape[1], height, width)
 
 
-__all__ = ["projection_matrix", "relative_projection", "warping_grid", "warp_features"]
+__all__ = ["projection_matrix", "source_from_reference", "relative_projection", "warping_grid", "warp_features"]

@@ -91,12 +91,13 @@ def _channels_last(feature: torch.Tensor, border: int) -> np.ndarray:
 
 
 def fused_correlation_volume(ref_feature: torch.Tensor, src_features: Sequence[torch.Tensor],
-                             ref_proj: torch.Tensor, src_projs: Sequence[torch.Tensor], depth: torch.Tensor,
-                             groups: int = 2) -> torch.Tensor:
+                             src_from_ref: Sequence[torch.Tensor], depth: torch.Tensor, groups: int = 2
+                             ) -> torch.Tensor:
     """:func:`~dmvsnet.model.cost_volume.correlation_volume` for float32 CPU tensors without gradients.
 
     Args:
-        ref_feature: ``(B, C, H, W)``; src_features: each ``(B, C, H, W)``; projections ``(B, 4, 4)``;
+        ref_feature: ``(B, C, H, W)``; src_features: each ``(B, C, H, W)``; src_from_ref: per source
+        ``(B, 4, 4)``;
         depth: ``(B, D, H, W)`` hypotheses.
     Returns:
         ``(B, groups, D, H, W)`` in ``channels_last_3d`` memory format.
@@ -107,8 +108,8 @@ def fused_correlation_volume(ref_feature: torch.Tensor, src_features: Sequence[t
     with compiled_threads():
         for i in range(b):
             ref = _channels_last(ref_feature[i].detach().float(), 0)
-            for src, src_proj in zip(src_features, src_projs):
-                rot, trans = relative_projection(src_proj[i:i + 1].float(), ref_proj[i:i + 1].float())
+            for src, rel in zip(src_features, src_from_ref):
+                rot, trans = relative_projection(rel[i:i + 1].float())
                 _correlate(ref, _channels_last(src[i].detach().float(), 1), rot[0].numpy(),
                            trans[0, :, 0].numpy().copy(), depth_np[i], acc[i])
     return torch.from_numpy(acc).permute(0, 4, 1, 2, 3)

@@ -2,13 +2,13 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import List, Optional
+from typing import List, Optional, Sequence
 
 import torch
 import torch.nn as nn
 import torch.nn.functional as F
 
-from dmvsnet.geometry.homography import projection_matrix
+from dmvsnet.geometry.homography import projection_matrix, source_from_reference
 from dmvsnet.model.compiled_correlation import fused_correlation_volume
 from dmvsnet.model.cost_volume import correlation_volume
 from dmvsnet.model.dual_depth import depth_regression, interval_confidence
@@ -89,6 +89,20 @@ class DMVSNet(nn.Module):
             intrinsics: ``(B, V, 3, 3)`` at image resolution; extrinsics: ``(B, V, 4, 4)`` world-to-camera.
             planes: ``(B, N)`` plane-sweep depths (:func:`~dmvsnet.model.hypotheses.plane_sweep_depths`).
         """
+        n = len(self.options.ndepths)
+        rel = [self.source_from_reference(intrinsics, extrinsics, 2 ** (n - 1 - s)) for s in range(n)]
+        return self.forward_relative(images, rel, planes)
+
+    def forward_relative(self, images: torch.Tensor, src_from_ref: Sequence[Sequence[torch.Tensor]],
+                         planes: torch.Tensor) -> DMVSNetOutput:
+        """:meth:`forward` given each stage's source-from-reference matrices instead of the cameras.
+
+        Args:
+            images: ``(B, V, 3, H, W)`` as in :meth:`forward`.
+            src_from_ref: per stage (coarsest first, at 1/4, 1/2, 1 of the image size), per source view,
+                ``(B, 4, 4)`` from :func:`~dmvsnet.geometry.homography.source_from_reference`.
+            planes: ``(B, N)`` as in :meth:`forward`.
+        """
         o = self.options
         spec = o.spec
         b, v, _, height, width = images.shape
@@ -101,7 +115,7 @@ class DMVSNet(nn.Module):
         for s, num_depth in enumerate(o.ndepths):
             scale = 2 ** (len(o.ndepths) - 1 - s)
             h, w = height // scale, width // scale
-            projs = self._projections(intrinsics, extrinsics, scale)
+            projs = src_from_ref[s]
             if s == 0:
                 initial = initial_hypotheses if spec.dual_depth else centred_initial_hypotheses
                 hyp, interval = initial(planes, num_depth, h, w, o.inverse_depth)
@@ -130,14 +144,17 @@ class DMVSNet(nn.Module):
         return DMVSNetOutput(stages)
 
     @staticmethod
-    def _projections(intrinsics: torch.Tensor, extrinsics: torch.Tensor, scale: int) -> List[torch.Tensor]:
-        """Per view ``(B, 4, 4)`` projections at 1/``scale`` resolution, in float32 even under autocast
-        (a bfloat16 matrix product would move the warped pixels by whole pixels)."""
+    def source_from_reference(intrinsics: torch.Tensor, extrinsics: torch.Tensor, scale: int
+                              ) -> List[torch.Tensor]:
+        """Per source view ``(B, 4, 4)`` source-from-reference matrices at 1/``scale`` resolution, in
+        float32 even under autocast (a bfloat16 matrix product would move the warped pixels by whole
+        pixels)."""
         with torch.autocast(intrinsics.device.type, enabled=False):
             k = intrinsics.float().clone()
             k[:, :, :2] = k[:, :, :2] / scale
             e = extrinsics.float()
-            return [projection_matrix(k[:, i], e[:, i]) for i in range(k.shape[1])]
+            projs = [projection_matrix(k[:, i], e[:, i]) for i in range(k.shape[1])]
+            return [source_from_reference(p, projs[0]) for p in projs[1:]]
 
     def _volume(self, features: List[torch.Tensor], projs: List[torch.Tensor], hyp: torch.Tensor
                 ) -> torch.Tensor:
@@ -146,12 +163,12 @@ class DMVSNet(nn.Module):
         ref, srcs, groups = features[0], features[1:], self.options.groups
         if (getattr(self, "fast_inference", False) and not torch.is_grad_enabled()
                 and hyp.device.type == "cpu" and hyp.dtype == torch.float32 and ref.dtype == torch.float32):
-            return fused_correlation_volume(ref, srcs, projs[0], projs[1:], hyp, groups)
+            return fused_correlation_volume(ref, srcs, projs, hyp, groups)
         # (not under CPU autocast: bf16 gradients are left to grid_sample's own backward)
         if (torch.is_grad_enabled() and hyp.device.type == "cpu" and self.compiled_training
                 and not torch.is_autocast_enabled("cpu")):
-            return trainable_correlation_volume(ref, srcs, projs[0], projs[1:], hyp, groups)
-        return correlation_volume(ref, srcs, projs[0], projs[1:], hyp, groups, self.depth_chunk)
+            return trainable_correlation_volume(ref, srcs, projs, hyp, groups)
+        return correlation_volume(ref, srcs, projs, hyp, groups, self.depth_chunk)
 
     def _cascade_dual_depths(self, s: int, dual: torch.Tensor, features, projs) -> torch.Tensor:
         """The cascade dual-depth pass of stage ``s`` (sec. 4.3): 4 hypotheses per pixel from the first

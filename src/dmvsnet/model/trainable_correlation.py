@@ -60,9 +60,9 @@ def _correlate_backward(ref, src, rot, trans, depth, grad_out, grad_ref, grad_sr
                         gs[iy + 1, ix + 1, ch] += w11 * gr
 
 
-def _geometry(src_proj: torch.Tensor, ref_proj: torch.Tensor) -> Tuple[np.ndarray, np.ndarray]:
+def _geometry(src_from_ref: torch.Tensor) -> Tuple[np.ndarray, np.ndarray]:
     with torch.autocast("cpu", enabled=False):
-        rot, trans = relative_projection(src_proj.detach().float(), ref_proj.detach().float())
+        rot, trans = relative_projection(src_from_ref.detach().float())
     return rot[0].numpy().copy(), trans[0, :, 0].numpy().copy()
 
 
@@ -70,7 +70,7 @@ class _CorrelationFn(torch.autograd.Function):
     """(ref, depth, projections, groups, *sources) -> summed group-correlation volume."""
 
     @staticmethod
-    def forward(ctx, ref_feature, depth, ref_proj, src_projs, groups, *src_features):
+    def forward(ctx, ref_feature, depth, src_from_ref, groups, *src_features):
         b, c, h, w = ref_feature.shape
         depth_np = depth.detach().float().contiguous().numpy()
         # buffers from torch's allocator (64-byte aligned, as every other tensor): oneDNN's kernels
@@ -80,18 +80,18 @@ class _CorrelationFn(torch.autograd.Function):
         with compiled_threads():
             for i in range(b):
                 ref = _channels_last(ref_feature[i].detach().float(), 0)
-                for src, proj in zip(src_features, src_projs):
-                    rot, trans = _geometry(proj[i:i + 1], ref_proj[i:i + 1])
+                for src, rel in zip(src_features, src_from_ref):
+                    rot, trans = _geometry(rel[i:i + 1])
                     _correlate(ref, _channels_last(src[i].detach().float(), 1), rot, trans, depth_np[i],
                                acc[i])
         ctx.save_for_backward(ref_feature, *src_features)
-        ctx.geometry = (depth, ref_proj, src_projs)
+        ctx.geometry = (depth, src_from_ref)
         return acc_t.permute(0, 4, 1, 2, 3).to(ref_feature.dtype)
 
     @staticmethod
     def backward(ctx, grad_volume):
         ref_feature, *src_features = ctx.saved_tensors
-        depth, ref_proj, src_projs = ctx.geometry
+        depth, src_from_ref = ctx.geometry
         n = len(src_features)
         b, c, h, w = ref_feature.shape
         grad = grad_volume.detach().float().permute(0, 2, 3, 4, 1).contiguous().numpy()
@@ -104,30 +104,31 @@ class _CorrelationFn(torch.autograd.Function):
             parts = min(_PARTS, h)
             for i in range(b):
                 ref = _channels_last(ref_feature[i].detach().float(), 0)
-                for s, (src, proj) in enumerate(zip(src_features, src_projs)):
-                    rot, trans = _geometry(proj[i:i + 1], ref_proj[i:i + 1])
+                for s, (src, rel) in enumerate(zip(src_features, src_from_ref)):
+                    rot, trans = _geometry(rel[i:i + 1])
                     part = np.zeros((parts, h + 2, w + 2, c), np.float32)
                     _correlate_backward(ref, _channels_last(src[i].detach().float(), 1), rot, trans,
                                         depth_np[i], grad[i], grad_ref[i], part)
                     grad_srcs[s][i] = part.sum(axis=0)[1:h + 1, 1:w + 1].transpose(2, 0, 1)
         dtype = ref_feature.dtype
-        return ((grad_ref_t.permute(0, 3, 1, 2).to(dtype), None, None, None, None)
+        return ((grad_ref_t.permute(0, 3, 1, 2).to(dtype), None, None, None)
                 + tuple(g.to(dtype) for g in grad_srcs_t))
 
 
 def trainable_correlation_volume(ref_feature: torch.Tensor, src_features: Sequence[torch.Tensor],
-                                 ref_proj: torch.Tensor, src_projs: Sequence[torch.Tensor],
-                                 depth: torch.Tensor, groups: int = 2) -> torch.Tensor:
+                                 src_from_ref: Sequence[torch.Tensor], depth: torch.Tensor,
+                                 groups: int = 2) -> torch.Tensor:
     """:func:`~dmvsnet.model.cost_volume.correlation_volume` on the CPU, differentiable in the features.
 
     Args:
-        ref_feature: ``(B, C, H, W)``; src_features: each ``(B, C, H, W)``; projections ``(B, 4, 4)``;
+        ref_feature: ``(B, C, H, W)``; src_features: each ``(B, C, H, W)``; src_from_ref: per source
+        ``(B, 4, 4)``;
         depth: ``(B, D, H, W)`` hypotheses (not differentiated).
     Returns:
         ``(B, groups, D, H, W)`` in ``channels_last_3d`` memory format.
     """
-    return _CorrelationFn.apply(ref_feature, depth.detach(), ref_proj.detach(),
-                                tuple(p.detach() for p in src_projs), groups, *src_features)
+    return _CorrelationFn.apply(ref_feature, depth.detach(), tuple(p.detach() for p in src_from_ref), groups,
+                                *src_features)
 
 
 __all__ = ["trainable_correlation_volume"]
