@@ -78,4 +78,5 @@ def warp_features(src_feature: torch.Tensor, src_from_ref: torch.Tensor, depth: 
     return warped.view(batch, channels, depth.shape[1], height, width)
 
 
-__all__ = ["projection_matrix", "source_from_reference", "relative_projection", "warping_grid", "warp_features"]
+__all__ = ["projection_matrix", "source_from_reference", "relative_projection", "warping_grid",
+           "warp_features"]
