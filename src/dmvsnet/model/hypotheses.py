@@ -49,11 +49,9 @@ def initial_hypotheses(planes: torch.Tensor, num_depth: int, height: int, width:
     first, last = planes[:, 0], planes[:, -1]
     interval = ((last - first) / (num_depth - 1))[0]
     if inverse:
-        near = torch.stack([torch.linspace(float(1 / (a - interval)), float(1 / (z - interval)), num_depth,
-                                           device=planes.device) for a, z in zip(first, last)])
-        far = torch.stack([torch.linspace(float(1 / (a + interval)), float(1 / (z + interval)), num_depth,
-                                          device=planes.device) for a, z in zip(first, last)])
-        near, far = 1 / near, 1 / far
+        # tensor arithmetic only (no Python floats), so an ONNX trace keeps the depth range an input
+        near = 1 / _linspace(1 / (first - interval), 1 / (last - interval), num_depth)
+        far = 1 / _linspace(1 / (first + interval), 1 / (last + interval), num_depth)
     else:
         base = _linspace(first, last, num_depth)
         near, far = base - interval, base + interval
