@@ -27,6 +27,7 @@ COMMANDS: Dict[str, Tuple[str, str]] = {
     "synth": ("synth", "render synthetic multi-view scenes with exact depth (DTU / BlendedMVS layouts)"),
     "train": ("train", "train the network (DTU, BlendedMVS, synthetic; DDP via torchrun)"),
     "export-weights": ("train", "write a training checkpoint's weights for inference"),
+    "export-onnx": ("export_onnx", "write the network as ONNX for COLMAP's learned-MVS estimator"),
     "info": ("info", "parameters, MACs and implied settings of a checkpoint"),
     "experiment": ("experiment", "the paper's depth-geometry experiments"),
 }

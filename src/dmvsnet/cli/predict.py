@@ -5,6 +5,7 @@ import argparse
 import logging
 
 from dmvsnet.cli.common import add_device_arg, resolve_device
+from dmvsnet.errors import DMVSNetError
 from dmvsnet.inference import PREDICT_PRESETS, list_scenes, predict_scene
 from dmvsnet.inference.runner import open_scene
 from dmvsnet.inference.model import build_model
@@ -19,8 +20,12 @@ def register(sub) -> None:
                                    "(--overwrite to redo).")
     p.add_argument("--data", required=True, help="folder of scene folders (or one scene folder)")
     p.add_argument("--scenes", nargs="*", help="scene folder names (default: every scene in --data)")
-    p.add_argument("--checkpoint", help="checkpoint (.ckpt/.pt); default: the weights shipped with dmvsnet "
-                                        "(trained on synthetic scenes only)")
+    p.add_argument("--checkpoint", help="checkpoint (.ckpt/.pt), or with --backend onnxruntime an .onnx file "
+                                        "from `dmvsnet export-onnx`; default: the weights shipped with "
+                                        "dmvsnet (trained on synthetic scenes only)")
+    p.add_argument("--backend", choices=["torch", "onnxruntime"], default="torch",
+                   help="torch (default), or ONNX Runtime running an exported model (CPU; CUDA with "
+                        "onnxruntime-gpu and --device cuda)")
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--preset", choices=sorted(PREDICT_PRESETS),
                    help="dtu: 5 views, 864x1152, 48/32/8 planes, inverse depth; tanks: 11 views, per-scene "
@@ -51,11 +56,28 @@ def options_from_args(args):
     return opts.check()
 
 
+def onnx_model(args: argparse.Namespace, opts):
+    """The exported model of ``--checkpoint`` and ``opts`` with its view count and digest."""
+    from dmvsnet.inference.onnx_backend import OnnxRuntimeModel
+
+    if not args.checkpoint or not str(args.checkpoint).endswith(".onnx"):
+        raise DMVSNetError("--backend onnxruntime runs an .onnx file: give it as --checkpoint (write one "
+                           "with `dmvsnet export-onnx --out model.onnx`)")
+    if args.amp:
+        raise DMVSNetError("--amp applies to the torch backend only")
+    model = OnnxRuntimeModel(args.checkpoint, args.device)
+    return model, model.with_options(opts, args.num_views)
+
+
 def run(args: argparse.Namespace) -> int:
     device = resolve_device(args)
     opts = options_from_args(args)
+    onnx = onnx_model(args, opts) if args.backend == "onnxruntime" else None
     scenes = list_scenes(args.data, args.scenes)
-    model, opts = build_model(args.checkpoint, opts, device, prefer_stored=args.preset is None)
+    if onnx is not None:
+        model, opts = onnx
+    else:
+        model, opts = build_model(args.checkpoint, opts, device, prefer_stored=args.preset is None)
     for scene in scenes:  # every scene's pair file, cams and images are checked before any is predicted
         open_scene(scene, opts)
     total_views, total_s = 0, 0.0

@@ -24,7 +24,8 @@ class ViewSample:
     """One reference view with its source views, preprocessed for the network.
 
     images: ``(V, 3, H, W)`` float32; intrinsics ``(V, 3, 3)`` at (H, W); extrinsics ``(V, 4, 4)``;
-    planes ``(N,)`` plane-sweep depths of the reference view; ``cam``: the reference cam file.
+    planes ``(N,)`` plane-sweep depths of the reference view over ``[cam.depth_min, depth_end)``;
+    ``cam``: the reference cam file.
     """
 
     ref: int
@@ -34,6 +35,7 @@ class ViewSample:
     extrinsics: np.ndarray
     planes: np.ndarray
     cam: CamFile
+    depth_end: float = 0.0
 
 
 class MVSFolderScene:
@@ -130,7 +132,7 @@ class MVSFolderScene:
                               f"depth range {ref_cam.depth_min} + {self.num_depth} x "
                               f"{interval} gives non-positive planes")
         return ViewSample(pair.ref, ids, np.stack(images).astype(np.float32), np.stack(ks), np.stack(es),
-                          planes, ref_cam)
+                          planes, ref_cam, float(ref_cam.depth_min + self.num_depth * interval))
 
 
 __all__ = ["MVSFolderScene", "ViewSample"]

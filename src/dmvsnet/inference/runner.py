@@ -54,8 +54,13 @@ def _autocast(device: torch.device, enabled: bool):
 
 
 @torch.no_grad()
-def predict_view(model: torch.nn.Module, sample: ViewSample, device: torch.device, amp: bool = False):
-    """Run the network on one sample. Returns ``(depth (H, W), confidence (H, W))`` float32 numpy."""
+def predict_view(model, sample: ViewSample, device: torch.device, amp: bool = False):
+    """Run the network (a module, or a backend with ``predict(sample)`` such as
+    :class:`~dmvsnet.inference.onnx_backend.OnnxRuntimeModel`) on one sample. Returns
+    ``(depth (H, W), confidence (H, W))`` float32 numpy."""
+    if not isinstance(model, torch.nn.Module):
+        return model.predict(sample)
+
     def t(a: np.ndarray) -> torch.Tensor:
         return torch.from_numpy(a).unsqueeze(0).to(device)
 
@@ -91,7 +96,7 @@ def view_done(out_scene: Path, view: int) -> bool:
             and pfm_complete(paths["depth"]) and pfm_complete(paths["confidence"]))
 
 
-def predict_scene(model: torch.nn.Module, scene_dir: PathLike, out_root: PathLike, options: PredictOptions,
+def predict_scene(model, scene_dir: PathLike, out_root: PathLike, options: PredictOptions,
                   device: Optional[torch.device] = None, progress: bool = True) -> SceneResult:
     """Predict every reference view of one scene.
 

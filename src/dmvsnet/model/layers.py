@@ -18,9 +18,11 @@ import torch.nn.functional as F
 def _split_groups(conv: nn.Module, x: torch.Tensor) -> bool:
     """Whether ``conv`` on ``x`` is run as the 2-group convolution of the repeated input."""
     # a module with forward hooks (e.g. the MAC counter's) runs itself so its hooks see the call; bf16
-    # (autocast) always takes oneDNN's kernels already
+    # (autocast) always takes oneDNN's kernels already; a trace (ONNX export) keeps the plain convolution,
+    # which other runtimes run well
     return (x.device.type == "cpu" and x.shape[0] == 1 and conv.groups == 1 and not conv._forward_hooks
-            and x.dtype == torch.float32 and not torch.is_autocast_enabled("cpu"))
+            and x.dtype == torch.float32 and not torch.is_autocast_enabled("cpu")
+            and not torch.jit.is_tracing())
 
 
 def _bf16_weight_grad_broken(conv: nn.Module, x: torch.Tensor) -> bool:

@@ -78,7 +78,8 @@ class _UNet(nn.Module):
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """``(B, G, D, H, W)`` volume -> ``(B, K, D, H, W)`` logits (contiguous)."""
-        if x.device.type == "cpu" and not torch.is_autocast_enabled("cpu"):
+        # (memory layouts mean nothing to a trace for ONNX, whose runtime picks its own)
+        if x.device.type == "cpu" and not torch.is_autocast_enabled("cpu") and not torch.jit.is_tracing():
             x = x.contiguous(memory_format=torch.channels_last_3d)
         return unet_forward(self._layer, x, self.refine).contiguous()
 
