@@ -1,9 +1,7 @@
 """The ONNX export against COLMAP's learned-MVS interface: names and shapes, the inputs COLMAP prepares,
 and agreement with the torch network on the same views."""
 import json
-from pathlib import Path
 
-import cv2
 import numpy as np
 import onnx
 import pytest
@@ -17,8 +15,8 @@ from dmvsnet.inference.model import build_model
 from dmvsnet.inference.onnx_backend import METADATA_KEY, OnnxRuntimeModel
 from dmvsnet.inference.options import PredictOptions
 from dmvsnet.inference.runner import predict_view
-from dmvsnet.io import read_pfm, write_cam
-from dmvsnet.io.cams import CamFile
+from dmvsnet.data.plane_scene import write_plane_scene as plane_scene
+from dmvsnet.io import read_pfm
 
 VIEWS = 5
 
@@ -28,34 +26,6 @@ def exported(tmp_path_factory):
     out = tmp_path_factory.mktemp("onnx") / "dmvsnet.onnx"
     assert main(["-q", "export-onnx", "--num-views", str(VIEWS), "--out", str(out)]) == 0
     return out
-
-
-def plane_scene(folder: Path, size, views: int = 4) -> Path:
-    """A well-conditioned MVSNet test scene at ``size`` (h, w): a photo-like texture on a tilted plane
-    at depth ~600 inside the cams' range, seen by ``views`` cameras side by side (exact homographies)."""
-    h, w = size
-    rng = np.random.default_rng(7)
-    tex = sum(cv2.resize(rng.random((h // s + 1, w // s + 1)).astype(np.float32), (w, h),
-                         interpolation=cv2.INTER_CUBIC) / s ** 0.5 for s in (2, 4, 8, 16))
-    tex = np.clip(255 * (tex - tex.min()) / np.ptp(tex), 0, 255)
-    ref = np.stack([tex, np.roll(tex, 9, 1), tex[::-1]], -1).astype(np.uint8)
-    k = np.array([[0.9 * w, 0, w / 2], [0, 0.9 * w, h / 2], [0, 0, 1]])
-    normal, dist = np.array([0.1, -0.05, 1.0]) / np.linalg.norm([0.1, -0.05, 1.0]), 600.0
-    (folder / "images").mkdir(parents=True)
-    (folder / "cams").mkdir()
-    for v in range(views):
-        e = np.eye(4)
-        e[0, 3] = -12.0 * v  # world = reference camera frame; camera v sits 12 units to its right
-        hom = k @ (e[:3, :3] + np.outer(e[:3, 3], normal) / dist) @ np.linalg.inv(k)  # src from ref pixels
-        image = cv2.warpPerspective(ref, hom, (w, h), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT)
-        cv2.imwrite(str(folder / "images" / f"{v:08d}.jpg"), image[..., ::-1], [cv2.IMWRITE_JPEG_QUALITY, 98])
-        write_cam(folder / "cams" / f"{v:08d}_cam.txt", CamFile(e, k, 420.0, 2.5, 192, 900.0))
-    lines = [str(views)]
-    for v in range(views):
-        others = [u for u in range(views) if u != v]
-        lines += [str(v), f"{len(others)} " + " ".join(f"{u} {10.0 - abs(u - v):.1f}" for u in others)]
-    (folder / "pair.txt").write_text("\n".join(lines) + "\n")
-    return folder
 
 
 def test_inputs_and_outputs_are_colmaps(exported):
