@@ -65,8 +65,8 @@ def main() -> None:
     for size in args.sizes:
         h, w = (int(v) for v in size.split("x"))
         folder = write_plane_scene(tmp / f"plane_{size}", (h, w), views=args.views)
-        net, opts = build_model(args.checkpoint, PredictOptions(num_views=args.views, max_h=h, max_w=w), "cpu",
-                                prefer_stored=True)
+        popts = PredictOptions(num_views=args.views, max_h=h, max_w=w)
+        net, opts = build_model(args.checkpoint, popts, "cpu", prefer_stored=True)
         mo = opts.model
         scene = MVSFolderScene(folder, args.views, h, w, mo.num_depth, mo.interval_scale, mo.inverse_depth)
         sample = scene.load(scene.pairs[0])
