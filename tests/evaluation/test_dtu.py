@@ -157,3 +157,33 @@ def test_synthetic_generator_assets(tmp_path):
     assert r.accuracy == 0.0 and 0.0 <= r.completeness < 0.2
     shifted = evaluate_dtu_points(assets.stl + [0, 0, 1.0], assets)
     assert 0.5 < shifted.accuracy <= 1.0 + 1e-6
+
+
+def test_bounded_search_gives_the_unbounded_protocols_numbers(tmp_path):
+    """Searching only the points that count, only within max_dist, changes no number: the protocol
+    computed here with full, unbounded searches of every point agrees to the last bit."""
+    from scipy.spatial import cKDTree
+
+    from dmvsnet.evaluation.downsample import reduce_points, visiting_order
+    from dmvsnet.evaluation.dtu import DTUEvalOptions, above_plane
+    assets = make_root(tmp_path, mask_x_max=42, plane=(0, 1, 0, -3.0))
+    rng = np.random.default_rng(3)
+    cloud = plane_grid(z=0.0)
+    cloud = cloud[(cloud[:, 0] < 20) | (cloud[:, 0] > 28)] + rng.normal(0, 0.3, (1, 3)) * [0, 0, 1]  # a hole
+    cloud = cloud + rng.normal(0, 0.2, cloud.shape)
+    floaters = rng.uniform(BB[0] - 30, BB[1] + 30, (3000, 3))
+    points = np.concatenate([cloud, floaters])
+    got = evaluate_dtu_points(points, assets)
+    o = DTUEvalOptions.dtu()
+    data = points[reduce_points(points, o.min_dist, visiting_order(len(points), o.seed))]
+
+    def full(query, ref):
+        d = np.minimum(cKDTree(ref).query(query, k=1)[0], o.patch)
+        return np.where(patch_cover(query, assets.bb, o.patch), d, o.patch)
+
+    d2s, s2d = full(data, assets.stl), full(assets.stl, data)
+    used_d = in_obs_mask(data, assets.obs_mask, assets.bb, assets.res) & (d2s < o.max_dist)
+    used_s = above_plane(assets.stl, assets.plane) & (s2d < o.max_dist)
+    assert got.accuracy == d2s[used_d].mean() and got.num_accuracy == used_d.sum()
+    assert got.completeness == s2d[used_s].mean() and got.num_completeness == used_s.sum()
+    assert 0 < used_d.sum() < len(data) and used_s.sum() < len(assets.stl)

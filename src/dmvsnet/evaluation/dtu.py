@@ -6,7 +6,9 @@ Steps for one scan (``BaseEvalMain_web`` / ``PointCompareMain`` / ``MaxDistCP`` 
 2. Nearest-neighbour distances, data to STL and STL to data. The scripts search in 60 mm blocks tiled
    from ``BB`` min: a point outside ``[BB_min, BB_min + (floor((BB_max - BB_min) / 60) + 1) * 60)`` on
    any axis keeps the initial distance 60, and any distance beyond 60 is at least 60. Both are
-   reproduced (distances are capped at 60; only distances below 20 are ever used).
+   reproduced. Only distances below 20 are ever used, so only points that count (masked data, STL
+   above the plane) are searched, and only within 20 mm (:mod:`~dmvsnet.evaluation.bounded_nn`);
+   the others are capped at 20. Error clouds search every point, within 20 mm.
 3. Data points in the observation mask: voxel ``round((p - BB_min) / Res) + 1`` (MATLAB rounding, half
    away from zero; 1-based) inside the mask array and set.
 4. STL points above the ground plane: ``P . [x y z 1] > 0``.
@@ -23,9 +25,9 @@ from pathlib import Path
 from typing import Dict, List, Optional, Sequence
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from dmvsnet.errors import DMVSNetError, FormatError, PathLike
+from dmvsnet.evaluation.bounded_nn import bounded_nearest
 from dmvsnet.evaluation.downsample import reduce_points, visiting_order
 from dmvsnet.evaluation.dtu_assets import DTUAssets, dtu_asset_files, load_dtu_assets
 from dmvsnet.io.ply import read_ply, write_ply
@@ -53,10 +55,10 @@ class DTUDistances:
     """Per-point results of one scan (for error clouds): reduced data points and both distance sets."""
 
     data: np.ndarray          # (N, 3) reduced data points
-    data_dist: np.ndarray     # (N,) distance to the STL (capped at ``patch``)
+    data_dist: np.ndarray     # (N,) distance to the STL (capped at ``max_dist``)
     data_in_mask: np.ndarray  # (N,) bool
     stl: np.ndarray           # (M, 3)
-    stl_dist: np.ndarray      # (M,) distance to the reduced data (capped at ``patch``)
+    stl_dist: np.ndarray      # (M,) distance to the reduced data (capped at ``max_dist``)
     stl_above: np.ndarray     # (M,) bool
 
 
@@ -111,16 +113,18 @@ def patch_cover(points: np.ndarray, bb: np.ndarray, patch: float) -> np.ndarray:
     return inside
 
 
-def nearest_distances(query: np.ndarray, reference: np.ndarray, bb: np.ndarray, patch: float) -> np.ndarray:
+def nearest_distances(query: np.ndarray, reference: np.ndarray, bb: np.ndarray, patch: float,
+                      bound: Optional[float] = None, select: Optional[np.ndarray] = None) -> np.ndarray:
     """Distance of each ``query`` point (N, 3) to its nearest ``reference`` point (M, 3), as the
-    official block search returns it for values below ``patch``: ``patch`` outside the block cover
-    (:func:`patch_cover`) and for distances beyond ``patch``. Returns (N,) float64."""
-    dist = np.full(len(query), patch, dtype=np.float64)
-    if len(reference) == 0:
-        return dist
-    cover = patch_cover(query, bb, patch)
-    d, _ = cKDTree(reference).query(query[cover], k=1, distance_upper_bound=patch, workers=-1)
-    dist[cover] = np.minimum(d, patch)
+    official block search returns it for values below the cap ``min(patch, bound)``: the cap outside
+    the block cover (:func:`patch_cover`), for distances beyond it, and for points not in ``select``
+    ((N,) bool; default all). Returns (N,) float64."""
+    cap = float(patch if bound is None else min(patch, bound))
+    dist = np.full(len(query), cap, dtype=np.float64)
+    todo = patch_cover(query, bb, patch)
+    if select is not None:
+        todo &= select
+    dist[todo] = bounded_nearest(query[todo], reference, cap)
     return dist
 
 
@@ -169,9 +173,13 @@ def evaluate_dtu_points(points: np.ndarray, assets: DTUAssets, options: Optional
         raise FormatError(source, f"none of the {len(data)} reduced points lies inside the observation "
                                   f"mask {assets.files['obs_mask']} (BB {assets.bb.tolist()}); is the cloud "
                                   f"scan {assets.scan} in DTU coordinates (mm)?")
-    data_dist = nearest_distances(data, assets.stl, assets.bb, options.patch)
-    stl_dist = nearest_distances(assets.stl, data, assets.bb, options.patch)
     stl_above = above_plane(assets.stl, assets.plane)
+    # error clouds colour every point; the protocol's numbers need the masked / above-plane ones only
+    bound = options.max_dist
+    data_dist = nearest_distances(data, assets.stl, assets.bb, options.patch, bound,
+                                  None if keep_details else in_mask)
+    stl_dist = nearest_distances(assets.stl, data, assets.bb, options.patch, bound,
+                                 None if keep_details else stl_above)
     acc, acc_med, n_acc = _mean_below(data_dist, in_mask, options.max_dist)
     comp, comp_med, n_comp = _mean_below(stl_dist, stl_above, options.max_dist)
     if n_acc == 0:
