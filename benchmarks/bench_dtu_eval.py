@@ -116,8 +116,8 @@ def write_cloud(path: Path, points: int, outliers: float, bb: np.ndarray, seed: 
 
 def run_dmvsnet(cloud: Path, gt: Path) -> tuple:
     result = cloud.with_suffix(".json")
-    cmd = [sys.executable, "-m", "dmvsnet", "-q", "evaluate", "dtu", "--ply", str(cloud), "--gt-root", str(gt),
-           "--scans", str(SCAN), "--json", str(result)]
+    cmd = [sys.executable, "-m", "dmvsnet", "-q", "evaluate", "dtu", "--ply", str(cloud),
+           "--gt-root", str(gt), "--scans", str(SCAN), "--json", str(result)]
     start = time.perf_counter()
     subprocess.run(cmd, check=True, capture_output=True, env={**os.environ, "PYTHONPATH": str(ROOT / "src")})
     seconds = time.perf_counter() - start
@@ -162,8 +162,8 @@ def main() -> None:
             if args.port:
                 port = min((run_port(Path(args.port), cloud, gt, shim) for _ in range(args.repeats)),
                            key=lambda r: r[0])
-                row.update({"port_s": round(port[0], 2), "port_accuracy": port[1], "port_completeness": port[2],
-                            "dmvsnet_vs_port": round(ours[0] / port[0], 3)})
+                row.update({"port_s": round(port[0], 2), "port_accuracy": port[1],
+                            "port_completeness": port[2], "dmvsnet_vs_port": round(ours[0] / port[0], 3)})
             rows.append(row)
             print(json.dumps(row), flush=True)
     if args.json:
