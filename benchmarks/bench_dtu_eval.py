@@ -121,8 +121,7 @@ def run_dmvsnet(cloud: Path, gt: Path) -> tuple:
     start = time.perf_counter()
     subprocess.run(cmd, check=True, capture_output=True, env={**os.environ, "PYTHONPATH": str(ROOT / "src")})
     seconds = time.perf_counter() - start
-    row = json.loads(result.read_text())
-    row = row["scans"][0] if "scans" in row else row[0] if isinstance(row, list) else row
+    row = json.loads(result.read_text())["rows"][0]
     return seconds, row["accuracy"], row["completeness"]
 
 
