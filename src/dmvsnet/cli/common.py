@@ -3,9 +3,11 @@ from __future__ import annotations
 
 import argparse
 import logging
+import re
 
 import torch
 
+from dmvsnet.cli.argtypes import non_negative_int
 from dmvsnet.errors import DMVSNetError
 
 logger = logging.getLogger(__name__)
@@ -13,12 +15,15 @@ logger = logging.getLogger(__name__)
 
 def add_device_arg(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--device", default="cpu", help="cpu, cuda or cuda:N (default: cpu)")
-    parser.add_argument("--threads", type=int, default=0, help="CPU threads for torch (default: all cores)")
+    parser.add_argument("--threads", type=non_negative_int, default=0,
+                        help="CPU threads for torch (default 0: all cores)")
 
 
 def resolve_device(args) -> torch.device:
     if getattr(args, "threads", 0):
         torch.set_num_threads(args.threads)
+    if not re.fullmatch(r"cpu|cuda(:\d+)?", str(args.device)):
+        raise DMVSNetError(f"--device must be cpu, cuda or cuda:N, got {args.device!r}")
     dev = torch.device(args.device)
     if dev.type == "cuda" and not torch.cuda.is_available():
         raise DMVSNetError(f"--device {args.device}: CUDA is not available in this PyTorch build "

@@ -4,12 +4,13 @@ from __future__ import annotations
 import argparse
 
 from dmvsnet.cli.common import add_device_arg, resolve_device
+from dmvsnet.cli.argtypes import output_folder
 
 
 def register(sub) -> None:
     p = sub.add_parser("demo",
                        help="render a synthetic scene, reconstruct it, evaluate, write an HTML report")
-    p.add_argument("--out", default="demo_out", help="output folder (default: demo_out)")
+    p.add_argument("--out", type=output_folder, default="demo_out", help="output folder (default: demo_out)")
     p.add_argument("--checkpoint", help="weights (default: the shipped synthetic-trained weights)")
     p.add_argument("--views", type=int, default=16, help="views of the scene (default 16)")
     p.add_argument("--height", type=int, default=256, help="image height, a multiple of 32 (default 256)")

@@ -8,6 +8,7 @@ from pathlib import Path
 from dmvsnet.errors import DMVSNetError
 from dmvsnet.fusion import FUSION_PRESETS, fuse_scene
 from dmvsnet.fusion.options import BACKENDS
+from dmvsnet.cli.argtypes import output_folder
 
 logger = logging.getLogger(__name__)
 
@@ -17,7 +18,7 @@ def register(sub) -> None:
     p.add_argument("--data", required=True, help="input scenes root (for each SCENE/pair.txt)")
     p.add_argument("--depths", required=True, help="output folder of `dmvsnet predict`")
     p.add_argument("--scenes", nargs="*", help="scene names (default: every predicted scene)")
-    p.add_argument("--out", required=True, help="folder for SCENE.ply")
+    p.add_argument("--out", type=output_folder, required=True, help="folder for SCENE.ply")
     p.add_argument("--preset", choices=sorted(FUSION_PRESETS), default="dtu",
                    help="dtu: vanilla, conf 0.3, 5 views; dtu-dynamic; tanks: dynamic, per-scene conf")
     p.add_argument("--method", choices=["vanilla", "dynamic"], help="consistency check (preset)")

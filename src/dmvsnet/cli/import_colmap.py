@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+from dmvsnet.cli.argtypes import output_folder
 
 log = logging.getLogger(__name__)
 
@@ -16,7 +17,8 @@ def register(subparsers) -> None:
                     "'dmvsnet predict' and 'dmvsnet fuse' then run on the scene.")
     p.add_argument("--model", required=True, help="COLMAP sparse model folder (e.g. sparse/0)")
     p.add_argument("--images", required=True, help="the folder COLMAP read the images from")
-    p.add_argument("--out", required=True, help="scene folder to write (must not exist unless --overwrite)")
+    p.add_argument("--out", type=output_folder, required=True,
+                   help="scene folder to write (must not exist unless --overwrite)")
     p.add_argument("--max-size", type=int, default=None,
                    help="shrink images so the longer side is at most this many pixels")
     p.add_argument("--num-depth", type=int, default=192, help="depth planes the depth interval is for")

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import argparse
+import errno
 import importlib
 import logging
 import sys
@@ -95,6 +96,11 @@ def main(argv: Optional[List[str]] = None) -> int:
         return int(args.func(args) or 0)
     except DMVSNetError as e:
         log.error("%s", e)
+        return 2
+    except OSError as e:  # the environment, not the program: a full disk, a file where a folder goes
+        where = e.filename if e.filename is not None else "output"
+        what = "disk full" if e.errno == errno.ENOSPC else (e.strerror or str(e))
+        log.error("%s: %s", where, what)
         return 2
     except KeyboardInterrupt:
         log.error("interrupted")

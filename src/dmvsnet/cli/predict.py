@@ -9,6 +9,7 @@ from dmvsnet.errors import DMVSNetError
 from dmvsnet.inference import PREDICT_PRESETS, list_scenes, predict_scene
 from dmvsnet.inference.runner import open_scene
 from dmvsnet.inference.model import build_model
+from dmvsnet.cli.argtypes import output_folder
 
 logger = logging.getLogger(__name__)
 
@@ -26,7 +27,7 @@ def register(sub) -> None:
     p.add_argument("--backend", choices=["torch", "onnxruntime"], default="torch",
                    help="torch (default), or ONNX Runtime running an exported model (CPU; CUDA with "
                         "onnxruntime-gpu and --device cuda)")
-    p.add_argument("--out", required=True, help="output folder")
+    p.add_argument("--out", type=output_folder, required=True, help="output folder")
     p.add_argument("--preset", choices=sorted(PREDICT_PRESETS),
                    help="dtu: 5 views, 864x1152, 48/32/8 planes, inverse depth; tanks: 11 views, per-scene "
                         "size, 64/32/8 planes (default: dtu, with the depth sampling a checkpoint written by "

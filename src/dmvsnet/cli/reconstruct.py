@@ -5,12 +5,14 @@ import argparse
 
 from dmvsnet.cli.common import add_device_arg, resolve_device
 from dmvsnet.cli.sfm import add_mapping_args
+from dmvsnet.cli.argtypes import output_folder
 
 
 def register(sub) -> None:
     p = sub.add_parser("reconstruct", help="photos -> SfM -> depth maps -> fused cloud -> HTML report")
     p.add_argument("--images", required=True, help="folder of photos (all of one size)")
-    p.add_argument("--out", required=True, help="output folder (scene/, depths/, report/)")
+    p.add_argument("--out", type=output_folder, required=True,
+                   help="output folder (scene/, depths/, report/)")
     p.add_argument("--checkpoint", help="weights (default: the shipped synthetic-trained weights)")
     p.add_argument("--max-h", type=int, default=864, help="inference image height limit (default 864)")
     p.add_argument("--max-w", type=int, default=1152, help="inference image width limit (default 1152)")

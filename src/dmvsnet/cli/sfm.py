@@ -4,6 +4,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import logging
+from dmvsnet.cli.argtypes import output_folder
 
 log = logging.getLogger(__name__)
 
@@ -19,7 +20,8 @@ def register(subparsers) -> None:
                     "incremental mapping, all on the CPU) and write an MVSNet test scene (undistorted "
                     "images, cams, pair.txt, and the COLMAP model in sparse/) for 'dmvsnet predict'.")
     p.add_argument("--images", required=True, help="folder of photos (.jpg, .png, ...) of one scene")
-    p.add_argument("--out", required=True, help="scene folder to write (must not exist unless --overwrite)")
+    p.add_argument("--out", type=output_folder, required=True,
+                   help="scene folder to write (must not exist unless --overwrite)")
     p.add_argument("--preset", choices=PRESETS, default="photos",
                    help="photos: hand-held photos; video: frames in name order (sequential matching); "
                         "synthetic: rendered distortion-free views")

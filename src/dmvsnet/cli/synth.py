@@ -5,6 +5,7 @@ import argparse
 import logging
 import time
 
+from dmvsnet.cli.argtypes import non_negative_int, output_folder
 from dmvsnet.data.photo.options import PHOTO_PRESETS
 from dmvsnet.data.synthetic import LAYOUTS, SynthOptions, write_dataset
 
@@ -21,7 +22,8 @@ def register(subparsers) -> None:
         description="Render photo-consistent synthetic scenes (objects on a ground plane, textured by "
                     "functions of world position, Lambertian light conditions) with exact depth, in the "
                     "layout of a real dataset, plus DTU evaluation assets for the DTU layouts.")
-    p.add_argument("--out", required=True, help="output folder (must be new or empty unless --overwrite)")
+    p.add_argument("--out", type=output_folder, required=True,
+                   help="output folder (must be new or empty unless --overwrite)")
     p.add_argument("--layout", choices=LAYOUTS, default="dtu-test")
     p.add_argument("--preset", choices=("dtu", "tanks", "blendedmvs", "tiny") + tuple(PHOTO_PRESETS),
                    default=None,
@@ -34,7 +36,7 @@ def register(subparsers) -> None:
     p.add_argument("--height", type=int, default=None, help="image height, a multiple of 32")
     p.add_argument("--width", type=int, default=None, help="image width, a multiple of 32")
     p.add_argument("--lights", type=int, default=None, help="light conditions (DTU has 7)")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=non_negative_int, default=0, help="first scene's seed (default 0)")
     p.add_argument("--mesh", nargs="+", action="extend", default=[], metavar="PATH",
                    help="add user meshes (any format trimesh reads) to every scene")
     p.add_argument("--stl-spacing", type=float, default=None, metavar="MM",

@@ -10,6 +10,7 @@ import argparse
 import logging
 import os
 
+from dmvsnet.cli.argtypes import positive_int
 from dmvsnet.errors import DMVSNetError
 
 log = logging.getLogger(__name__)
@@ -69,7 +70,7 @@ def register(subparsers) -> None:
     p.add_argument("--val-every", type=int, help="validate every N epochs")
     p.add_argument("--max-steps", type=int, help="stop after this many optimizer steps in total")
     p.add_argument("--device", choices=("cpu", "cuda"), help="default: CUDA when available")
-    p.add_argument("--threads", type=int, help="CPU threads per process (torch.set_num_threads)")
+    p.add_argument("--threads", type=positive_int, help="CPU threads per process (torch.set_num_threads)")
     p.set_defaults(func=run)
 
     e = subparsers.add_parser("export-weights", help="write a training checkpoint's weights for inference",

@@ -22,12 +22,24 @@ logger = logging.getLogger(__name__)
 
 def read_checkpoint(path: PathLike) -> Dict[str, Any]:
     """Read a checkpoint file (tensors only; no code is executed). Always a dict."""
+    p = Path(path)
+    if p.is_dir():
+        raise FormatError(path, "is a folder, not a checkpoint file")
+    if p.is_file() and p.stat().st_size == 0:
+        raise FormatError(path, "empty file, not a checkpoint")
     try:
         ckpt = torch.load(path, map_location="cpu", weights_only=True)
     except FileNotFoundError:
         raise FormatError(path, "checkpoint not found") from None
-    except (pickle.UnpicklingError, RuntimeError, EOFError, ValueError) as e:
-        raise FormatError(path, f"not a readable PyTorch checkpoint: {str(e).splitlines()[0]}") from None
+    except pickle.UnpicklingError as e:
+        if "not an allowed global" not in str(e):  # garbage, not a pickle of disallowed objects
+            raise FormatError(path, "not a readable PyTorch checkpoint (not a pickle torch wrote)") from None
+        # torch's message advises loading with weights_only=False, which would run the file's code
+        raise FormatError(path, "holds objects other than tensors and plain containers: not a weights "
+                                "file this program loads (it never runs code from a checkpoint)") from None
+    except Exception as e:  # any other failure of the reader on foreign bytes (IndexError, KeyError, ...)
+        raise FormatError(path, "not a readable PyTorch checkpoint (reading it failed with "
+                                f"{type(e).__name__})") from None
     if not isinstance(ckpt, Mapping):
         raise FormatError(path, f"checkpoint holds a {type(ckpt).__name__}, expected a dict")
     return dict(ckpt)

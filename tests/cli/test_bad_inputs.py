@@ -1,0 +1,73 @@
+"""A table of bad inputs a user meets: each gets one line naming the culprit, exit code 2, no traceback
+and no output written."""
+import logging
+from pathlib import Path
+
+import pytest
+import torch
+
+from dmvsnet.cli.main import main
+
+PARITY = str(Path(__file__).resolve().parents[1] / "fixtures/official-parity/data")
+
+
+class Opaque:
+    """An object a checkpoint must not hold."""
+
+
+def _files(tmp_path):
+    (tmp_path / "empty.ckpt").touch()
+    (tmp_path / "folder.ckpt").mkdir()
+    (tmp_path / "text.ckpt").write_text("hello, not a checkpoint")
+    torch.save({"x": 1}, tmp_path / "foreign.ckpt")
+    torch.save({"model": Opaque()}, tmp_path / "pickled.ckpt")  # refused, never unpickled
+    (tmp_path / "a_file").write_text("x")
+
+
+def _predict(tmp_path, *extra):
+    return ["predict", "--data", PARITY, "--out", str(tmp_path / "out"), "--max-h", "64", "--max-w", "64",
+            *extra]
+
+
+CASES = {
+    "empty checkpoint": (lambda t: _predict(t, "--checkpoint", str(t / "empty.ckpt")), "empty file"),
+    "checkpoint is a folder": (lambda t: _predict(t, "--checkpoint", str(t / "folder.ckpt")), "is a folder"),
+    "text checkpoint": (lambda t: _predict(t, "--checkpoint", str(t / "text.ckpt")),
+                        "not a readable PyTorch checkpoint"),
+    "foreign checkpoint": (lambda t: _predict(t, "--checkpoint", str(t / "foreign.ckpt")), "is not a tensor"),
+    "pickled objects": (lambda t: _predict(t, "--checkpoint", str(t / "pickled.ckpt")),
+                        "never runs code from a checkpoint"),
+    "output is a file": (lambda t: ["predict", "--data", PARITY, "--out", str(t / "a_file")],
+                         "is a file, not a folder"),
+    "bogus device": (lambda t: _predict(t, "--device", "bogus"), "--device must be cpu, cuda or cuda:N"),
+    "one view": (lambda t: _predict(t, "--num-views", "1"), "num_views must be an integer of at least 2"),
+    "negative threads": (lambda t: _predict(t, "--threads", "-1"), "--threads: must be 0 or more"),
+    "train threads": (lambda t: ["train", "--preset", "synthetic", "--data", PARITY,
+                                 "--out", str(t / "run"), "--threads", "0"], "--threads: must be at least 1"),
+    "negative seed": (lambda t: ["synth", "--seed", "-1", "--out", str(t / "synth")],
+                      "--seed: must be 0 or more"),
+    "onnx view count": (lambda t: ["export-onnx", "--out", str(t / "m.onnx"), "--num-views", "1"],
+                        "--num-views must be at least 2"),
+    "onnx suffix": (lambda t: ["export-onnx", "--out", str(t / "m.pt")], "must be an .onnx file"),
+    "onnx backend without file": (lambda t: _predict(t, "--backend", "onnxruntime"),
+                                  "give it as --checkpoint"),
+    "dtu cloud name": (lambda t: ["evaluate", "dtu", "--ply", str(t / "a_file"), "--gt-root", str(t)],
+                       "cannot tell the scan number"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_bad_input_is_one_line_exit_2_nothing_written(case, tmp_path, caplog, capsys):
+    _files(tmp_path)
+    args, fragment = CASES[case]
+    before = sorted(p.name for p in tmp_path.iterdir())
+    with caplog.at_level(logging.ERROR):
+        try:
+            code = main(args(tmp_path))
+        except SystemExit as e:  # argparse's usage errors
+            code = e.code
+    err = capsys.readouterr().err + caplog.text
+    assert code == 2, err
+    assert fragment in err
+    assert "Traceback" not in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == before  # nothing written
