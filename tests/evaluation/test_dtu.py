@@ -187,3 +187,23 @@ def test_bounded_search_gives_the_unbounded_protocols_numbers(tmp_path):
     assert got.accuracy == d2s[used_d].mean() and got.num_accuracy == used_d.sum()
     assert got.completeness == s2d[used_s].mean() and got.num_completeness == used_s.sum()
     assert 0 < used_d.sum() < len(data) and used_s.sum() < len(assets.stl)
+
+
+def test_options_are_frozen_and_check_themselves():
+    import dataclasses
+
+    from dmvsnet.evaluation.depth_eval import DepthEvalOptions
+    from dmvsnet.evaluation.dtu import DTUEvalOptions
+    from dmvsnet.evaluation.tanks import TanksOptions
+    o = DTUEvalOptions.dtu()
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        o.seed = 3
+    assert o.with_(seed=None).seed is None and o.seed == 0
+    for bad, fragment in [(dict(max_dist=-1.0), "max_dist must be a positive"),
+                          (dict(max_dist=80.0), "cannot exceed patch"), (dict(seed=-2), "seed must be")]:
+        with pytest.raises(DMVSNetError, match=fragment):
+            o.with_(**bad)
+    with pytest.raises(DMVSNetError, match="tau must be positive"):
+        TanksOptions(-0.01).check()
+    with pytest.raises(DMVSNetError, match="min_confidence is a probability"):
+        DepthEvalOptions(min_confidence=2.0).check()

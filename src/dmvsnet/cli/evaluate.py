@@ -14,7 +14,7 @@ def run_dtu(args) -> int:
     from dmvsnet.evaluation.dtu import DTUEvalOptions, evaluate_dtu, find_dtu_clouds, mean_result
     options = DTUEvalOptions.dtu()
     if args.seed is not None:
-        options.seed = None if args.seed < 0 else args.seed
+        options = options.with_(seed=None if args.seed < 0 else args.seed)
     clouds = find_dtu_clouds(args.ply, args.scans)
     results = evaluate_dtu(clouds, args.gt_root, options, args.error_clouds)
     rows = [r.row() for r in results]
@@ -29,7 +29,7 @@ def run_tanks(args) -> int:
     from dmvsnet.evaluation.plots import plot_curves
     from dmvsnet.evaluation.tanks import CropVolume, TanksOptions, evaluate_tanks, read_alignment
     from dmvsnet.io.ply import read_ply
-    options = TanksOptions(args.tau, args.voxel)
+    options = TanksOptions(args.tau, args.voxel).check()
     crop = CropVolume.from_json(args.crop) if args.crop else None
     align = read_alignment(args.align) if args.align else None
     result = evaluate_tanks(read_ply(args.ply).points, read_ply(args.gt).points, options, crop, align,
@@ -47,7 +47,7 @@ def run_tanks(args) -> int:
 
 def run_depth(args) -> int:
     from dmvsnet.evaluation.depth_eval import DepthEvalOptions, evaluate_depth_maps
-    options = DepthEvalOptions(tuple(args.thresholds), args.min_confidence)
+    options = DepthEvalOptions(tuple(args.thresholds), args.min_confidence).check()
     result = evaluate_depth_maps(args.pred, args.gt, options, args.scenes, args.pictures)
     if args.per_view:
         print(format_table(result.view_rows()))

@@ -30,7 +30,7 @@ from dmvsnet.io.pfm import read_pfm
 logger = logging.getLogger(__name__)
 
 
-@dataclass
+@dataclass(frozen=True)
 class DepthEvalOptions:
     """Error thresholds (scene units), optional confidence filter and the DTU mask threshold."""
 
@@ -40,7 +40,19 @@ class DepthEvalOptions:
 
     @classmethod
     def dtu(cls) -> "DepthEvalOptions":
-        return cls()
+        return cls().check()
+
+    def check(self) -> "DepthEvalOptions":
+        """Raise one :class:`DMVSNetError` naming the first bad setting; return self."""
+        if not self.thresholds or not all(np.isfinite(t) and t > 0 for t in self.thresholds):
+            raise DMVSNetError(f"evaluate depth: thresholds must be positive, got {list(self.thresholds)}")
+        if not 0.0 <= self.min_confidence <= 1.0:
+            raise DMVSNetError(f"evaluate depth: min_confidence is a probability in [0, 1], got "
+                               f"{self.min_confidence} (confidence maps are in [0, 1])")
+        if not 0 <= self.visual_threshold <= 255:
+            raise DMVSNetError(f"evaluate depth: visual_threshold must be in 0..255, got "
+                               f"{self.visual_threshold}")
+        return self
 
 
 @dataclass

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import logging
 import re
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Dict, List, Optional, Sequence
 
@@ -35,7 +35,7 @@ from dmvsnet.io.ply import read_ply, write_ply
 logger = logging.getLogger(__name__)
 
 
-@dataclass
+@dataclass(frozen=True)
 class DTUEvalOptions:
     """Settings of the DTU protocol; :meth:`dtu` is the official one (the defaults)."""
 
@@ -46,8 +46,24 @@ class DTUEvalOptions:
     seed: Optional[int] = 0   # visiting order of the reduction (seeded permutation); None = file order
 
     @classmethod
-    def dtu(cls) -> "DTUEvalOptions":
-        return cls()
+    def dtu(cls, **changes) -> "DTUEvalOptions":
+        return cls(**changes).check()
+
+    def with_(self, **changes) -> "DTUEvalOptions":
+        return replace(self, **changes).check()
+
+    def check(self) -> "DTUEvalOptions":
+        """Raise one :class:`DMVSNetError` naming the first bad setting; return self."""
+        for name in ("min_dist", "patch", "max_dist"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and np.isfinite(value) and value > 0):
+                raise DMVSNetError(f"evaluate dtu: {name} must be a positive distance in mm, got {value!r}")
+        if self.max_dist > self.patch:
+            raise DMVSNetError(f"evaluate dtu: max_dist ({self.max_dist}) cannot exceed patch ({self.patch})")
+        if self.seed is not None and (not isinstance(self.seed, int) or self.seed < 0):
+            raise DMVSNetError(f"evaluate dtu: seed must be a non-negative integer or None, got "
+                               f"{self.seed!r}")
+        return self
 
 
 @dataclass

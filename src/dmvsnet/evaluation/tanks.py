@@ -140,7 +140,7 @@ def f_score(precision, recall):
     return f if f.ndim else float(f)
 
 
-@dataclass
+@dataclass(frozen=True)
 class TanksOptions:
     """``tau`` (scene units, e.g. metres); ``voxel_size`` defaults to tau / 2 as in the toolkit;
     curves run from 0 to ``plot_stretch`` * tau."""
@@ -151,7 +151,17 @@ class TanksOptions:
 
     @classmethod
     def tanks(cls, tau: float) -> "TanksOptions":
-        return cls(tau)
+        return cls(tau).check()
+
+    def check(self) -> "TanksOptions":
+        """Raise one :class:`DMVSNetError` naming the first bad setting; return self."""
+        for name in ("tau", "voxel_size", "plot_stretch"):
+            value = getattr(self, name)
+            if value is None and name == "voxel_size":
+                continue
+            if not (isinstance(value, (int, float)) and np.isfinite(value) and value > 0):
+                raise DMVSNetError(f"evaluate tanks: {name} must be positive, got {value!r}")
+        return self
 
     @property
     def voxel(self) -> float:
