@@ -81,3 +81,12 @@ def test_pair_roundtrip_and_validation(tmp_path):
     (tmp_path / "pair.txt").write_text("3\n0\n1 1 5.0\n1\n1 0 5.0\n")
     with pytest.raises(FormatError, match="declares 3 views but holds 2"):
         read_pair(tmp_path / "pair.txt")
+
+
+def test_pair_refuses_a_view_matched_with_itself_or_a_source_twice(tmp_path):
+    (tmp_path / "pair.txt").write_text("2\n0\n2 0 5.0 1 4.0\n1\n1 0 3.0\n")
+    with pytest.raises(FormatError, match=r"pair.txt:3: view 0 lists itself as a source view"):
+        read_pair(tmp_path / "pair.txt")
+    (tmp_path / "pair.txt").write_text("2\n0\n2 1 5.0 1 4.0\n1\n1 0 3.0\n")
+    with pytest.raises(FormatError, match=r"pair.txt:3: view 0: source view 1 is listed twice"):
+        read_pair(tmp_path / "pair.txt")

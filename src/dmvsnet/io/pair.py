@@ -31,7 +31,8 @@ def read_pair(path: PathLike, existing_views: Optional[Collection[int]] = None) 
         existing_views: if given, every view id named must be in it (else an error names the line).
     Raises:
         FormatError: naming the file and line on a wrong count, a non-integer id, a bad score, a
-            duplicate reference view, or a view that does not exist.
+            duplicate reference view, a view that does not exist, a view listed as its own source or a
+            source listed twice.
     """
     try:
         with open(path, "r") as f:
@@ -87,6 +88,10 @@ def read_pair(path: PathLike, existing_views: Optional[Collection[int]] = None) 
                 raise FormatError(path, f"score {toks[2 + 2 * j]!r} is not finite", sno)
             if existing is not None and src not in existing:
                 raise FormatError(path, f"view {ref}: source view {src} does not exist in the scene", sno)
+            if src == ref:  # matching a view with itself: every depth is photo-consistent
+                raise FormatError(path, f"view {ref} lists itself as a source view", sno)
+            if src in srcs:
+                raise FormatError(path, f"view {ref}: source view {src} is listed twice", sno)
             srcs.append(src)
             scores.append(score)
         pairs.append(ViewPair(ref, srcs, scores))
