@@ -11,7 +11,8 @@ from dmvsnet.io import CamFile, ViewPair, read_cam, read_pair, read_pfm, read_pl
 from dmvsnet.io import write_pfm, write_ply
 
 EXAMPLES = 120
-FUZZ = settings(max_examples=EXAMPLES, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+FUZZ = settings(max_examples=EXAMPLES, deadline=None,
+                suppress_health_check=[HealthCheck.function_scoped_fixture])
 
 
 def valid_files(folder):
