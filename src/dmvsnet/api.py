@@ -1,0 +1,145 @@
+"""The Python API: ``dmvsnet.load_model``, ``dmvsnet.predict``, ``dmvsnet.predict_folder``,
+``dmvsnet.fuse`` and ``dmvsnet.reconstruct``.
+
+The model's depth sampling (planes, inverse depth, variant) comes from the checkpoint; nothing has to
+be repeated by hand::
+
+    import dmvsnet
+    model = dmvsnet.load_model()                      # the shipped weights (synthetic training)
+    out = dmvsnet.predict(model, images, intrinsics, extrinsics, depth_range=(400, 900))
+    out.depth, out.confidence, out.intrinsics         # (H', W') maps at the network's size
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Optional, Sequence, Tuple
+
+import numpy as np
+
+from dmvsnet.errors import DMVSNetError, PathLike
+
+
+@dataclass
+class Model:
+    """A loaded network with the options it runs with (see :func:`load_model`)."""
+
+    network: object
+    options: object  # PredictOptions
+    device: object   # torch.device
+
+
+@dataclass
+class Prediction:
+    """Depth and confidence ``(H', W')`` float32 of the reference view, at the network's size (H', W'
+    multiples of 32), and the reference intrinsics ``(3, 3)`` at that size."""
+
+    depth: np.ndarray
+    confidence: np.ndarray
+    intrinsics: np.ndarray
+
+
+def load_model(checkpoint: Optional[PathLike] = None, device: str = "cpu", fast: bool = True) -> Model:
+    """The network of ``checkpoint`` (default: the shipped weights) in eval mode on ``device``, with
+    the depth sampling the checkpoint stores."""
+    import torch
+
+    from dmvsnet.inference.model import build_model
+    from dmvsnet.inference.options import PredictOptions
+
+    options = PredictOptions(device=str(device), fast=fast).check()
+    net, options = build_model(checkpoint, options, torch.device(device), prefer_stored=True)
+    return Model(net, options, torch.device(device))
+
+
+def _as_rgb(image: np.ndarray, index: int) -> np.ndarray:
+    image = np.asarray(image)
+    if image.ndim != 3 or image.shape[2] != 3:
+        raise DMVSNetError(f"predict: image {index} must be (H, W, 3) RGB, got shape {image.shape}")
+    if image.dtype == np.uint8:
+        return image.astype(np.float32) / 255.0
+    rgb = image.astype(np.float32)
+    if not np.isfinite(rgb).all() or rgb.min() < 0 or rgb.max() > 1:
+        raise DMVSNetError(f"predict: image {index} must be uint8, or float in [0, 1]")
+    return rgb
+
+
+def predict(model: Model, images: Sequence[np.ndarray], intrinsics: Sequence[np.ndarray],
+            extrinsics: Sequence[np.ndarray], depth_range: Tuple[float, float],
+            max_size: Tuple[int, int] = (864, 1152)) -> Prediction:
+    """Depth of view 0 from itself and the other views.
+
+    Args:
+        images: V >= 2 images ``(H, W, 3)`` RGB, uint8 or float in [0, 1], all of one size.
+        intrinsics: V ``(3, 3)`` pinhole matrices at that size; extrinsics: V ``(4, 4)`` world-to-camera.
+        depth_range: ``(near, far)`` of the reference view; the network samples its planes over it.
+        max_size: ``(max_h, max_w)``: larger images are shrunk to fit; both sides are floored to
+            multiples of 32.
+    """
+    import torch
+
+    from dmvsnet.data.mvs_folder import ViewSample
+    from dmvsnet.data.preprocess import inference_size, resize_view
+    from dmvsnet.io.cams import CamFile
+    from dmvsnet.model.hypotheses import plane_sweep_depths
+    from dmvsnet.inference.runner import predict_view
+
+    if not (len(images) == len(intrinsics) == len(extrinsics)) or len(images) < 2:
+        raise DMVSNetError("predict: give as many images, intrinsics and extrinsics, at least 2 of each")
+    near, far = (float(v) for v in depth_range)
+    if not (np.isfinite([near, far]).all() and 0 < near < far):
+        raise DMVSNetError(f"predict: depth_range must be 0 < near < far, got {depth_range}")
+    rgb = [_as_rgb(im, i) for i, im in enumerate(images)]
+    if len({im.shape for im in rgb}) != 1:
+        raise DMVSNetError(f"predict: the images differ in size: {sorted({im.shape[:2] for im in rgb})}")
+    h, w = rgb[0].shape[:2]
+    new_h, new_w = inference_size(h, w, *max_size)
+    if min(new_h, new_w) < 32:
+        raise DMVSNetError(f"predict: images of {w}x{h} are too small (the network needs 32x32 or more)")
+    resized, ks = [], []
+    for im, k in zip(rgb, intrinsics):
+        im2, k2 = resize_view(im, np.asarray(k, np.float32), new_h, new_w)
+        resized.append(im2.transpose(2, 0, 1))
+        ks.append(k2)
+    mo = model.options.model
+    planes = plane_sweep_depths(near, (far - near) / mo.num_depth, mo.num_depth, mo.inverse_depth)
+    es = np.stack([np.asarray(e, np.float32) for e in extrinsics])
+    cam = CamFile(es[0], ks[0], near, (far - near) / mo.num_depth, mo.num_depth, far)
+    sample = ViewSample(0, list(range(len(images))), np.stack(resized).astype(np.float32), np.stack(ks),
+                        es, planes, cam, far)
+    with torch.no_grad():
+        depth, conf = predict_view(model.network, sample, model.device)
+    return Prediction(depth, conf, ks[0])
+
+
+def predict_folder(model: Model, scene: PathLike, out: PathLike, num_views: int = 5,
+                   max_size: Tuple[int, int] = (864, 1152)):
+    """:func:`predict` over every view of an MVSNet scene folder (images/, cams/, pair.txt), written
+    as ``dmvsnet predict`` writes it (``OUT/SCENE/depth_est``, ...). Returns its SceneResult."""
+    from dmvsnet.inference.runner import predict_scene
+
+    options = model.options.with_(num_views=num_views, max_h=max_size[0], max_w=max_size[1]).check()
+    return predict_scene(model.network, scene, out, options, model.device, progress=False)
+
+
+def fuse(scene: PathLike, depths: PathLike, out_ply: Optional[PathLike] = None, min_views: int = 3,
+         preset: str = "dtu"):
+    """Fuse the depth maps of ``depths`` (one scene of :func:`predict_folder`'s output) with the views
+    of ``scene/pair.txt``; writes ``out_ply`` if given. Returns the FusionResult (``.cloud.points``)."""
+    from dmvsnet.fusion import FUSION_PRESETS, fuse_scene
+
+    options = FUSION_PRESETS[preset](min_views=min_views).check()
+    return fuse_scene(Path(scene) / "pair.txt", depths, out_ply, options, progress=False)
+
+
+def reconstruct(images: PathLike, out: PathLike, checkpoint: Optional[PathLike] = None):
+    """Photos -> SfM -> depth maps -> fused cloud -> report, as ``dmvsnet reconstruct``. Returns the
+    ReconstructResult (``.ply``, ``.report``, ``.points``)."""
+    from dmvsnet.pipeline.reconstruct import ReconstructOptions
+    from dmvsnet.pipeline.reconstruct import reconstruct as run
+
+    options = ReconstructOptions(checkpoint=str(checkpoint) if checkpoint else None)
+    return run(Path(images), Path(out), options, progress=False)
+
+
+__all__ = ["Model", "Prediction", "load_model", "predict", "predict_folder", "fuse", "reconstruct"]
