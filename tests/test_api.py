@@ -36,7 +36,8 @@ def test_arrays_match_predict_on_the_folder(scene, model, tmp_path):
     cams = [read_cam(scene / "cams" / f"{v:08d}_cam.txt") for v in views]
     near = cams[0].depth_min
     far = near + cams[0].depth_interval * 192 * model.options.model.interval_scale
-    out = dmvsnet.predict(model, images, [c.intrinsic for c in cams], [c.extrinsic for c in cams], (near, far))
+    out = dmvsnet.predict(model, images, [c.intrinsic for c in cams], [c.extrinsic for c in cams],
+                          (near, far))
     assert out.depth.shape == out.confidence.shape == (96, 128)
     result = dmvsnet.predict_folder(model, scene, tmp_path, num_views=4)
     assert result.predicted == 4
