@@ -25,3 +25,4 @@ def test_sources_warp_onto_the_reference_at_the_plane_depth(tmp_path):
         wrong = warp_features(images[i:i + 1], rel, 1.3 * depth)[0, :, 0]
         err = (right - images[0]).abs()[:, inner[0], inner[1]].mean()
         assert err < 0.02 and (wrong - images[0]).abs()[:, inner[0], inner[1]].mean() > 2 * err
+

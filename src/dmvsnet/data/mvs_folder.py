@@ -89,6 +89,19 @@ class MVSFolderScene:
         if self.size[0] < 32 or self.size[1] < 32:
             raise DMVSNetError(f"{self.dir}: images of {first[1]}x{first[0]} are too small for the network "
                                "(at least 32x32 after fitting into the maximum size)")
+        self._report_adjustments()
+
+    def _report_adjustments(self) -> None:
+        """Say what the settings change silently otherwise: the inference size, repeated sources."""
+        h, w = self.original_size
+        if self.size != (h, w):
+            logger.info("%s: images of %dx%d run at %dx%d (fitted into %dx%d, sides floored to multiples "
+                        "of 32)", self.name, w, h, self.size[1], self.size[0], self.max_w, self.max_h)
+        short = [p.ref for p in self.pairs if len(p.srcs) < self.num_views - 1]
+        if short:
+            logger.warning("%s: %d of %d views have fewer than %d source views in pair.txt; their best "
+                           "source is repeated (as the released code does), e.g. view %d", self.name,
+                           len(short), len(self.pairs), self.num_views - 1, short[0])
 
     def cam_path(self, view: int) -> Path:
         return self.dir / "cams" / f"{view:08d}_cam.txt"
