@@ -83,3 +83,22 @@ def test_bad_predict_options_exit_2_with_one_line_and_write_nothing(parity_dir, 
         caplog.clear()
         assert rc == 2 and fragment in err and "Traceback" not in err
         assert not (tmp_path / "o").exists()
+
+
+def test_fuse_checks_every_scene_before_writing_any_cloud(parity_dir, tmp_path, caplog):
+    import shutil
+
+    from dmvsnet.io import write_pfm
+    data, depths = tmp_path / "data", tmp_path / "depths"
+    for scene in ("scan1", "scan2"):
+        shutil.copytree(parity_dir / "data/scan1", data / scene)
+        shutil.copytree(parity_dir / "expected/scan1", depths / scene)
+    conf_path = depths / "scan2/confidence/00000002.pfm"
+    conf = read_pfm(conf_path)
+    conf[3, 4] = 1.5  # a confidence is a probability
+    write_pfm(conf_path, conf)
+    args = ["fuse", "--data", str(data), "--depths", str(depths), "--out", str(tmp_path / "ply"),
+            "--min-views", "1"]
+    assert main(args) == 2
+    assert "scan2/confidence/00000002.pfm" in caplog.text and "must lie in [0, 1]" in caplog.text
+    assert not (tmp_path / "ply" / "scan1.ply").exists()

@@ -7,6 +7,7 @@ from pathlib import Path
 
 from dmvsnet.errors import DMVSNetError
 from dmvsnet.fusion import FUSION_PRESETS, fuse_scene
+from dmvsnet.fusion.fuse import check_scene
 from dmvsnet.fusion.options import BACKENDS
 from dmvsnet.cli.argtypes import output_folder
 
@@ -55,6 +56,8 @@ def run(args: argparse.Namespace) -> int:
     if not scenes:
         raise DMVSNetError(f"{depths}: no predicted scenes (folders with depth_est/)")
     pairs = {s: _pair_path(data, s) for s in scenes}  # validate every scene before writing anything
+    for scene in scenes:
+        check_scene(pairs[scene], depths / scene)
     for scene in scenes:
         res = fuse_scene(pairs[scene], depths / scene, out / f"{scene}.ply", opts)
         print(f"{scene}: {len(res.cloud)} points -> {out / (scene + '.ply')}")

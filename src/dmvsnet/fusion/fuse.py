@@ -20,7 +20,7 @@ from dmvsnet.fusion.compiled import PaddedDepths, lift_pixels, round_trip
 from dmvsnet.fusion.consistency import (dynamic_levels, pixel_grid, reprojection_errors, reproject,
                                          round_trip_matrices, vanilla_consistency)
 from dmvsnet.fusion.options import FusionOptions
-from dmvsnet.fusion.views import FusionView, ViewStore
+from dmvsnet.fusion.views import FusionView, ViewStore, check_view_files
 from dmvsnet.io import PointCloud, ViewPair, read_pair, write_ply
 
 logger = logging.getLogger(__name__)
@@ -200,11 +200,9 @@ def fuse_views(views: Mapping[int, FusionView], pairs: List[ViewPair], options: 
     return FusionResult(cloud, stats)
 
 
-def fuse_scene(pair_path: PathLike, depth_scene: PathLike, out_ply: Optional[PathLike],
-               options: FusionOptions, progress: bool = True) -> FusionResult:
-    """Fuse one scene of ``dmvsnet predict``'s output; writes ``out_ply`` atomically if given.
-
-    Every view named by the pair file must have been predicted (checked before any work)."""
+def check_scene(pair_path: PathLike, depth_scene: PathLike) -> List:
+    """The pair file's views with sources, after checking that every view it names was predicted and
+    that each of its files reads and is valid (:func:`~dmvsnet.fusion.views.check_view_files`)."""
     depth_scene = Path(depth_scene)
     if not (depth_scene / "depth_est").is_dir():
         raise DMVSNetError(f"{depth_scene}: no depth_est/ folder (run `dmvsnet predict` first)")
@@ -214,6 +212,20 @@ def fuse_scene(pair_path: PathLike, depth_scene: PathLike, out_ply: Optional[Pat
     missing = [v for v in needed if v not in store]
     if missing:
         raise DMVSNetError(f"{depth_scene}: no depth map for view(s) {missing[:10]} named in {pair_path}")
+    for v in needed:
+        check_view_files(depth_scene, v)
+    return pairs
+
+
+def fuse_scene(pair_path: PathLike, depth_scene: PathLike, out_ply: Optional[PathLike],
+               options: FusionOptions, progress: bool = True) -> FusionResult:
+    """Fuse one scene of ``dmvsnet predict``'s output; writes ``out_ply`` atomically if given.
+
+    Every view named by the pair file must have been predicted, and its files valid (checked before
+    any work, :func:`check_scene`)."""
+    depth_scene = Path(depth_scene)
+    pairs = check_scene(pair_path, depth_scene)
+    store = ViewStore(depth_scene)
     opts = options.for_scene(depth_scene.name)
     result = fuse_views(store, pairs, opts, progress=progress, desc=depth_scene.name)
     if len(result.cloud) == 0:
@@ -226,4 +238,4 @@ def fuse_scene(pair_path: PathLike, depth_scene: PathLike, out_ply: Optional[Pat
 
 
 __all__ = ["FusionView", "ViewFusion", "FusionResult", "fuse_reference", "use_compiled", "fuse_views",
-           "fuse_scene", "lift", "photo_mask"]
+           "check_scene", "fuse_scene", "lift", "photo_mask"]

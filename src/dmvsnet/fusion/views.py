@@ -83,6 +83,17 @@ def _load_image(ipath: Path, shape) -> Optional[np.ndarray]:
     return image
 
 
+def check_view_files(scene_out: Path, view: int) -> None:
+    """Read every file of ``view`` once and check it (depth, confidence in [0, 1] and of the depth's
+    size, camera, image size), so a bad view stops ``fuse`` before any cloud is written."""
+    view_data = load_view(scene_out, view)
+    for name, c in view_data.confidences().items():
+        if c.size and (c.min() < 0 or c.max() > 1 + 1e-6):
+            raise FormatError(scene_out / "confidence" / f"{view:08d}.pfm",
+                              f"{name} confidence must lie in [0, 1], found {c.min():g} .. {c.max():g}")
+    view_data.colors_uint8()
+
+
 def load_view(scene_out: Path, view: int) -> FusionView:
     """A view of ``dmvsnet predict``'s output layout: depth and camera now; confidence and image
     (checked against the depth's size) when first used."""
@@ -116,4 +127,4 @@ class ViewStore:
         return (self.dir / "depth_est" / f"{view:08d}.pfm").exists()
 
 
-__all__ = ["FusionView", "ViewStore", "load_view", "check_depth"]
+__all__ = ["FusionView", "ViewStore", "load_view", "check_view_files", "check_depth"]
