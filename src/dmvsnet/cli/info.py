@@ -6,9 +6,7 @@ import json
 
 from dmvsnet.errors import DMVSNetError
 from dmvsnet.inference.model import default_checkpoint
-from dmvsnet.model import DMVSNet
-from dmvsnet.model.checkpoint import (describe_state_dict, extract_state_dict, options_from_checkpoint,
-                                      read_checkpoint)
+from dmvsnet.model.checkpoint import describe_state_dict, extract_state_dict, load_model, read_checkpoint
 from dmvsnet.model.macs import count_macs
 
 
@@ -29,9 +27,8 @@ def run(args: argparse.Namespace) -> int:
     ckpt = read_checkpoint(path)
     sd = extract_state_dict(ckpt, path)
     params, implied = describe_state_dict(sd)
-    opts = options_from_checkpoint(ckpt, path)
-    model = DMVSNet(opts)
-    model.load_state_dict({k: v.float() for k, v in sd.items()}, strict=False)
+    model, _ = load_model(path, ckpt=ckpt)  # strict: a foreign checkpoint gets the keys that differ
+    opts = model.options
     macs = count_macs(model.eval(), args.height, args.width, args.views)
     macs_thop = count_macs(model, args.height, args.width, args.views, convention="thop")
     info = {"checkpoint": str(path), "epoch": ckpt.get("epoch"), "parameters": params,

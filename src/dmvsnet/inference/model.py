@@ -9,9 +9,7 @@ import torch
 from dmvsnet.errors import DMVSNetError, PathLike
 from dmvsnet.inference.manifest import file_digest
 from dmvsnet.inference.options import PredictOptions
-from dmvsnet.model import DMVSNet
-from dmvsnet.model.checkpoint import (check_compatible, default_weights_path, extract_state_dict,
-                                      options_from_checkpoint, read_checkpoint)
+from dmvsnet.model.checkpoint import default_weights_path, load_model, read_checkpoint
 from dmvsnet.model.fast import prepare_for_inference
 
 logger = logging.getLogger(__name__)
@@ -36,12 +34,9 @@ def build_model(checkpoint: Optional[PathLike], options: PredictOptions, device:
         raise DMVSNetError("no --checkpoint given and this installation ships no default weights")
     ckpt = read_checkpoint(path)
     base = None if prefer_stored and isinstance(ckpt.get("options"), dict) else options.model
-    model_opts = options_from_checkpoint(ckpt, path, base).with_(selection=options.model.selection)
-    options = options.with_(model=model_opts, weights=file_digest(path))
-    sd = extract_state_dict(ckpt, path)
-    model = DMVSNet(model_opts)
-    check_compatible(model, sd, path)
-    model.load_state_dict({k: v.float() for k, v in sd.items()}, strict=True)
+    model, _ = load_model(path, base, selection=options.model.selection, ckpt=ckpt)
+    options = options.with_(model=model.options, weights=file_digest(path))
+    model_opts = model.options
     model.eval().to(device)
     if options.fast:
         model = prepare_for_inference(model)

@@ -174,14 +174,24 @@ def options_from_checkpoint(ckpt: Mapping[str, Any], path: PathLike = "<checkpoi
     return infer_options(extract_state_dict(ckpt, path), base, variant, path)
 
 
-def load_model(path: PathLike, options: Optional[ModelOptions] = None):
-    """A :class:`~dmvsnet.model.network.DMVSNet` of whichever variant the checkpoint holds, weights loaded.
+def load_model(path: Optional[PathLike], options: Optional[ModelOptions] = None,
+               selection: Optional[str] = None, ckpt: Optional[Mapping[str, Any]] = None):
+    """The one loader: a :class:`~dmvsnet.model.network.DMVSNet` of whichever variant the checkpoint
+    holds (``path``; None: the shipped weights), weights loaded with strict key and shape checks.
 
-    Returns ``(model, checkpoint)``; ``options`` sets depth sampling (architecture fields are replaced
-    by what the weights imply).
+    Returns ``(model, checkpoint)``. Depth sampling comes from ``options``, else from the options the
+    checkpoint stores, else the DTU defaults; architecture fields always come from the weights.
+    ``selection`` overrides the final-depth selection; ``ckpt``: the checkpoint, if already read.
     """
-    ckpt = read_checkpoint(path)
+    if path is None:
+        path = default_weights_path()
+        if not path.exists():
+            raise FormatError(path, "the packaged default weights are missing; reinstall dmvsnet or pass a "
+                                    "checkpoint")
+    ckpt = read_checkpoint(path) if ckpt is None else ckpt
     opts = options_from_checkpoint(ckpt, path, options)
+    if selection is not None:
+        opts = opts.with_(selection=selection)
     model = DMVSNet(opts)
     sd = extract_state_dict(ckpt, path)
     check_compatible(model, sd, path)
@@ -196,12 +206,8 @@ def default_weights_path() -> Path:
 
 
 def load_default_weights(options: Optional[ModelOptions] = None):
-    """:func:`load_model` on :func:`default_weights_path`; ``(model, checkpoint)``."""
-    path = default_weights_path()
-    if not path.exists():
-        raise FormatError(path, "the packaged default weights are missing; reinstall dmvsnet or pass a "
-                                "checkpoint")
-    return load_model(path, options)
+    """:func:`load_model` of the shipped weights; ``(model, checkpoint)``."""
+    return load_model(None, options)
 
 
 __all__ = ["read_checkpoint", "extract_state_dict", "check_compatible", "load_weights", "save_checkpoint",
