@@ -12,6 +12,7 @@ import numpy as np
 
 from dmvsnet.errors import DMVSNetError, FormatError
 from dmvsnet.io import CamFile, ViewPair, image_size, read_cam, read_image, read_pair
+from dmvsnet.io.images import check_image_complete
 from dmvsnet.data.preprocess import inference_size, resize_view
 from dmvsnet.model.hypotheses import plane_sweep_depths
 
@@ -75,6 +76,8 @@ class MVSFolderScene:
 
     def _check_sizes(self) -> None:
         used = sorted({v for p in self.pairs for v in [p.ref] + p.srcs})
+        for v in used:  # a file cut short would fail mid-run, after other views were written
+            check_image_complete(self.image_paths[v])
         sizes = {v: image_size(self.image_paths[v]) for v in used}
         first = sizes[used[0]]
         for v, s in sizes.items():

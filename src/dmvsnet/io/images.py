@@ -50,6 +50,25 @@ def image_size(path: PathLike) -> Tuple[int, int]:
     return h, w
 
 
+def check_image_complete(path: PathLike) -> None:
+    """Raise a :class:`FormatError` if a JPEG or PNG file is cut short: a JPEG must hold its end-of-image
+    marker near its end, a PNG its IEND chunk. Reads only the file's last bytes, so every image of a
+    scene can be checked before any work starts."""
+    p = Path(path)
+    try:
+        with open(p, "rb") as f:
+            head = f.read(8)
+            size = f.seek(0, 2)
+            f.seek(max(0, size - 4096))
+            tail = f.read()
+    except OSError as e:
+        raise FormatError(path, f"cannot read: {e.strerror}") from None
+    if head[:3] == b"\xff\xd8\xff" and b"\xff\xd9" not in tail:
+        raise FormatError(path, f"JPEG is truncated ({size} bytes, no end-of-image marker)")
+    if head == b"\x89PNG\r\n\x1a\n" and b"IEND" not in tail[-64:]:
+        raise FormatError(path, f"PNG is truncated ({size} bytes, no IEND chunk)")
+
+
 def to_uint8(image: np.ndarray) -> np.ndarray:
     """float [0, 1] -> uint8 by truncation (as the reference writes its images); uint8 passes through."""
     image = np.asarray(image)
@@ -70,4 +89,5 @@ def write_image(path: PathLike, image: np.ndarray, jpeg_quality: int = 95) -> No
             raise FormatError(path, f"cannot write an image with suffix {suffix!r}")
 
 
-__all__ = ["read_image", "read_image_uint8", "write_image", "image_size", "to_uint8", "IMAGE_SUFFIXES"]
+__all__ = ["read_image", "read_image_uint8", "write_image", "image_size", "to_uint8", "IMAGE_SUFFIXES",
+           "check_image_complete"]
