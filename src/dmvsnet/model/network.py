@@ -71,6 +71,9 @@ class DMVSNet(nn.Module):
         self.cost_regularization_refine = nn.ModuleList(
             [branches(RefineRegNet, o.groups, o.base_channels, 2) for _ in o.ndepths] if spec.cascade else [])
         self.depth_chunk = 0  # >0 warps that many hypotheses at a time (inference memory bound)
+        # set by dmvsnet.model.fast.prepare_for_inference: the compiled warp-and-correlate for float32
+        # CPU inference (the module's weights are then folded and it is for inference only)
+        self.fast_inference = False
         # True: training on the CPU warps and correlates in the compiled loop with its own backward
         # (15 % faster steps). Off by default: a run resumed in another process then differed from an
         # uninterrupted one at 1e-6 (tests/training/test_resume.py, under pytest -n 2), so exact resume
@@ -161,7 +164,7 @@ class DMVSNet(nn.Module):
         """Cost volume of the reference ``features[0]`` against the source views; the compiled fused
         warp-and-correlate on CPU once :func:`~dmvsnet.model.fast.prepare_for_inference` has run."""
         ref, srcs, groups = features[0], features[1:], self.options.groups
-        if (getattr(self, "fast_inference", False) and not torch.is_grad_enabled()
+        if (self.fast_inference and not torch.is_grad_enabled()
                 and hyp.device.type == "cpu" and hyp.dtype == torch.float32 and ref.dtype == torch.float32):
             return fused_correlation_volume(ref, srcs, projs, hyp, groups)
         # (not under CPU autocast: bf16 gradients are left to grid_sample's own backward)
