@@ -149,7 +149,7 @@ def read_cam(path: PathLike, require_depth_range: bool = False) -> CamFile:
     if len(depth) >= 2 and (cam.depth_min < 0 or cam.depth_interval < 0):
         raise FormatError(path, f"depth range must not be negative, got {cam.depth_min} {cam.depth_interval}",
                           line)
-    if len(depth) >= 2 and not np.isfinite(np.float32(cam.depth_min + 1024 * cam.depth_interval)):
+    if len(depth) >= 2 and not abs(cam.depth_min + 1024 * cam.depth_interval) < np.finfo(np.float32).max:
         raise FormatError(path, f"depth range {cam.depth_min} {cam.depth_interval} overflows float32 depth "
                                 "planes", line)
     if require_depth_range and not cam.has_depth_range:
