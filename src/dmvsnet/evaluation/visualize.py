@@ -5,7 +5,7 @@ Invalid pixels get ``invalid_color`` (black by default).
 """
 from __future__ import annotations
 
-from typing import Optional, Sequence, Tuple
+from typing import List, Optional, Sequence, Tuple
 
 import matplotlib
 
@@ -42,6 +42,23 @@ def colorize(values: np.ndarray, valid: Optional[np.ndarray] = None, vmin: Optio
         t = np.clip((values[ok] - lo) / (hi - lo if hi > lo else 1.0), 0.0, 1.0)
         rgb[ok] = np.round(colormaps[cmap](t)[:, :3] * 255).astype(np.uint8)
     return rgb
+
+
+def depth_range(depth: np.ndarray, valid: Optional[np.ndarray] = None,
+                percentiles: Sequence[float] = (2.0, 98.0)) -> Optional[Tuple[float, float]]:
+    """The ``(low, high)`` depths :func:`depth_to_rgb` maps to the ends of its colour map (None if
+    no valid depth)."""
+    ok = _valid(depth, valid) & (depth > 0)
+    if not ok.any():
+        return None
+    lo, hi = np.percentile(depth[ok], percentiles)
+    return float(lo), float(hi)
+
+
+def colormap_stops(cmap: str, count: int = 9) -> List[str]:
+    """``count`` CSS colours evenly along a matplotlib colour map (for a colour bar)."""
+    return ["#%02x%02x%02x" % tuple(int(round(255 * c)) for c in colormaps[cmap](t)[:3])
+            for t in np.linspace(0, 1, count)]
 
 
 def depth_to_rgb(depth: np.ndarray, valid: Optional[np.ndarray] = None,
@@ -92,5 +109,6 @@ def save_png(path: PathLike, rgb: np.ndarray) -> np.ndarray:
     return rgb
 
 
-__all__ = ["colorize", "depth_to_rgb", "confidence_to_rgb", "error_to_rgb", "geometry_to_rgb", "save_png",
+__all__ = ["colorize", "depth_range", "colormap_stops",
+           "depth_to_rgb", "confidence_to_rgb", "error_to_rgb", "geometry_to_rgb", "save_png",
            "BEYOND_COLOR", "BELOW_COLOR"]

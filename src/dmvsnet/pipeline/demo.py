@@ -145,7 +145,7 @@ def _write_report(report_dir: Path, depth_scene: Path, scan_dir: Path, cloud, de
     r.heading("Depth maps")
     r.raw(ORANGE_BLUE_LEGEND)
     n = len(list((depth_scene / "depth_est").glob("*.pfm")))
-    view_section(r, depth_scene, sorted({0, n // 2, n - 1}), scan_dir / "depth_gt")
+    view_section(r, depth_scene, sorted({0, n // 2, n - 1}), scan_dir / "depth_gt", unit="mm")
     r.heading("Depth-map numbers (all views)")
     r.table([depth_row])
     r.text("The saddle-cell ratio is the share of 2x2 pixel cells whose errors alternate in sign like a "

@@ -6,7 +6,7 @@ import shutil
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Dict, Optional
+from typing import Dict, List, Optional
 
 import torch
 
@@ -14,7 +14,7 @@ from dmvsnet.data.sfm import SfmOptions, run_sfm
 from dmvsnet.fusion import FusionOptions, fuse_scene
 from dmvsnet.inference import PredictOptions, predict_scene
 from dmvsnet.inference.model import build_model
-from dmvsnet.pipeline.report_pages import cloud_section, view_section
+from dmvsnet.pipeline.report_pages import cloud_section, read_view_names, view_section
 from dmvsnet.report import HtmlReport
 
 logger = logging.getLogger(__name__)
@@ -52,10 +52,12 @@ def reconstruct(images: Path, out: Path, options: ReconstructOptions,
     if (scene / "pair.txt").exists() and not redo:
         logger.info("1/4 camera poses: reusing %s", scene)
         photos = registered = len(list((scene / "images").iterdir()))
+        unregistered: List[str] = []
     else:
         logger.info("1/4 camera poses from %s (SfM)", images)
         sfm = run_sfm(images, scene, options.sfm)
         photos, registered = len(sfm.photos), len(sfm.photos) - len(sfm.unregistered)
+        unregistered = list(sfm.unregistered)
         if sfm.unregistered:
             logger.warning("%d photo(s) did not register: %s", len(sfm.unregistered),
                            ", ".join(sfm.unregistered[:10]))
@@ -81,16 +83,21 @@ def reconstruct(images: Path, out: Path, options: ReconstructOptions,
     r.text(f"{registered} of {photos} photos registered; {len(fused.cloud)} fused points "
            f"({options.fusion.method} check, confidence > {options.fusion.conf[2]}, at least "
            f"{options.fusion.min_views} consistent views).")
+    if unregistered:
+        r.text(f"Not registered ({len(unregistered)}): {', '.join(unregistered)}. COLMAP could not place "
+               "them: too few feature matches with the others, or too little parallax (photos taken from "
+               "the same spot); see the README on taking photos.", note=True)
     r.heading("Depth maps")
     n = len(list((out / "depths" / "scene" / "depth_est").glob("*.pfm")))
-    view_section(r, out / "depths" / "scene", sorted({0, n // 2, n - 1}))
+    view_section(r, out / "depths" / "scene", sorted({0, n // 2, n - 1}), names=read_view_names(scene),
+                 unit="SfM units (median depth 600)")
     r.heading("Fused point cloud")
     cloud_section(r, fused.cloud, up=None)
     r.raw('<p>The cloud: <a href="scene.ply">scene.ply</a>.</p>')
     r.table([{"view": v, **{k: round(x, 3) for k, x in s.items()}} for v, s in sorted(fused.views.items())])
     seconds["report"] = time.perf_counter() - t
-    r.heading("Time (s)")
-    r.table([seconds], digits=1)
+    r.heading("Time")
+    r.table([{f"{k} (s)": v for k, v in seconds.items()}], digits=1)
     r.write(report_dir / "index.html")
     return ReconstructResult(scene, ply, report_dir / "index.html", len(fused.cloud), registered, photos,
                              seconds)

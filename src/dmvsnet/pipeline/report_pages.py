@@ -2,14 +2,17 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import List, Optional, Sequence
+from typing import Dict, List, Optional, Sequence
 
 import numpy as np
 
-from dmvsnet.evaluation.visualize import (BEYOND_COLOR, BELOW_COLOR, confidence_to_rgb, depth_to_rgb,
-                                          error_to_rgb, geometry_to_rgb)
+from dmvsnet.evaluation.visualize import (BEYOND_COLOR, BELOW_COLOR, colormap_stops, confidence_to_rgb,
+                                          depth_range, depth_to_rgb, error_to_rgb, geometry_to_rgb)
 from dmvsnet.io import PointCloud, read_image, read_pfm
-from dmvsnet.report import HtmlReport, orbit_cameras, render_cloud
+from dmvsnet.report import HtmlReport, colorbar, orbit_cameras, render_cloud
+
+ERROR_RANGE_MM = 8.0  # error pictures run from 0 to this (error_to_rgb's default)
+
 
 def _css(color) -> str:
     return "#%02x%02x%02x" % tuple(color)
@@ -32,15 +35,37 @@ def zoom(image: np.ndarray, size: int = 24, scale: int = 8,
     return np.repeat(np.repeat(crop, scale, axis=0), scale, axis=1)
 
 
+def read_view_names(scene: Path) -> Dict[int, str]:
+    """View id -> the user's file name, from a scene's ``image_names.txt`` (written by import-colmap
+    and sfm); empty when the scene has none."""
+    path = Path(scene) / "image_names.txt"
+    if not path.is_file():
+        return {}
+    names = {}
+    for line in path.read_text().splitlines():
+        parts = line.split(maxsplit=1)
+        if len(parts) == 2 and parts[0].isdigit():
+            names[int(parts[0])] = parts[1]
+    return names
+
+
 def view_section(report: HtmlReport, depth_scene: Path, views: Sequence[int],
-                 gt_dir: Optional[Path] = None) -> None:
-    """Input, depth, confidence and (with ground truth) error and geometry pictures of some views."""
+                 gt_dir: Optional[Path] = None, names: Optional[Dict[int, str]] = None,
+                 unit: str = "scene units") -> None:
+    """Per view, a heading (with the user's file name where ``names`` has it), then input, depth and
+    confidence pictures with colour bars, and with ground truth error and geometry pictures."""
+    names = names or {}
     for v in views:
         image = read_image(depth_scene / "images" / f"{v:08d}.jpg")
         depth = read_pfm(depth_scene / "depth_est" / f"{v:08d}.pfm")
         conf = read_pfm(depth_scene / "confidence" / f"{v:08d}.pfm")
+        report.heading(f"View {v}" + (f": {names[v]}" if v in names else ""), level=3)
         pics = [(image * 255).astype(np.uint8), depth_to_rgb(depth), confidence_to_rgb(conf)]
-        caps = [f"view {v}: input", "predicted depth", "confidence (bright = confident)"]
+        caps = ["input", "predicted depth (near to far)", "confidence"]
+        span = depth_range(depth)
+        depth_bar = "" if span is None else colorbar(colormap_stops("turbo"), f"{span[0]:.4g}",
+                                                     f"{span[1]:.4g}", unit)
+        extras = ["", depth_bar, colorbar(colormap_stops("magma"), "0", "1", "confidence")]
         gt_path = gt_dir / f"{v:08d}.pfm" if gt_dir is not None else None
         if gt_path is not None and gt_path.exists():
             gt = read_pfm(gt_path)
@@ -49,8 +74,9 @@ def view_section(report: HtmlReport, depth_scene: Path, views: Sequence[int],
             ys, xs = np.nonzero(valid)
             centre = (int(np.median(ys)), int(np.median(xs))) if len(ys) else None
             pics += [error_to_rgb(depth, gt, valid), geo, zoom(geo, centre=centre)]
-            caps += ["absolute error (0-8 mm)", "geometry view", "geometry view, 24x24 px enlarged"]
-        report.figures(pics, caps, width=260)
+            caps += ["absolute error", "geometry view", "geometry view, 24x24 px enlarged"]
+            extras += [colorbar(colormap_stops("inferno"), "0", f"{ERROR_RANGE_MM:g}", unit), "", ""]
+        report.figures(pics, caps, width=260, extras=extras)
 
 
 def cloud_section(report: HtmlReport, cloud: PointCloud, up: Optional[np.ndarray] = None, count: int = 3,
@@ -65,4 +91,4 @@ def cloud_section(report: HtmlReport, cloud: PointCloud, up: Optional[np.ndarray
     return renders
 
 
-__all__ = ["view_section", "cloud_section", "zoom", "ORANGE_BLUE_LEGEND"]
+__all__ = ["view_section", "cloud_section", "zoom", "read_view_names", "ORANGE_BLUE_LEGEND"]

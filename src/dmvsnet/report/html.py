@@ -21,7 +21,18 @@ h1{font-size:1.6em}h2{font-size:1.25em;margin-top:2em;border-bottom:1px solid #d
 table{border-collapse:collapse;margin:.5em 0}td,th{border:1px solid #ccc;padding:4px 10px;text-align:right}
 th{background:#f4f4f4}td:first-child,th:first-child{text-align:left}.note{color:#555;font-size:.92em}
 .legend span{display:inline-block;width:1em;height:1em;vertical-align:middle;margin:0 .3em 0 1em}
+h3{font-size:1.05em;margin:1.4em 0 .4em}.cbar{height:10px;border:1px solid #ccc;margin-top:3px}
+.cbar-labels{display:flex;justify-content:space-between;font-size:.8em;color:#555}
+img{height:auto}@media (max-width:600px){body{margin:1em auto}.fig{width:100%!important}}
 """
+
+
+def colorbar(stops: Sequence[str], low: str, high: str, unit: str = "") -> str:
+    """HTML of a horizontal colour bar (CSS gradient through ``stops``) labelled at both ends."""
+    middle = f"<span>{html.escape(unit)}</span>" if unit else ""
+    return (f'<div class="cbar" style="background:linear-gradient(to right,{",".join(stops)})"></div>'
+            f'<div class="cbar-labels"><span>{html.escape(low)}</span>{middle}'
+            f"<span>{html.escape(high)}</span></div>")
 
 
 def png_data_uri(image: np.ndarray) -> str:
@@ -38,8 +49,8 @@ class HtmlReport:
         self.title = title
         self._parts: List[str] = []
 
-    def heading(self, text: str) -> None:
-        self._parts.append(f"<h2>{html.escape(text)}</h2>")
+    def heading(self, text: str, level: int = 2) -> None:
+        self._parts.append(f"<h{level}>{html.escape(text)}</h{level}>")
 
     def text(self, text: str, note: bool = False) -> None:
         cls = ' class="note"' if note else ""
@@ -49,10 +60,13 @@ class HtmlReport:
         self._parts.append(markup)
 
     def figures(self, images: Sequence[np.ndarray], captions: Sequence[str],
-                width: Optional[int] = None) -> None:
+                width: Optional[int] = None, extras: Optional[Sequence[str]] = None) -> None:
+        """A row of pictures with captions; ``extras``: HTML under each picture (e.g. a colour bar)."""
         style = f' style="width:{width}px"' if width else ""
-        items = [f'<figure class="fig"{style}><img src="{png_data_uri(im)}" alt="{html.escape(c)}">'
-                 f"<figcaption>{html.escape(c)}</figcaption></figure>" for im, c in zip(images, captions)]
+        extras = list(extras or []) + [""] * (len(images) - len(extras or []))
+        items = [f'<figure class="fig"{style}><img src="{png_data_uri(im)}" alt="{html.escape(c)}">{x}'
+                 f"<figcaption>{html.escape(c)}</figcaption></figure>"
+                 for im, c, x in zip(images, captions, extras)]
         self._parts.append('<div class="grid">' + "".join(items) + "</div>")
 
     def table(self, rows: Sequence[Dict[str, Any]], columns: Optional[Sequence[str]] = None,
@@ -73,6 +87,7 @@ class HtmlReport:
 
     def render(self) -> str:
         return (f"<!DOCTYPE html><html lang=\"en\"><head><meta charset=\"utf-8\">"
+                f"<meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">"
                 f"<title>{html.escape(self.title)}"
                 f"</title><style>{_STYLE}</style></head><body><h1>{html.escape(self.title)}</h1>"
                 + "\n".join(self._parts) + "</body></html>")
@@ -82,4 +97,4 @@ class HtmlReport:
             f.write(self.render())
 
 
-__all__ = ["HtmlReport", "png_data_uri"]
+__all__ = ["HtmlReport", "png_data_uri", "colorbar"]
