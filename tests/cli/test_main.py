@@ -1,5 +1,6 @@
 """The command line answers --help and --version without loading the heavy libraries, and takes
 -q/-v anywhere."""
+import argparse
 import subprocess
 import sys
 
@@ -39,3 +40,22 @@ def test_every_listed_command_is_registered_by_its_module():
 def test_quiet_and_verbose_anywhere():
     rest, flags = _split_global_flags(["predict", "--data", "d", "-q", "--out", "o", "-v"])
     assert rest == ["predict", "--data", "d", "--out", "o"] and flags == {"verbose": True, "quiet": True}
+
+
+def test_every_option_of_every_command_has_help():
+    from dmvsnet.cli.main import COMMANDS, build_parser
+    missing = []
+
+    def walk(parser, prefix):
+        for action in parser._actions:
+            if isinstance(action, argparse._SubParsersAction):
+                for name, child in action.choices.items():
+                    walk(child, f"{prefix} {name}")
+            elif action.option_strings and action.help is None:
+                missing.append(f"{prefix} {action.option_strings[-1]}")
+
+    for command in COMMANDS:
+        parser = build_parser(command)
+        sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+        walk(sub.choices[command], command)
+    assert missing == []

@@ -62,7 +62,7 @@ def register(subparsers) -> None:
     geo.add_argument("--sigma", type=float, help="synthetic error magnitude instead of --pred (scene units)")
     geo.add_argument("--model", choices=["gaussian", "constant"], default="gaussian",
                      help="synthetic error: |N(0, sigma)| or constant sigma, random signs")
-    geo.add_argument("--seed", type=int, default=0)
+    geo.add_argument("--seed", type=int, default=0, help="seed of the sampled scenes (default 0)")
     geo.add_argument("--saddle-phase", type=int, choices=[-1, 1], default=-1,
                      help="sign of the saddle error where x%%2 == y%%2 (-1: below the truth, as eq. 6)")
     geo.add_argument("--preset", default="dtu", help="fusion preset used for all three maps")

@@ -26,7 +26,7 @@ def register(sub) -> None:
     p.add_argument("--conf", type=float, nargs="+", metavar="C",
                    help="confidence threshold, or three (stage 1, stage 2, final)")
     p.add_argument("--min-views", type=int, help="consistent source views needed (vanilla; preset: 5)")
-    p.add_argument("--device", default="cpu")
+    p.add_argument("--device", default="cpu", help="cpu or cuda for the torch backend (default: cpu)")
     p.add_argument("--backend", choices=list(BACKENDS), default="auto",
                    help="auto: the compiled loop on CPU, torch on other devices")
     p.set_defaults(func=run)

@@ -24,7 +24,9 @@ def register(subparsers) -> None:
                     "layout of a real dataset, plus DTU evaluation assets for the DTU layouts.")
     p.add_argument("--out", type=output_folder, required=True,
                    help="output folder (must be new or empty unless --overwrite)")
-    p.add_argument("--layout", choices=LAYOUTS, default="dtu-test")
+    p.add_argument("--layout", choices=LAYOUTS, default="dtu-test",
+                   help="the dataset layout to write (default: dtu-test, the MVSNet test layout with DTU "
+                        "evaluation files)")
     p.add_argument("--preset", choices=("dtu", "tanks", "blendedmvs", "tiny") + tuple(PHOTO_PRESETS),
                    default=None,
                    help="scene/camera preset (default: blendedmvs for that layout, dtu otherwise); photo, "

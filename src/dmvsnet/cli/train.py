@@ -10,7 +10,7 @@ import argparse
 import logging
 import os
 
-from dmvsnet.cli.argtypes import positive_int
+from dmvsnet.cli.argtypes import non_negative_int, positive_int
 from dmvsnet.errors import DMVSNetError
 
 log = logging.getLogger(__name__)
@@ -39,13 +39,13 @@ def register(subparsers) -> None:
     p.add_argument("--train-list", help="scan list: file, packaged name (train/val/test) or 'all'")
     p.add_argument("--val-list", help="validation scan list, or 'none' to skip validation")
     p.add_argument("--variant", choices=VARIANTS, help="ablation variant (default full)")
-    p.add_argument("--epochs", type=int)
-    p.add_argument("--lr", type=float)
-    p.add_argument("--weight-decay", type=float)
+    p.add_argument("--epochs", type=positive_int, help="epochs (preset: 16 dtu, 10 blendedmvs, 40 photo)")
+    p.add_argument("--lr", type=float, help="Adam learning rate (preset)")
+    p.add_argument("--weight-decay", type=float, help="Adam weight decay (preset: 0)")
     p.add_argument("--warmup", type=float, help="warm-up length in epochs")
     p.add_argument("--milestones", type=float, nargs="+",
                    help="epochs at which the LR is multiplied by --lr-decay")
-    p.add_argument("--lr-decay", type=float)
+    p.add_argument("--lr-decay", type=float, help="learning-rate factor at each milestone (preset: 0.5)")
     p.add_argument("--batch-size", type=int, help="samples per process per step")
     p.add_argument("--accumulate", type=int, help="micro-batches per optimizer step")
     p.add_argument("--views", type=int, help="views per training sample (reference included)")
@@ -55,15 +55,17 @@ def register(subparsers) -> None:
     p.add_argument("--lights", type=int, nargs="+", help="DTU light conditions (default all 7)")
     p.add_argument("--ndepths", type=int, nargs=3, help="hypotheses per stage")
     p.add_argument("--num-depth", type=int, help="plane-sweep planes")
-    p.add_argument("--interval-scale", type=float)
-    p.add_argument("--inverse-depth", action=argparse.BooleanOptionalAction, default=None)
+    p.add_argument("--interval-scale", type=float,
+                   help="factor on the cam files' depth interval (preset: 1.06 as released)")
+    p.add_argument("--inverse-depth", action=argparse.BooleanOptionalAction, default=None,
+                   help="planes uniform in inverse depth (preset: on, as released)")
     p.add_argument("--augment", action=argparse.BooleanOptionalAction, default=None,
                    help="photometric augmentation of training images")
     p.add_argument("--sync-bn", action=argparse.BooleanOptionalAction, default=None,
                    help="SyncBatchNorm across GPU processes")
     p.add_argument("--amp", action=argparse.BooleanOptionalAction, default=None,
                    help="mixed precision (fp16 on CUDA, bf16 on CPU)")
-    p.add_argument("--seed", type=int)
+    p.add_argument("--seed", type=non_negative_int, help="seed of sampling and augmentation (default 0)")
     p.add_argument("--workers", type=int, help="data loader processes")
     p.add_argument("--checkpoint-every", type=int, help="also checkpoint every N steps (0: epoch ends only)")
     p.add_argument("--summary-every", type=int, help="TensorBoard scalars every N steps")
