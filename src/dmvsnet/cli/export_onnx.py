@@ -6,6 +6,7 @@ import logging
 from pathlib import Path
 
 from dmvsnet.errors import DMVSNetError
+from dmvsnet.model.options import SELECTIONS
 
 logger = logging.getLogger(__name__)
 
@@ -22,7 +23,7 @@ def register(sub) -> None:
     p.add_argument("--num-views", type=int, default=5,
                    help="views per prediction, fixed in the file; COLMAP accepts 5 or 10 (default 5)")
     p.add_argument("--out", required=True, help="the .onnx file to write")
-    p.add_argument("--selection", choices=["checkerboard", "min"], default="checkerboard",
+    p.add_argument("--selection", choices=SELECTIONS, default="checkerboard",
                    help="final depth from the dual depths (default: the checkerboard)")
     p.add_argument("--overwrite", action="store_true", help="replace an existing file")
     p.set_defaults(func=run)

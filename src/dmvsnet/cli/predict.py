@@ -6,6 +6,7 @@ import logging
 
 from dmvsnet.cli.common import add_device_arg, resolve_device
 from dmvsnet.errors import DMVSNetError
+from dmvsnet.model.options import SELECTIONS
 from dmvsnet.inference import PREDICT_PRESETS, list_scenes, predict_scene
 from dmvsnet.inference.runner import open_scene
 from dmvsnet.inference.model import build_model
@@ -32,7 +33,7 @@ def register(sub) -> None:
                    help="dtu: 5 views, 864x1152, 48/32/8 planes, inverse depth; tanks: 11 views, per-scene "
                         "size, 64/32/8 planes (default: dtu, with the depth sampling a checkpoint written by "
                         "`dmvsnet train` stores)")
-    p.add_argument("--selection", choices=["checkerboard", "min"], default="checkerboard",
+    p.add_argument("--selection", choices=SELECTIONS, default="checkerboard",
                    help="final depth from the dual depths: the checkerboard (default) or the minimum "
                         "(paper Table 4)")
     p.add_argument("--num-views", type=int, help="reference + source views (preset: 5 dtu, 11 tanks)")
