@@ -22,6 +22,9 @@ def _files(tmp_path):
     torch.save({"x": 1}, tmp_path / "foreign.ckpt")
     torch.save({"model": Opaque()}, tmp_path / "pickled.ckpt")  # refused, never unpickled
     (tmp_path / "a_file").write_text("x")
+    ckpt = torch.load(Path(PARITY).parent / "checkpoint.ckpt", weights_only=True)
+    ckpt["model"]["feature.conv0.0.conv.weight"][0, 0, 0, 0] = float("nan")
+    torch.save(ckpt, tmp_path / "nan.ckpt")
 
 
 def _predict(tmp_path, *extra):
@@ -37,6 +40,8 @@ CASES = {
     "foreign checkpoint": (lambda t: _predict(t, "--checkpoint", str(t / "foreign.ckpt")), "is not a tensor"),
     "pickled objects": (lambda t: _predict(t, "--checkpoint", str(t / "pickled.ckpt")),
                         "never runs code from a checkpoint"),
+    "NaN weights": (lambda t: _predict(t, "--checkpoint", str(t / "nan.ckpt")),
+                    "nan.ckpt: 1 weight tensor(s) hold NaN or inf values, e.g. feature.conv0.0.conv.weight"),
     "output is a file": (lambda t: ["predict", "--data", PARITY, "--out", str(t / "a_file")],
                          "is a file, not a folder"),
     "bogus device": (lambda t: _predict(t, "--device", "bogus"), "--device must be cpu, cuda or cuda:N"),

@@ -68,13 +68,17 @@ def extract_state_dict(ckpt: Mapping[str, Any],
 
 def check_compatible(model: torch.nn.Module, state_dict: Mapping[str, torch.Tensor], path: PathLike,
                      limit: int = 8) -> None:
-    """Raise a FormatError listing the keys that differ (missing, unexpected, or of another shape)."""
+    """Raise a FormatError listing the keys that differ (missing, unexpected, or of another shape), or
+    naming weights that are not finite."""
     expected = model.state_dict()
     missing = [k for k in expected if k not in state_dict]
     unexpected = [k for k in state_dict if k not in expected]
     shapes = [f"{k} {tuple(state_dict[k].shape)} vs {tuple(v.shape)}" for k, v in expected.items()
               if k in state_dict and tuple(state_dict[k].shape) != tuple(v.shape)]
     if not (missing or unexpected or shapes):
+        bad = [k for k, v in state_dict.items() if v.is_floating_point() and not torch.isfinite(v).all()]
+        if bad:  # NaN weights would give NaN depth maps far from here, without naming the file
+            raise FormatError(path, f"{len(bad)} weight tensor(s) hold NaN or inf values, e.g. {bad[0]}")
         return
     parts = []
     for title, items in (("missing", missing), ("unexpected", unexpected), ("wrong shape", shapes)):
