@@ -3,10 +3,12 @@ and no output written."""
 import logging
 from pathlib import Path
 
+import numpy as np
 import pytest
 import torch
 
 from dmvsnet.cli.main import main
+from dmvsnet.io.ply import write_ply
 
 PARITY = str(Path(__file__).resolve().parents[1] / "fixtures/official-parity/data")
 
@@ -25,6 +27,13 @@ def _files(tmp_path):
     ckpt = torch.load(Path(PARITY).parent / "checkpoint.ckpt", weights_only=True)
     ckpt["model"]["feature.conv0.0.conv.weight"][0, 0, 0, 0] = float("nan")
     torch.save(ckpt, tmp_path / "nan.ckpt")
+    gt = tmp_path / "gt"  # DTU evaluation files whose mask is not a MAT-file
+    (gt / "ObsMask").mkdir(parents=True)
+    (gt / "Points" / "stl").mkdir(parents=True)
+    write_ply(gt / "Points/stl/stl001_total.ply", np.random.default_rng(0).random((50, 3)).astype(np.float32))
+    (gt / "ObsMask/ObsMask1_10.mat").write_bytes(b"MATLAB 5.0 MAT-file, cut short")
+    (gt / "ObsMask/Plane1.mat").write_bytes(b"junk")
+    write_ply(tmp_path / "scan1.ply", np.random.default_rng(1).random((50, 3)).astype(np.float32))
 
 
 def _predict(tmp_path, *extra):
@@ -42,6 +51,8 @@ CASES = {
                         "never runs code from a checkpoint"),
     "NaN weights": (lambda t: _predict(t, "--checkpoint", str(t / "nan.ckpt")),
                     "nan.ckpt: 1 weight tensor(s) hold NaN or inf values, e.g. feature.conv0.0.conv.weight"),
+    "corrupt mask file": (lambda t: ["evaluate", "dtu", "--ply", str(t / "scan1.ply"),
+                                     "--gt-root", str(t / "gt")], "ObsMask1_10.mat: not a readable MAT-file"),
     "output is a file": (lambda t: ["predict", "--data", PARITY, "--out", str(t / "a_file")],
                          "is a file, not a folder"),
     "bogus device": (lambda t: _predict(t, "--device", "bogus"), "--device must be cpu, cuda or cuda:N"),

@@ -66,8 +66,8 @@ def _read_v5(path: PathLike, fields: Sequence[str]) -> Dict[str, np.ndarray]:
         data = scipy.io.loadmat(str(path), variable_names=list(fields), squeeze_me=False)
     except FileNotFoundError:
         raise FormatError(path, "file not found") from None
-    except (ValueError, TypeError, OSError, NotImplementedError, EOFError) as e:
-        raise FormatError(path, f"not a readable MAT-file: {e}") from None
+    except Exception as e:  # SciPy fails on foreign bytes in many ways (IndexError, MatReadError, ...)
+        raise FormatError(path, f"not a readable MAT-file: {e or type(e).__name__}") from None
     missing = [name for name in fields if name not in data]
     if missing:
         raise FormatError(path, f"MAT-file has no variable(s) {', '.join(missing)}")
