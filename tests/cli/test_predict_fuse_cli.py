@@ -25,8 +25,11 @@ def test_predict_then_fuse(parity_dir, tmp_path, capsys):
     stamp = (out / "scan1/depth_est/00000000.pfm").stat().st_mtime_ns
     assert _predict(parity_dir, parity_dir / "data", out) == 0          # resume: nothing recomputed
     assert (out / "scan1/depth_est/00000000.pfm").stat().st_mtime_ns == stamp
+    (tmp_path / "ply").mkdir()
+    (tmp_path / "ply" / ".scan1.k3j2.tmp.ply").write_bytes(b"half a cloud")  # an interrupted run's
     assert main(["-q", "fuse", "--data", str(parity_dir / "data"), "--depths", str(out), "--out",
                  str(tmp_path / "ply"), "--conf", "0.0", "--min-views", "1"]) == 0
+    assert not list((tmp_path / "ply").glob(".*.tmp*"))
     cloud = read_ply(tmp_path / "ply/scan1.ply")
     assert len(cloud) > 0 and cloud.colors is not None
     assert "scan1" in capsys.readouterr().out

@@ -58,6 +58,10 @@ def run(args: argparse.Namespace) -> int:
     pairs = {s: _pair_path(data, s) for s in scenes}  # validate every scene before writing anything
     for scene in scenes:
         check_scene(pairs[scene], depths / scene)
+    for scene in scenes:  # hidden temporaries of an interrupted run (atomic writes never finished)
+        for leftover in out.glob(f".{scene}.*.tmp.ply") if out.is_dir() else []:
+            leftover.unlink()
+            logger.info("removed %s, left by an interrupted run", leftover)
     for scene in scenes:
         res = fuse_scene(pairs[scene], depths / scene, out / f"{scene}.ply", opts)
         print(f"{scene}: {len(res.cloud)} points -> {out / (scene + '.ply')}")
