@@ -25,7 +25,7 @@ from tqdm import tqdm
 from dmvsnet.errors import DMVSNetError, FormatError, PathLike
 from dmvsnet.evaluation import visualize
 from dmvsnet.evaluation.depth_metrics import DEFAULT_THRESHOLDS, DepthStats, depth_stats
-from dmvsnet.io.pfm import read_pfm
+from dmvsnet.io.pfm import check_depth, read_pfm
 
 logger = logging.getLogger(__name__)
 
@@ -163,9 +163,7 @@ def evaluate_depth_maps(pred_root: PathLike, gt_root: PathLike, options: Optiona
     result = DepthEvalResult()
     for (scene, view), files in tqdm(gt_files.items(), desc="depth maps", unit="view", leave=False):
         est_path = Path(pred_root) / scene / "depth_est" / f"{view:08d}.pfm"
-        est = read_pfm(est_path)
-        if est.ndim != 2:
-            raise FormatError(est_path, f"expected a one-channel depth map, got shape {est.shape}")
+        est = check_depth(read_pfm(est_path), est_path)  # one channel, no negative depth (as fuse)
         gt, valid = load_ground_truth(files, est.shape, options)
         conf_path = Path(pred_root) / scene / "confidence" / f"{view:08d}.pfm"
         conf = read_pfm(conf_path) if conf_path.is_file() else None

@@ -12,6 +12,7 @@ import numpy as np
 
 from dmvsnet.errors import FormatError
 from dmvsnet.io import read_cam, read_pfm
+from dmvsnet.io.pfm import check_depth
 from dmvsnet.io.images import read_image_uint8
 
 
@@ -50,15 +51,6 @@ class FusionView:
         if image.dtype == np.uint8:
             return image
         return np.clip(image * 255, 0, 255).astype(np.uint8)
-
-
-def check_depth(depth: np.ndarray, path) -> np.ndarray:
-    if depth.ndim != 2:
-        raise FormatError(path, f"depth map must have one channel, got shape {depth.shape}")
-    if (depth < 0).any():
-        r, c = np.argwhere(depth < 0)[0]
-        raise FormatError(path, f"negative depth {depth[r, c]} at row {r}, column {c}")
-    return depth
 
 
 def _load_confidence(cdir: Path, view: int, shape) -> Dict[str, np.ndarray]:
@@ -127,4 +119,4 @@ class ViewStore:
         return (self.dir / "depth_est" / f"{view:08d}.pfm").exists()
 
 
-__all__ = ["FusionView", "ViewStore", "load_view", "check_view_files", "check_depth"]
+__all__ = ["FusionView", "ViewStore", "load_view", "check_view_files"]

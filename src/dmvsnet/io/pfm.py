@@ -98,4 +98,14 @@ def write_pfm(path: PathLike, image: np.ndarray, scale: float = 1.0, endian: str
         f.write(body)
 
 
-__all__ = ["read_pfm", "read_pfm_with_scale", "write_pfm"]
+def check_depth(depth: np.ndarray, path) -> np.ndarray:
+    """``depth`` if it is a one-channel map without negative values, else a FormatError naming ``path``."""
+    if depth.ndim != 2:
+        raise FormatError(path, f"depth map must have one channel, got shape {depth.shape}")
+    if (depth < 0).any():
+        r, c = np.argwhere(depth < 0)[0]
+        raise FormatError(path, f"negative depth {depth[r, c]} at row {r}, column {c}")
+    return depth
+
+
+__all__ = ["read_pfm", "read_pfm_with_scale", "write_pfm", "check_depth"]
