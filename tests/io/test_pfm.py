@@ -67,3 +67,19 @@ def test_written_files_get_default_permissions(tmp_path):
     mask = os.umask(0)
     os.umask(mask)
     assert (tmp_path / "p.pfm").stat().st_mode & 0o777 == 0o666 & ~mask
+
+
+def test_check_depth_refuses_negative_and_multichannel_maps(tmp_path):
+    import numpy as np
+    import pytest
+
+    from dmvsnet.errors import FormatError
+    from dmvsnet.io.pfm import check_depth
+    ok = np.ones((4, 5), np.float32)
+    assert check_depth(ok, tmp_path / "d.pfm") is ok
+    bad = ok.copy()
+    bad[2, 3] = -1
+    with pytest.raises(FormatError, match=r"d.pfm: negative depth -1.0 at row 2, column 3"):
+        check_depth(bad, tmp_path / "d.pfm")
+    with pytest.raises(FormatError, match="one channel"):
+        check_depth(np.ones((4, 5, 3), np.float32), tmp_path / "d.pfm")
