@@ -11,7 +11,9 @@ from dmvsnet.io import CamFile, ViewPair, read_cam, read_pair, read_pfm, read_pl
 from dmvsnet.io import write_pfm, write_ply
 
 EXAMPLES = 120
-FUZZ = settings(max_examples=EXAMPLES, deadline=None,
+# derandomised: CI runs the same examples every time (a failure reproduces); raise EXAMPLES, or drop
+# derandomize, to search further
+FUZZ = settings(max_examples=EXAMPLES, deadline=None, derandomize=True,
                 suppress_health_check=[HealthCheck.function_scoped_fixture])
 
 
