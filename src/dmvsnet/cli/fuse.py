@@ -56,13 +56,12 @@ def run(args: argparse.Namespace) -> int:
     if not scenes:
         raise DMVSNetError(f"{depths}: no predicted scenes (folders with depth_est/)")
     pairs = {s: _pair_path(data, s) for s in scenes}  # validate every scene before writing anything
-    for scene in scenes:
-        check_scene(pairs[scene], depths / scene)
+    checked = {s: check_scene(pairs[s], depths / s) for s in scenes}
     for scene in scenes:  # hidden temporaries of an interrupted run (atomic writes never finished)
         for leftover in out.glob(f".{scene}.*.tmp.ply") if out.is_dir() else []:
             leftover.unlink()
             logger.info("removed %s, left by an interrupted run", leftover)
     for scene in scenes:
-        res = fuse_scene(pairs[scene], depths / scene, out / f"{scene}.ply", opts)
+        res = fuse_scene(pairs[scene], depths / scene, out / f"{scene}.ply", opts, pairs=checked[scene])
         print(f"{scene}: {len(res.cloud)} points -> {out / (scene + '.ply')}")
     return 0

@@ -46,11 +46,11 @@ def export_onnx(net: torch.nn.Module, num_views: int, out: PathLike, metadata: O
     interface for ``num_views`` views to ``out``, checked with ``onnx.checker``; returns the path."""
     import onnx
 
+    if num_views < 2:
+        raise DMVSNetError(f"export-onnx: --num-views must be at least 2, got {num_views}")
     if num_views not in NUM_VIEWS:
         logger.warning("COLMAP's estimator accepts %s views; a %d-view model runs with onnxruntime only",
                        " or ".join(map(str, NUM_VIEWS)), num_views)
-    if num_views < 2:
-        raise DMVSNetError(f"export-onnx: --num-views must be at least 2, got {num_views}")
     wrapper = ColmapOnnxModel(net, num_views).eval()
     example = example_inputs(num_views)
     args = tuple(torch.from_numpy(example[n]) for n in INPUT_NAMES)

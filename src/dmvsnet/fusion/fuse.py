@@ -218,13 +218,14 @@ def check_scene(pair_path: PathLike, depth_scene: PathLike) -> List:
 
 
 def fuse_scene(pair_path: PathLike, depth_scene: PathLike, out_ply: Optional[PathLike],
-               options: FusionOptions, progress: bool = True) -> FusionResult:
+               options: FusionOptions, progress: bool = True, pairs: Optional[List] = None) -> FusionResult:
     """Fuse one scene of ``dmvsnet predict``'s output; writes ``out_ply`` atomically if given.
 
     Every view named by the pair file must have been predicted, and its files valid (checked before
-    any work, :func:`check_scene`)."""
+    any work, :func:`check_scene`); ``pairs``: what :func:`check_scene` returned, if it already ran."""
     depth_scene = Path(depth_scene)
-    pairs = check_scene(pair_path, depth_scene)
+    if pairs is None:
+        pairs = check_scene(pair_path, depth_scene)
     store = ViewStore(depth_scene)
     opts = options.for_scene(depth_scene.name)
     result = fuse_views(store, pairs, opts, progress=progress, desc=depth_scene.name)
