@@ -1,11 +1,13 @@
-"""Bounded nearest-neighbour distances equal the exact ones below the bound, and the grid test never
-rejects a point that has a reference point within the bound."""
+"""Bounded nearest-neighbour distances equal the exact ones below the bound (through the grid search
+and the KD-tree alike), and the grid test never rejects a point that has a reference point within the
+bound."""
 import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial import cKDTree
 
-from dmvsnet.evaluation.bounded_nn import NearCells, bounded_nearest
+from dmvsnet.evaluation.bounded_nn import GRID_CELLS_PER_BOUND, NearCells, _grid_nearest, bounded_nearest
+from dmvsnet.evaluation.hash_grid import HashGrid
 
 
 def clouds(seed: int, n_ref: int = 3000, n_query: int = 2000):
@@ -34,9 +36,15 @@ def test_equals_the_exact_distance_below_the_bound(seed, bound):
 def test_grid_rejects_only_points_beyond_the_bound(seed):
     ref, query = clouds(seed)
     exact, _ = cKDTree(ref).query(query, k=1)
-    maybe = NearCells(ref, 4.0).may_be_near(query)
+    cells = NearCells(ref, 4.0)
+    maybe = cells.may_be_near(query)
     assert maybe[exact < 4.0].all()
     assert not maybe[exact > 4.0 * np.sqrt(3) * 2].any()  # far points are rejected (27 cells of 4)
+    # the reference points that may be within the bound of a few queries: all that are, not all
+    few = query[maybe][:5]
+    subset = cells.near_points(ref, few)
+    within = (np.linalg.norm(ref[:, None] - few[None], axis=2) < 4.0).any(1)
+    assert subset[within].all() and not subset.all()
 
 
 def test_edge_cases():
@@ -45,3 +53,21 @@ def test_edge_cases():
     assert bounded_nearest(query[:0], ref, 3.0).shape == (0,)
     on_top = bounded_nearest(ref[:5], ref, 3.0)
     assert (on_top == 0).all()
+
+
+def test_dense_surface_through_both_the_grid_and_the_tree():
+    """A surface sampled like DTU's reduced clouds (0.2 mm) with a hole and floaters: most queries are
+    settled in the grid's 27 cells, the rest by the KD-tree; all equal the exact distances."""
+    rng = np.random.default_rng(4)
+    x, y = np.meshgrid(np.arange(0, 30, 0.2), np.arange(0, 30, 0.2))
+    ref = np.column_stack([x.ravel(), y.ravel(), np.sin(x.ravel() / 3)])
+    ref = ref[~((ref[:, 0] > 10) & (ref[:, 0] < 16))]  # a hole: its queries' nearest is millimetres away
+    qx, qy = rng.uniform(0, 30, (2, 20_000))
+    query = np.column_stack([qx, qy, np.sin(qx / 3)]) + rng.normal(0, 0.3, (20_000, 3))
+    query = np.concatenate([query, rng.uniform(-30, 60, (2000, 3))])
+    bound = 20.0
+    grid = HashGrid.build(ref, bound / GRID_CELLS_PER_BOUND)
+    _, settled = _grid_nearest(query, grid.table, grid.local, grid.origin, grid.inv_cell, bound, 4)
+    assert 0.5 < settled.mean() < 0.99
+    exact, _ = cKDTree(ref).query(query, k=1)
+    np.testing.assert_array_equal(bounded_nearest(query, ref, bound), np.minimum(exact, bound))

@@ -76,6 +76,20 @@ def test_block_cover_of_the_search():
     assert nearest_distances(pts[:1], pts[:1] + 70, bb, 60.0)[0] == 60.0
 
 
+def test_compiled_block_cover_equals_the_sorted_search():
+    rng = np.random.default_rng(2)
+    bb = np.array([[-10.1, 3.3, 0.7], [170.0, 90.0, 241.3]])
+    pts = rng.uniform(-80, 320, (5000, 3))
+    pts[:600] = bb[0] + 60.0 * rng.integers(-1, 5, (600, 3))  # exactly on block borders
+    expected = np.ones(len(pts), bool)
+    for axis in range(3):
+        lows = bb[0, axis] + np.arange(int(np.floor((bb[1, axis] - bb[0, axis]) / 60.0)) + 1) * 60.0
+        k = np.searchsorted(lows, pts[:, axis], side="right") - 1
+        expected &= (k >= 0) & (pts[:, axis] < (lows + 60.0)[np.clip(k, 0, None)])
+    np.testing.assert_array_equal(patch_cover(pts, bb, 60.0), expected)
+    assert expected.any() and (~expected).any()
+
+
 def test_matlab_rounding_and_mask_voxels():
     x = np.array([0.5, 1.5, 2.5, -0.5, -1.5, 0.49999999999999994, 2.4])
     np.testing.assert_array_equal(matlab_round(x), [1, 2, 3, -1, -2, 0, 2])
@@ -85,6 +99,22 @@ def test_matlab_rounding_and_mask_voxels():
     pts = np.array([[12.4, 23, 34], [12.6, 23, 34], [11.5, 23, 34], [11.4999, 23, 34], [12, 23.5, 33.5],
                     [-100, 23, 34]])
     np.testing.assert_array_equal(in_obs_mask(pts, mask, bb, 1.0), [1, 0, 1, 0, 0, 0])
+
+
+def test_compiled_mask_lookup_equals_the_rounding_formula():
+    rng = np.random.default_rng(5)
+    mask = rng.random((9, 8, 7)) < 0.5
+    bb = np.array([[-3.0, 1.0, 2.0], [13.0, 15.0, 14.0]])
+    # points on half-voxel borders (where rounding differs between MATLAB and NumPy) and beyond the mask
+    halves = bb[0] + 2.0 * (rng.integers(-2, 12, (2000, 3)) + 0.5)
+    pts = np.concatenate([rng.uniform(-6, 18, (4000, 3)), halves])
+    voxel = matlab_round((pts - bb[0]) / 2.0 + 1).astype(np.int64)
+    valid = ((voxel >= 1) & (voxel <= mask.shape)).all(1)
+    expected = np.zeros(len(pts), bool)
+    v = voxel[valid] - 1
+    expected[valid] = mask[v[:, 0], v[:, 1], v[:, 2]]
+    np.testing.assert_array_equal(in_obs_mask(pts, mask, bb, 2.0), expected)
+    assert expected.any() and (~expected).any() and (~valid).any()
 
 
 @pytest.mark.parametrize("version", ["5", "7.3"])

@@ -2,81 +2,229 @@
 
 The DTU protocol uses a distance only when it is below 20 mm. A KD-tree search for a point far from
 the reference (a floater, or a reference point in a hole of the cloud) visits every node within the
-bound, and those searches dominated the whole evaluation. Here a grid of bound-sized cells answers
-"is any reference point within the bound?" for all points at once. A point whose own cell and 26
-neighbours hold no reference point is farther than the bound: a reference point within the bound
-differs from it by less than one cell along every axis, so it would lie in one of those 27 cells. Only
-the remaining points are searched, with the bound as the search radius. The distances below the
-bound are exactly the KD-tree's.
+bound, and those searches dominated the whole evaluation. Here a dense grid of cells at least as wide
+as the bound answers "is any reference point within the bound?" for all points at once. A point whose
+own cell and 26 neighbours hold no reference point is farther than the bound: a reference point
+within the bound differs from it by less than one cell along every axis, so it would lie in one of
+those 27 cells. Only the remaining points are searched, with the bound as the search radius. The
+distances below the bound are exactly the KD-tree's.
 
-The searched points are visited in the order of a grid of ``bound / 10`` cells: neighbouring queries then
-walk the same tree nodes, which halves the search time against the cloud's own (file or shuffled) order.
+The searched points are visited cell by cell (a counting sort over quarter cells): neighbouring
+queries then read the same memory, which halves the search time against the cloud's own (file or
+shuffled) order.
+
+The grid passes are compiled (numba): in NumPy the cell keys, sorts and unique calls they replace took
+longer than the KD-tree searches themselves.
 """
 from __future__ import annotations
 
-from typing import Optional
 
+import numba
 import numpy as np
 from scipy.spatial import cKDTree
 
+from dmvsnet.evaluation.hash_grid import HashGrid, column_hash, find
+from dmvsnet.parallel import compiled_threads
 
-def _cell_keys(cells: np.ndarray, low: np.ndarray, dims: np.ndarray) -> np.ndarray:
-    """Linear int64 keys of integer cells ``(N, 3)`` in a box starting at ``low`` of size ``dims``."""
-    c = cells - low
-    return (c[:, 0] * dims[1] + c[:, 1]) * dims[2] + c[:, 2]
+_JIT = dict(cache=True, error_model="numpy")
+# Cells per axis at most: the grid stays under 17 MB of bytes whatever the cloud's extent. Cells wider
+# than the bound keep the test exact (only less selective).
+MAX_CELLS_PER_AXIS = 256
+# Cells of the exact grid search per bound: 0.8 mm at DTU's 20 mm, about 16 points of a surface
+# sampled every 0.2 mm (the protocol's reduction).
+GRID_CELLS_PER_BOUND = 25
+_CHUNK_QUERIES = 4096
+# The search order groups points by sub-cells of a quarter cell, where 2^24 counters allow.
+_ORDER_SUBDIVISION = 4
+_ORDER_KEYS = 1 << 24
+
+
+@numba.njit(**_JIT)
+def _dilated_occupancy(points, origin, inv_cell, dims):
+    """uint8 grid ``dims``: 1 in every cell within one cell (27-neighbourhood) of a point's cell (the
+    points' cells must lie in the grid)."""
+    occupied = np.zeros((dims[0], dims[1], dims[2]), np.uint8)
+    for p in range(points.shape[0]):
+        i = np.int64(np.floor((points[p, 0] - origin[0]) * inv_cell))
+        j = np.int64(np.floor((points[p, 1] - origin[1]) * inv_cell))
+        k = np.int64(np.floor((points[p, 2] - origin[2]) * inv_cell))
+        occupied[i, j, k] = 1
+    near = np.zeros_like(occupied)
+    for i in range(dims[0]):
+        for j in range(dims[1]):
+            for k in range(dims[2]):
+                if occupied[i, j, k]:
+                    near[max(i - 1, 0):i + 2, max(j - 1, 0):j + 2, max(k - 1, 0):k + 2] = 1
+    return near
+
+
+@numba.njit(parallel=True, **_JIT)
+def _lookup(points, near, origin, inv_cell, sub):
+    """Per point: where a reference point may be within the bound (its cell is marked in ``near``),
+    the linear index of its cell and of its sub-cell of ``sub^3`` in that cell; else -1."""
+    n = points.shape[0]
+    dims = near.shape
+    index = np.full(n, -1, np.int64)
+    for p in numba.prange(n):
+        x = (points[p, 0] - origin[0]) * inv_cell
+        y = (points[p, 1] - origin[1]) * inv_cell
+        z = (points[p, 2] - origin[2]) * inv_cell
+        if not (x >= 0 and y >= 0 and z >= 0 and x < dims[0] and y < dims[1] and z < dims[2]):
+            continue  # also NaN coordinates
+        i, j, k = np.int64(np.floor(x)), np.int64(np.floor(y)), np.int64(np.floor(z))
+        if i < dims[0] and j < dims[1] and k < dims[2] and near[i, j, k]:
+            si = min(np.int64((x - i) * sub), sub - 1)
+            sj = min(np.int64((y - j) * sub), sub - 1)
+            sk = min(np.int64((z - k) * sub), sub - 1)
+            index[p] = (((i * dims[1] + j) * dims[2] + k) * sub + si) * sub * sub + sj * sub + sk
+    return index
+
+
+@numba.njit(**_JIT)
+def _cell_order(index, num_cells):
+    """The points with ``index >= 0``, grouped by cell (a counting sort): (K,) int64."""
+    start = np.zeros(num_cells + 1, np.int64)
+    for p in range(index.shape[0]):
+        if index[p] >= 0:
+            start[index[p] + 1] += 1
+    for c in range(num_cells):
+        start[c + 1] += start[c]
+    order = np.empty(start[num_cells], np.int64)
+    for p in range(index.shape[0]):
+        if index[p] >= 0:
+            order[start[index[p]]] = p
+            start[index[p]] += 1
+    return order
+
+
+@numba.njit(parallel=True, **_JIT)
+def _grid_nearest(query, table, local, origin, inv_cell, bound, chunks):
+    """Nearest distances found among the 27 cells around each query point, where they are exact.
+
+    A reference point outside the 3 x 3 x 3 block is at least ``margin`` away (the query's distance
+    to the block's faces), so the best distance inside the block is the nearest when it is at most
+    ``margin``; when nothing inside is nearer than the bound and the margin is at least the bound,
+    the answer is the bound. Returns distances (capped at ``bound``) and where they are exact.
+    """
+    n = query.shape[0]
+    dist = np.full(n, bound)
+    exact = np.zeros(n, np.bool_)
+    cell = 1.0 / inv_cell
+    for c in numba.prange(chunks):
+        for p in range(n * c // chunks, n * (c + 1) // chunks):
+            x, y, z = query[p, 0], query[p, 1], query[p, 2]
+            fx = (x - origin[0]) * inv_cell
+            fy = (y - origin[1]) * inv_cell
+            fz = (z - origin[2]) * inv_cell
+            cx, cy, cz = np.int64(np.floor(fx)), np.int64(np.floor(fy)), np.int64(np.floor(fz))
+            best = np.inf
+            for i in range(cx - 1, cx + 2):
+                for j in range(cy - 1, cy + 2):
+                    column = column_hash(i, j)
+                    for k in range(cz - 1, cz + 2):
+                        slot, _ = find(table, column, i, j, k)
+                        if table[slot, 0] == -1:
+                            continue
+                        for q in range(table[slot, 1], table[slot, 1] + table[slot, 2]):
+                            ex = local[q, 0] - x
+                            ey = local[q, 1] - y
+                            ez = local[q, 2] - z
+                            d2 = ex * ex + ey * ey + ez * ez
+                            if d2 < best:
+                                best = d2
+            # in cells; less 1e-9 for the rounding of the cell coordinates (below 2^21 cells)
+            faces = min(fx - (cx - 1), cx + 2 - fx, fy - (cy - 1), cy + 2 - fy, fz - (cz - 1), cz + 2 - fz)
+            margin = max(0.0, faces - 1e-9) * cell
+            if best <= margin * margin:
+                exact[p] = True
+                dist[p] = min(np.sqrt(best), bound)
+            elif margin >= bound:
+                exact[p] = True
+    return dist, exact
 
 
 class NearCells:
-    """The cells of size ``bound`` within one cell of a reference point (the reference's 27-neighbourhood
-    dilation), for the test :meth:`may_be_near`."""
+    """The cells within one cell of a reference point, for the test :meth:`may_be_near`.
+
+    Args:
+        reference: ``(M, 3)`` points.
+        bound: the distance below which a reference point must be found (> 0).
+    """
 
     def __init__(self, reference: np.ndarray, bound: float):
         if not bound > 0:
             raise ValueError(f"bound must be positive, got {bound}")
+        reference = np.ascontiguousarray(reference, dtype=np.float64)
         self.bound = float(bound)
-        cells = np.floor(reference / self.bound).astype(np.int64)
-        self.low = cells.min(0) - 1 if len(cells) else np.zeros(3, np.int64)
-        high = cells.max(0) + 1 if len(cells) else np.zeros(3, np.int64)
-        self.dims = high - self.low + 1
-        occupied = np.unique(_cell_keys(cells, self.low, self.dims))  # 1-D keys: a fast unique
-        # the margin of one cell keeps every neighbour's key inside the box
-        offsets = [(i * self.dims[1] + j) * self.dims[2] + k
-                   for i in (-1, 0, 1) for j in (-1, 0, 1) for k in (-1, 0, 1)]
-        self.keys = np.unique((occupied[:, None] + np.asarray(offsets)[None]).ravel())
+        if len(reference) == 0:
+            self.cell, self.origin = 1.0, np.zeros(3)
+            self.near = np.zeros((1, 1, 1), np.uint8)
+            return
+        low, high = reference.min(0), reference.max(0)
+        # The margin keeps rounding in (p - origin) / cell from splitting a pair closer than the bound
+        # across two cells; the cap bounds the grid's memory.
+        self.cell = max(self.bound * (1 + 1e-6), float((high - low).max()) / (MAX_CELLS_PER_AXIS - 3))
+        # at least one empty cell around the reference: room for the dilation
+        self.origin = low - 1.5 * self.cell
+        dims = np.floor((high - self.origin) / self.cell).astype(np.int64) + 2
+        self.near = _dilated_occupancy(reference, self.origin, 1.0 / self.cell, dims)
+
+    def _cells_of(self, points: np.ndarray) -> np.ndarray:
+        points = np.ascontiguousarray(points, dtype=np.float64)
+        with compiled_threads():
+            return _lookup(points, self.near, self.origin, 1.0 / self.cell, self._sub)
+
+    @property
+    def _sub(self) -> int:
+        """Sub-cells per axis for the search order, as many as 2^24 counters allow (up to 4)."""
+        return int(max(1, min(_ORDER_SUBDIVISION, (_ORDER_KEYS / self.near.size) ** (1 / 3))))
 
     def may_be_near(self, points: np.ndarray) -> np.ndarray:
         """(N,) bool: False where no reference point is within ``bound`` of the point (certain); True
         where one may be."""
-        cells = np.floor(points / self.bound).astype(np.int64)
-        inside = ((cells >= self.low) & (cells < self.low + self.dims)).all(1)
-        out = np.zeros(len(points), dtype=bool)
-        if not len(self.keys) or not inside.any():
-            return out
-        keys = _cell_keys(cells[inside], self.low, self.dims)
-        pos = np.clip(np.searchsorted(self.keys, keys), 0, len(self.keys) - 1)
-        out[inside] = self.keys[pos] == keys
-        return out
+        return self._cells_of(points) >= 0
+
+    def near_points(self, reference: np.ndarray, points: np.ndarray) -> np.ndarray:
+        """(M,) bool: the ``reference`` points (those of the constructor) within one cell of a cell of
+        ``points`` (points that :meth:`may_be_near`): all that can be within ``bound`` of them."""
+        points = np.ascontiguousarray(points, dtype=np.float64)
+        marked = _dilated_occupancy(points, self.origin, 1.0 / self.cell, np.asarray(self.near.shape))
+        with compiled_threads():
+            return _lookup(np.ascontiguousarray(reference, dtype=np.float64), marked, self.origin,
+                           1.0 / self.cell, 1) >= 0
+
+    def search_order(self, points: np.ndarray) -> np.ndarray:
+        """Indices of the points that :meth:`may_be_near`, grouped by (sub-)cell: (K,) int64."""
+        return _cell_order(self._cells_of(points), self.near.size * self._sub ** 3)
 
 
-def bounded_nearest(query: np.ndarray, reference: np.ndarray, bound: float,
-                    tree: Optional[cKDTree] = None) -> np.ndarray:
+def bounded_nearest(query: np.ndarray, reference: np.ndarray, bound: float) -> np.ndarray:
     """Distance of each ``query`` point ``(N, 3)`` to its nearest ``reference`` point ``(M, 3)``, exact
-    where it is below ``bound`` and ``bound`` elsewhere. Returns (N,) float64. ``tree``: a KD-tree of
-    ``reference``, if one is already built."""
+    where it is below ``bound`` and ``bound`` elsewhere. Returns (N,) float64."""
     dist = np.full(len(query), float(bound))
     if len(reference) == 0 or len(query) == 0:
         return dist
-    candidates = np.flatnonzero(NearCells(reference, bound).may_be_near(query))
+    reference = np.ascontiguousarray(reference, dtype=np.float64)
+    cells = NearCells(reference, bound)
+    candidates = cells.search_order(query)
     if len(candidates) == 0:
         return dist
-    cells = np.floor(query[candidates] / (bound / 10)).astype(np.int64)
-    low = cells.min(0)
-    candidates = candidates[np.argsort(_cell_keys(cells, low, cells.max(0) - low + 1), kind="stable")]
-    # unbalanced, uncompacted: builds in half the time, searches as fast (measured on fused-cloud-like data)
-    tree = tree if tree is not None else cKDTree(reference, balanced_tree=False, compact_nodes=False)
-    d, _ = tree.query(query[candidates], k=1, distance_upper_bound=bound, workers=-1)
-    dist[candidates] = np.minimum(d, bound)
+    grid = HashGrid.build(reference, bound / GRID_CELLS_PER_BOUND)
+    with compiled_threads() as threads:
+        chunks = max(1, min(16 * threads, len(candidates) // _CHUNK_QUERIES))
+        d, exact = _grid_nearest(np.ascontiguousarray(query[candidates], dtype=np.float64), grid.table,
+                                 grid.local, grid.origin, grid.inv_cell, float(bound), chunks)
+    dist[candidates] = d
+    rest = candidates[~exact]
+    if len(rest):  # the grid's block did not settle these (the nearest is beyond a cell or two)
+        # A tree of only the reference points that can be within the bound of them: a hole in a cloud
+        # or a patch of floaters needs a fraction of the reference. Unbalanced and uncompacted, it
+        # builds in half the time and searches as fast (on fused-cloud-like data).
+        subset = reference[cells.near_points(reference, query[rest])]
+        tree = cKDTree(subset, balanced_tree=False, compact_nodes=False)
+        d, _ = tree.query(query[rest], k=1, distance_upper_bound=bound, workers=-1)
+        dist[rest] = np.minimum(d, bound)
     return dist
 
 
-__all__ = ["NearCells", "bounded_nearest"]
+__all__ = ["MAX_CELLS_PER_AXIS", "GRID_CELLS_PER_BOUND", "NearCells", "bounded_nearest"]

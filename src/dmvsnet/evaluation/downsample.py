@@ -21,15 +21,12 @@ import numba
 import numpy as np
 from scipy.spatial import cKDTree
 
+from dmvsnet.evaluation.hash_grid import HashGrid, column_hash, find
 from dmvsnet.parallel import compiled_threads
 
 logger = logging.getLogger(__name__)
 
 _JIT = dict(cache=True, error_model="numpy")
-# A cell's key packs its coordinates modulo 2^21. Cells 2^21 apart along an axis (420 m at 0.2 mm)
-# share a key; that only adds far points to a candidate list, which the exact distance test rejects.
-_BITS = 21
-_MASK = (1 << _BITS) - 1
 _CHUNK_POINTS = 10_000  # fewest points per parallel run of space
 
 
@@ -50,106 +47,6 @@ def _check(points: np.ndarray, order: np.ndarray) -> None:
     if order.shape != (n,) or (n and (order.min() < 0 or order.max() >= n
                                       or np.bincount(order, minlength=n).max() != 1)):
         raise ValueError("order must be a permutation of range(N)")
-
-
-@numba.njit(inline="always", **_JIT)
-def _column_hash(cx, cy):
-    """64-bit mix of a cell column (x, y); a cell's home slot is this plus its z, so the two cells of
-    a column that a point's ball meets sit in neighbouring slots (usually one cache line)."""
-    h = np.uint64(((cx & _MASK) << _BITS) | (cy & _MASK))
-    h ^= h >> np.uint64(31)
-    h *= np.uint64(0x7FB5D329728EA185)
-    h ^= h >> np.uint64(27)
-    h *= np.uint64(0x81DADEF4BC2DD44D)
-    h ^= h >> np.uint64(33)
-    return h
-
-
-@numba.njit(inline="always", **_JIT)
-def _find(table, column, cx, cy, cz):
-    """Slot of cell (cx, cy, cz) in the open-addressing ``table`` (rows: key, first point, point
-    count; key -1 = empty): the cell's slot, or the empty slot where it would go."""
-    mask = np.uint64(table.shape[0] - 1)
-    key = ((cx & _MASK) << (2 * _BITS)) | ((cy & _MASK) << _BITS) | (cz & _MASK)
-    i = np.int64((column + np.uint64(cz & _MASK)) & mask)
-    while table[i, 0] != key and table[i, 0] != -1:
-        i = np.int64((np.uint64(i) + np.uint64(1)) & mask)
-    return i, key
-
-
-@numba.njit(inline="always", **_JIT)
-def _spread(v):
-    """The low 21 bits of ``v`` spread to every third bit (for Morton codes)."""
-    v &= 0x1FFFFF
-    v = (v | (v << 32)) & 0x1F00000000FFFF
-    v = (v | (v << 16)) & 0x1F0000FF0000FF
-    v = (v | (v << 8)) & 0x100F00F00F00F00F
-    v = (v | (v << 4)) & 0x10C30C30C30C30C3
-    v = (v | (v << 2)) & 0x1249249249249249
-    return v
-
-
-@numba.njit(parallel=True, **_JIT)
-def _cells(points, origin, inv_cell):
-    """Integer cell coordinates ``(N, 3)`` of ``points`` for cells of side ``1 / inv_cell``."""
-    cells = np.empty(points.shape, np.int64)
-    for p in numba.prange(points.shape[0]):
-        for a in range(3):
-            cells[p, a] = np.int64(np.floor((points[p, a] - origin[a]) * inv_cell))
-    return cells
-
-
-@numba.njit(**_JIT)
-def _hash_cells(cells, table_bits):
-    """Insert the cells of all points into a ``2^table_bits``-slot table (rows: key, first point,
-    point count), first points in Morton order of the cells (neighbouring cells, neighbouring
-    memory). Returns the table, each point's slot and its place within its cell, or an empty table
-    when the cells fill more than half of the slots (retry with a larger one)."""
-    n = cells.shape[0]
-    table = np.full((np.int64(1) << table_bits, 3), -1, np.int64)
-    slot_of = np.empty(n, np.int64)
-    place = np.empty(n, np.int64)
-    used = 0
-    for p in range(n):
-        i, key = _find(table, _column_hash(cells[p, 0], cells[p, 1]), cells[p, 0], cells[p, 1], cells[p, 2])
-        if table[i, 0] == -1:
-            used += 1
-            if 2 * used > table.shape[0]:
-                return table[:0], slot_of, place
-            table[i, 0] = key
-            table[i, 2] = 0
-        place[p] = table[i, 2]
-        table[i, 2] += 1
-        slot_of[p] = i
-    occupied = np.empty(used, np.int64)
-    code = np.empty(used, np.int64)
-    m = 0
-    for i in range(table.shape[0]):
-        key = table[i, 0]
-        if key != -1:
-            occupied[m] = i
-            code[m] = _spread(key >> (2 * _BITS)) | (_spread(key >> _BITS) << 1) | (_spread(key) << 2)
-            m += 1
-    total = 0
-    for j in np.argsort(code):
-        table[occupied[j], 1] = total
-        total += table[occupied[j], 2]
-    return table, slot_of, place
-
-
-@numba.njit(parallel=True, **_JIT)
-def _layout(points, table, slot_of, place):
-    """The points cell by cell (``local`` (N, 3)) and ``position`` (N,): where each point went."""
-    n = points.shape[0]
-    local = np.empty((n, 3), np.float64)
-    position = np.empty(n, np.int64)
-    for p in numba.prange(n):
-        k = table[slot_of[p], 1] + place[p]
-        local[k, 0] = points[p, 0]
-        local[k, 1] = points[p, 1]
-        local[k, 2] = points[p, 2]
-        position[p] = k
-    return local, position
 
 
 @numba.njit(**_JIT)
@@ -180,9 +77,9 @@ def _decide(local, rank, radius, origin, inv_cell, table, k0, k1, state, stack):
             pending = -1
             for cx in range(x0, x1 + 1):
                 for cy in range(y0, y1 + 1):
-                    column = _column_hash(cx, cy)
+                    column = column_hash(cx, cy)
                     for cz in range(z0, z1 + 1):
-                        slot, _ = _find(table, column, cx, cy, cz)
+                        slot, _ = find(table, column, cx, cy, cz)
                         if table[slot, 0] == -1:
                             continue
                         for q in range(table[slot, 1], table[slot, 1] + table[slot, 2]):
@@ -255,22 +152,11 @@ def reduce_points(points: np.ndarray, min_dist: float, order: Optional[np.ndarra
         return np.zeros(0, dtype=bool)
     if not min_dist > 0:
         raise ValueError(f"min_dist must be positive, got {min_dist}")
-    origin = points.min(axis=0)
-    inv_cell = 1.0 / (2.0 * min_dist)
-    cells = _cells(points, origin, inv_cell)
-    # A surface cloud has a few points per cell: start with N / 2 slots, grow if it fills up.
-    table_bits = max(4, int(np.ceil(np.log2(max(n // 2, 1)))))
-    while True:
-        table, slot_of, place = _hash_cells(cells, table_bits)
-        if len(table):
-            break
-        table_bits += 2
-    del cells
-    local, position = _layout(points, table, slot_of, place)
-    del slot_of, place
+    grid = HashGrid.build(points, 2.0 * min_dist)
     with compiled_threads() as threads:
         chunks = max(1, min(4 * threads, n // _CHUNK_POINTS))  # a few runs per thread: balance
-        kept = _reduce(local, position, order, float(min_dist), origin, inv_cell, table, chunks)
+        kept = _reduce(grid.local, grid.position, order, float(min_dist), grid.origin, grid.inv_cell,
+                       grid.table, chunks)
     logger.debug("reduce_points: kept %d of %d points", int(kept.sum()), n)
     return kept
 

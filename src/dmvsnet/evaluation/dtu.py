@@ -24,6 +24,7 @@ from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Dict, List, Optional, Sequence
 
+import numba
 import numpy as np
 
 from dmvsnet.errors import DMVSNetError, FormatError, PathLike
@@ -31,6 +32,7 @@ from dmvsnet.evaluation.bounded_nn import bounded_nearest
 from dmvsnet.evaluation.downsample import reduce_points, visiting_order
 from dmvsnet.evaluation.dtu_assets import DTUAssets, dtu_asset_files, load_dtu_assets
 from dmvsnet.io.ply import read_ply, write_ply
+from dmvsnet.parallel import compiled_threads
 
 logger = logging.getLogger(__name__)
 
@@ -117,15 +119,30 @@ def patch_cover(points: np.ndarray, bb: np.ndarray, patch: float) -> np.ndarray:
     ``k = 0 .. floor((bb_max - bb_min) / patch)``, computed in the same floating-point steps as the
     official script so that points on block borders fall the same way.
     """
-    inside = np.ones(len(points), dtype=bool)
+    limits = []
     for axis in range(3):
         count = int(np.floor((bb[1, axis] - bb[0, axis]) / patch)) + 1
         lows = bb[0, axis] + np.arange(count) * patch
-        highs = lows + patch
-        coord = points[:, axis]
-        k = np.searchsorted(lows, coord, side="right") - 1  # last block starting at or below coord
-        ok = k >= 0
-        inside &= ok & (coord < highs[np.clip(k, 0, None)])
+        limits.append((lows, lows + patch))
+    points = np.ascontiguousarray(points, dtype=np.float64)
+    with compiled_threads():
+        return _in_blocks(points, *limits[0], *limits[1], *limits[2])
+
+
+@numba.njit(inline="always", cache=True)
+def _in_axis_blocks(coord, lows, highs):
+    k = -1  # the last block starting at or below coord (NaN: none)
+    while k + 1 < lows.shape[0] and lows[k + 1] <= coord:
+        k += 1
+    return k >= 0 and coord < highs[k]
+
+
+@numba.njit(parallel=True, cache=True)
+def _in_blocks(points, lx, hx, ly, hy, lz, hz):
+    inside = np.zeros(points.shape[0], np.bool_)
+    for p in numba.prange(points.shape[0]):
+        inside[p] = (_in_axis_blocks(points[p, 0], lx, hx) and _in_axis_blocks(points[p, 1], ly, hy)
+                     and _in_axis_blocks(points[p, 2], lz, hz))
     return inside
 
 
@@ -144,16 +161,36 @@ def nearest_distances(query: np.ndarray, reference: np.ndarray, bb: np.ndarray, 
     return dist
 
 
+@numba.njit(parallel=True, cache=True, error_model="numpy")
+def _mask_lookup(points, obs_mask, low, res):
+    n = points.shape[0]
+    out = np.zeros(n, np.bool_)
+    for p in numba.prange(n):
+        ok = True
+        v = np.zeros(3, np.int64)
+        for a in range(3):
+            x = (points[p, a] - low[a]) / res + 1.0
+            lower = np.floor(x)
+            frac = x - lower
+            r = lower + 1.0 if (frac > 0.5 or (frac == 0.5 and x > 0)) else lower  # matlab_round
+            if not (r >= 1 and r <= obs_mask.shape[a]):
+                ok = False
+                break
+            v[a] = np.int64(r) - 1
+        if ok:
+            out[p] = obs_mask[v[0], v[1], v[2]]
+    return out
+
+
 def in_obs_mask(points: np.ndarray, obs_mask: np.ndarray, bb: np.ndarray, res: float) -> np.ndarray:
     """(N,) bool: the observation-mask voxel of each point exists and is set (1-based voxel
-    ``round((p - bb_min) / res) + 1`` along each MATLAB array dimension x, y, z)."""
-    voxel = matlab_round((points - bb[0]) / res + 1).astype(np.int64)
-    shape = np.asarray(obs_mask.shape)
-    valid = ((voxel >= 1) & (voxel <= shape)).all(axis=1)
-    out = np.zeros(len(points), dtype=bool)
-    v = voxel[valid] - 1
-    out[valid] = obs_mask[v[:, 0], v[:, 1], v[:, 2]]
-    return out
+    ``round((p - bb_min) / res) + 1`` along each MATLAB array dimension x, y, z, rounded as
+    :func:`matlab_round`; compiled, since the NumPy form's temporaries cost as much as a KD-tree
+    search)."""
+    points = np.ascontiguousarray(points, dtype=np.float64)
+    low = np.ascontiguousarray(bb[0], dtype=np.float64)
+    with compiled_threads():
+        return _mask_lookup(points, np.ascontiguousarray(obs_mask, dtype=np.bool_), low, float(res))
 
 
 def above_plane(points: np.ndarray, plane: np.ndarray) -> np.ndarray:
