@@ -8,6 +8,11 @@ reads ``--data``), rescales each sample to a median depth of 600 (as training an
 predicts every reference view with up to ``--views`` views, and reports per checkpoint: mean absolute
 depth error, the shares within 0.5 % and 2 % of the true depth, and the saddle-cell and one-sided
 ratios of the error (the cell geometry the paper is about).
+
+For dual-depth variants it also reports why the cells look as they do: the share of pixels whose true
+depth lies inside the pixel's dual-depth interval of the last pass (``covered``; the checkerboard
+selection makes saddle cells only where it does), and the median ratio of that interval's width to
+the selected depth's absolute error (``int/err``).
 """
 from __future__ import annotations
 
@@ -27,13 +32,28 @@ from dmvsnet.inference import PredictOptions
 from dmvsnet.inference.model import build_model
 
 
+def pixel_interval(stage) -> "tuple | None":
+    """(lo, hi) ``(H, W)`` of each pixel's dual depths in the last pass, from the branch the final
+    depth takes (row parity with two branches), or None for single-depth networks."""
+    pair = stage.dual_refined if stage.dual_refined is not None else stage.dual
+    pair = pair[0].numpy()
+    if pair.shape[0] < 2:
+        return None
+    if pair.shape[0] == 4:
+        rows = (np.arange(pair.shape[1]) % 2 == 0)[:, None]
+        pair = np.where(rows, pair[0:2], pair[2:4])
+    return pair.min(0), pair.max(0)
+
+
 def evaluate(model, data: BlendedMVSDataset) -> dict:
     err, n, w05, w2, cells, saddle, one = 0.0, 0, 0, 0, 0, 0, 0
+    covered, ratios = 0, []
     with torch.no_grad():
         for i in range(len(data)):
             s = data[i]
             t = {k: torch.from_numpy(s[k])[None] for k in ("images", "intrinsics", "extrinsics", "planes")}
-            depth = model(t["images"], t["intrinsics"], t["extrinsics"], t["planes"]).depth[0].numpy()
+            out = model(t["images"], t["intrinsics"], t["extrinsics"], t["planes"])
+            depth = out.depth[0].numpy()
             truth, valid = s["depth"][2], s["mask"][2] > 0
             e = depth.astype(np.float64) - truth
             rel = np.abs(e[valid]) / truth[valid]
@@ -43,8 +63,16 @@ def evaluate(model, data: BlendedMVSDataset) -> dict:
             w2 += int((rel < 0.02).sum())
             c = cell_geometry(e, valid)
             cells, saddle, one = cells + c.cells, saddle + c.saddle, one + c.one_sided
+            interval = pixel_interval(out.stages[-1])
+            if interval is not None:
+                lo, hi = interval[0][valid], interval[1][valid]
+                covered += int(((lo <= truth[valid]) & (truth[valid] <= hi)).sum())
+                ratios.append((hi - lo) / np.maximum(np.abs(e[valid]), 1e-6))
+    has_interval = bool(ratios)
     return {"abs_error": err / n, "within_0.5%": w05 / n, "within_2%": w2 / n, "saddle": saddle / cells,
-            "one_sided": one / cells, "samples": len(data)}
+            "one_sided": one / cells, "samples": len(data),
+            "covered": covered / n if has_interval else float("nan"),
+            "interval_over_error": float(np.median(np.concatenate(ratios))) if has_interval else float("nan")}
 
 
 def main() -> int:
@@ -67,7 +95,7 @@ def main() -> int:
         scenes = len([d for d in Path(root).iterdir() if d.is_dir()])
         print(f"held-out photo scenes: {root} ({scenes} scene folders{made}), up to {args.views} views")
         print(f"{'checkpoint':<40} {'variant':<13} {'abs err':>8} {'<0.5%':>7} {'<2%':>7} {'saddle':>7} "
-              f"{'one-sided':>9}")
+              f"{'one-sided':>9} {'covered':>8} {'int/err':>8}")
         for ckpt in args.checkpoint:
             model, opts = build_model(ckpt, PredictOptions(), torch.device("cpu"), prefer_stored=True)
             mo = opts.model
@@ -75,7 +103,8 @@ def main() -> int:
                                      median_depth=600.0, inverse_depth=mo.inverse_depth)
             r = evaluate(model, data)
             print(f"{Path(ckpt).name:<40} {mo.variant:<13} {r['abs_error']:>8.3f} {r['within_0.5%']:>7.3f} "
-                  f"{r['within_2%']:>7.3f} {r['saddle']:>7.3f} {r['one_sided']:>9.3f}")
+                  f"{r['within_2%']:>7.3f} {r['saddle']:>7.3f} {r['one_sided']:>9.3f} {r['covered']:>8.3f} "
+                  f"{r['interval_over_error']:>8.3f}")
     return 0
 
 

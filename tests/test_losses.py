@@ -63,6 +63,30 @@ def test_interval_loss_target_is_not_detached():
     assert pair.grad.flatten().tolist() == pytest.approx([1.0, 0.0])
 
 
+@pytest.mark.parametrize("a, b", [(1.0, 3.0), (-2.0, -0.5), (-1.0, 3.0), (2.0, 2.5)])
+def test_released_interval_loss_only_pulls_the_nearer_depth(a, b):
+    """As released, L_int equals smooth-L1 of the nearer depth's distance to the truth, wherever it is."""
+    gt = torch.zeros(1, 1, 1)
+    pair = torch.tensor([[[[a]], [[b]]]])
+    nearer = min(abs(a), abs(b))
+    assert interval_loss(pair, gt, torch.ones(1, 1, 1, dtype=torch.bool), 1.0).item() == \
+        pytest.approx(smooth_l1(nearer), abs=1e-6)
+
+
+def test_detached_interval_target_widens_a_missing_interval_and_narrows_a_covering_one():
+    gt = torch.zeros(1, 1, 1)
+    valid = torch.ones(1, 1, 1, dtype=torch.bool)
+    missing = torch.tensor([[[[1.0]], [[3.0]]]], requires_grad=True)  # both beyond the truth
+    interval_loss(missing, gt, valid, 1.0, "detached").backward()
+    # a gradient step moves a down (towards and past the truth) and b up: the interval widens
+    assert missing.grad.flatten().tolist() == pytest.approx([1.0, -1.0])
+    covering = torch.tensor([[[[-1.0]], [[4.0]]]], requires_grad=True)  # interval 5, larger deviation 4
+    interval_loss(covering, gt, valid, 1.0, "detached").backward()
+    assert covering.grad.flatten().tolist() == pytest.approx([-1.0, 1.0])  # a step narrows it
+    with pytest.raises(ValueError, match="interval target"):
+        interval_loss(missing, gt, valid, 1.0, "halfway")
+
+
 def test_half_pixel_average_equals_grid_sample_and_hand_average():
     torch.manual_seed(0)
     x = torch.rand(2, 5, 7) * 100

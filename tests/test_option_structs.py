@@ -49,6 +49,7 @@ def test_frozen_with_check(cls):
     (lambda: TanksOptions(tau=-1), "tau"),
     (lambda: ModelOptions(ndepths=(48, 32, 7)), "ndepths"),
     (lambda: TrainConfig(lr=0), "lr"),
+    (lambda: TrainConfig(interval_target="halfway"), "interval_target"),
     (lambda: SynthOptions(jpeg_quality=101).check(), "jpeg_quality"),
 ])
 def test_bad_setting_is_named(make, setting):

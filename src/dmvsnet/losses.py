@@ -4,7 +4,8 @@ Per stage s (weight w_s = 0.5, 1, 2), on the first pass (``dual``) and on the ca
 (``dual_refined``) alike:
 
 * L_est (eq. 4): smooth-L1 of every predicted depth to the ground truth;
-* L_int (eq. 5): smooth-L1 of each branch's dual-depth interval to its larger deviation from the truth;
+* L_int (eq. 5): smooth-L1 of each branch's dual-depth interval to its larger deviation from the truth
+  (``interval_target``: as released, or with the target detached; see :func:`interval_loss`);
 * L_sub: smooth-L1 at the sub-pixel centres (x + 0.5, y + 0.5) of each branch's two checkerboard maps
   (min where x%2 == y%2 and max elsewhere, and the opposite phase), counted where all four
   neighbours are valid.
@@ -49,18 +50,32 @@ def estimation_loss(depths: torch.Tensor, gt: torch.Tensor, valid: torch.Tensor,
     return k * regression_loss(depths, gt_k, valid.unsqueeze(1).expand_as(depths), weight)
 
 
-def interval_loss(pair: torch.Tensor, gt: torch.Tensor, valid: torch.Tensor, weight: float) -> torch.Tensor:
+INTERVAL_TARGETS = ("released", "detached")
+
+
+def interval_loss(pair: torch.Tensor, gt: torch.Tensor, valid: torch.Tensor, weight: float,
+                  target: str = "released") -> torch.Tensor:
     """L_int (eq. 5) of one branch: ``|a - b|`` regressed to ``max(|a - gt|, |b - gt|)``.
 
-    Zero where the interval equals the larger deviation, i.e. where the truth lies between a and b;
-    the target is not detached (as released), so the depths are also pulled towards the truth.
+    ``released``: the target is not detached, as in the authors' release. Then ``|a - b| - max(...)``
+    is, wherever the truth lies, minus the distance from the truth to the nearer of a and b, so the term
+    only pulls the nearer depth onto the truth; nothing widens an interval that misses the truth.
+
+    ``detached``: the target is a constant, as the paper's text reads the term ("the interval increases
+    as the estimated bias increases"): an interval that misses the truth is pushed wider (the two depths
+    apart), one that holds it narrower, down to one end on the truth.
 
     Args:
-        pair: ``(B, 2, H, W)`` a branch's two depths; gt, valid ``(B, H, W)``.
+        pair: ``(B, 2, H, W)`` a branch's two depths; gt, valid ``(B, H, W)``; target: one of
+            :data:`INTERVAL_TARGETS`.
     """
+    if target not in INTERVAL_TARGETS:
+        raise ValueError(f"interval target must be one of {INTERVAL_TARGETS}, got {target!r}")
     a, b = pair[:, 0], pair[:, 1]
-    target = torch.maximum((a - gt).abs(), (b - gt).abs())
-    return regression_loss((a - b).abs(), target, valid, weight)
+    deviation = torch.maximum((a - gt).abs(), (b - gt).abs())
+    if target == "detached":
+        deviation = deviation.detach()
+    return regression_loss((a - b).abs(), deviation, valid, weight)
 
 
 def half_pixel_average(x: torch.Tensor) -> torch.Tensor:
@@ -105,12 +120,13 @@ class PassLoss:
 
 
 def pass_loss(depths: torch.Tensor, gt: torch.Tensor, valid: torch.Tensor, weight: float,
-              geometry: bool = True) -> PassLoss:
+              geometry: bool = True, interval_target: str = "released") -> PassLoss:
     """L_est + L_int + L_sub of one pass.
 
     Args:
         depths: ``(B, K, H, W)``, K = 4 (two branches of two depths), 2 (one branch) or 1 (single
-            depth: L_est only); geometry: include L_int and L_sub.
+            depth: L_est only); geometry: include L_int and L_sub; interval_target: see
+            :func:`interval_loss`.
     """
     est = estimation_loss(depths, gt, valid, weight)
     zero = est.new_zeros(())
@@ -120,7 +136,7 @@ def pass_loss(depths: torch.Tensor, gt: torch.Tensor, valid: torch.Tensor, weigh
         raise ValueError(f"dual depths come in pairs per branch, got {depths.shape[1]} channels")
     l_int, l_sub = zero, zero
     for pair in depths.split(2, dim=1):
-        l_int = l_int + interval_loss(pair, gt, valid, weight)
+        l_int = l_int + interval_loss(pair, gt, valid, weight, interval_target)
         for phase in checkerboard_maps(pair):
             l_sub = l_sub + subpixel_loss(phase, gt, valid, weight)
     return PassLoss(est, l_int, l_sub)
@@ -141,7 +157,8 @@ class DMVSNetLoss:
 
 
 def dmvsnet_loss(stages, depths: Sequence[torch.Tensor], masks: Sequence[torch.Tensor],
-                 stage_weights: Sequence[float] = STAGE_WEIGHTS, geometry: bool = True) -> DMVSNetLoss:
+                 stage_weights: Sequence[float] = STAGE_WEIGHTS, geometry: bool = True,
+                 interval_target: str = "released") -> DMVSNetLoss:
     """The training loss over the cascade: sum over stages of w_s (L_est + L_int + L_sub) on the first
     pass and, where the network has it, on the cascade dual-depth pass.
 
@@ -149,6 +166,7 @@ def dmvsnet_loss(stages, depths: Sequence[torch.Tensor], masks: Sequence[torch.T
         stages: the network's :class:`~dmvsnet.model.network.StageOutput` list (coarse first).
         depths, masks: per stage ``(B, H_s, W_s)`` ground truth and mask (valid where > 0.5).
         geometry: False for the ``no-geometry-loss`` variant (L_est only).
+        interval_target: L_int's target as released or detached (:func:`interval_loss`).
     """
     if not (len(stages) == len(depths) == len(masks) == len(stage_weights)):
         raise ValueError(f"{len(stages)} stages but {len(depths)} depth maps, {len(masks)} masks and "
@@ -161,12 +179,13 @@ def dmvsnet_loss(stages, depths: Sequence[torch.Tensor], masks: Sequence[torch.T
         valid = mask > 0.5
         for depth_pass in (stage.dual, stage.dual_refined):
             if depth_pass is not None:
-                parts.append(pass_loss(depth_pass.float(), gt, valid, w, geometry))
+                parts.append(pass_loss(depth_pass.float(), gt, valid, w, geometry, interval_target))
     est = torch.stack([p.est for p in parts]).sum()
     l_int = torch.stack([p.int for p in parts]).sum()
     l_sub = torch.stack([p.sub for p in parts]).sum()
     return DMVSNetLoss(est + l_int + l_sub, est, l_int, l_sub)
 
 
-__all__ = ["STAGE_WEIGHTS", "regression_loss", "estimation_loss", "interval_loss", "half_pixel_average",
-           "subpixel_loss", "checkerboard_maps", "PassLoss", "pass_loss", "DMVSNetLoss", "dmvsnet_loss"]
+__all__ = ["STAGE_WEIGHTS", "INTERVAL_TARGETS", "regression_loss", "estimation_loss", "interval_loss",
+           "half_pixel_average", "subpixel_loss", "checkerboard_maps", "PassLoss", "pass_loss", "DMVSNetLoss",
+           "dmvsnet_loss"]

@@ -19,11 +19,12 @@ log = logging.getLogger(__name__)
 _TRAIN_FLAGS = ("data", "output", "train_list", "val_list", "views", "val_views", "min_views", "lights",
                 "batch_size", "accumulate", "epochs", "lr", "weight_decay", "warmup", "milestones",
                 "lr_decay", "seed", "workers", "augment", "sync_bn", "amp", "init", "checkpoint_every",
-                "summary_every", "val_every", "max_steps", "max_bad_steps", "device")
+                "summary_every", "val_every", "max_steps", "max_bad_steps", "interval_target", "device")
 _MODEL_FLAGS = ("variant", "ndepths", "num_depth", "interval_scale", "inverse_depth")
 
 
 def register(subparsers) -> None:
+    from dmvsnet.losses import INTERVAL_TARGETS
     from dmvsnet.model.options import VARIANTS
     from dmvsnet.training.config import PRESETS
 
@@ -74,6 +75,9 @@ def register(subparsers) -> None:
     p.add_argument("--max-bad-steps", type=non_negative_int,
                    help="skip up to this many steps whose loss is not finite (no update, BatchNorm "
                         "statistics restored; default 0: stop at the first, naming its samples)")
+    p.add_argument("--interval-target", choices=INTERVAL_TARGETS,
+                   help="L_int's target: released (not detached, as the authors train; default) or "
+                        "detached (an interval that misses the truth is pushed wider)")
     p.add_argument("--device", choices=("cpu", "cuda"), help="default: CUDA when available")
     p.add_argument("--threads", type=positive_int, help="CPU threads per process (torch.set_num_threads)")
     p.set_defaults(func=run)

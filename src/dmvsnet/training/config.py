@@ -7,6 +7,7 @@ from dataclasses import dataclass, field, replace
 from typing import Any, Dict, Optional, Tuple
 
 from dmvsnet.errors import DMVSNetError
+from dmvsnet.losses import INTERVAL_TARGETS
 from dmvsnet.model.options import ModelOptions
 
 logger = logging.getLogger(__name__)
@@ -27,7 +28,9 @@ class TrainConfig:
     lights: DTU light conditions (None: all 7).
     batch_size: samples per process per step; accumulate: micro-batches per optimizer step.
     Optimiser: Adam(lr, weight_decay); LR: warm-up over ``warmup`` epochs from lr/3, then x lr_decay at
-    each milestone epoch. stage_weights: loss weight per stage. augment: photometric augmentation of
+    each milestone epoch. stage_weights: loss weight per stage. interval_target: L_int's target
+    ``released`` (not detached, as the authors train) or ``detached``
+    (:func:`dmvsnet.losses.interval_loss`). augment: photometric augmentation of
     training images. sync_bn: SyncBatchNorm when distributed on GPUs; amp: mixed precision.
     init: weights to start from (fine-tuning; the optimiser starts fresh). checkpoint_every: also
     checkpoint every so many steps within an epoch (0: epoch ends only); summary_every: TensorBoard
@@ -57,6 +60,7 @@ class TrainConfig:
     milestones: Tuple[float, ...] = (10, 12, 14)
     lr_decay: float = 0.5
     stage_weights: Tuple[float, ...] = (0.5, 1.0, 2.0)
+    interval_target: str = "released"
     augment: bool = False
     seed: int = 0
     workers: int = 4
@@ -91,6 +95,9 @@ class TrainConfig:
         if self.lr <= 0 or self.lr_decay <= 0 or self.warmup < 0:
             raise DMVSNetError(f"lr ({self.lr}) and lr_decay ({self.lr_decay}) must be positive, warmup "
                                f"({self.warmup}) not negative")
+        if self.interval_target not in INTERVAL_TARGETS:
+            raise DMVSNetError(f"interval_target must be one of {', '.join(INTERVAL_TARGETS)}, got "
+                               f"{self.interval_target!r}")
         if len(self.stage_weights) != len(self.model.ndepths):
             raise DMVSNetError(f"{len(self.stage_weights)} stage weights for {len(self.model.ndepths)} "
                                "stages")

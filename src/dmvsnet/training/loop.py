@@ -133,7 +133,8 @@ class Trainer:
         with self._autocast():
             out = self.model(batch["images"], batch["intrinsics"], batch["extrinsics"], batch["planes"])
         loss = dmvsnet_loss(out.stages, batch["depth"], batch["mask"], self.config.stage_weights,
-                            geometry=self.config.model.spec.geometry_loss)
+                            geometry=self.config.model.spec.geometry_loss,
+                            interval_target=self.config.interval_target)
         return out, loss
 
     def _check_finite(self, loss: torch.Tensor, ids: List[str], epoch: int, step: int) -> bool:
