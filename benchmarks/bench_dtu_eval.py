@@ -1,8 +1,8 @@
 """The whole ``dmvsnet evaluate dtu`` command against the community port DTUeval-python, on clouds like
 fused MVS clouds (noise, a missing slab, floaters), in one run.
 
-    python benchmarks/bench_dtu_eval.py [--port /path/to/DTUeval-python] [--points 1000000 5000000]
-        [--outliers 0 0.01 0.05] [--repeats 1] [--json out.json]
+    python benchmarks/bench_dtu_eval.py [--port /path/to/DTUeval-python] [--port-python PYTHON]
+        [--points 1000000 5000000] [--outliers 0 0.01 0.05] [--repeats 1] [--json out.json]
 
 The scan is synthetic and written in DTU's layout:
 - STL: a wavy 240 x 240 mm surface with a bump, at 0.2 mm spacing.
@@ -114,19 +114,19 @@ def write_cloud(path: Path, points: int, outliers: float, bb: np.ndarray, seed: 
     write_ply(path, np.concatenate([pts, floaters]).astype(np.float32))
 
 
-def run_dmvsnet(cloud: Path, gt: Path) -> tuple:
+def run_dmvsnet(cloud: Path, gt: Path, src: Path = ROOT / "src") -> tuple:
     result = cloud.with_suffix(".json")
     cmd = [sys.executable, "-m", "dmvsnet", "-q", "evaluate", "dtu", "--ply", str(cloud),
            "--gt-root", str(gt), "--scans", str(SCAN), "--json", str(result)]
     start = time.perf_counter()
-    subprocess.run(cmd, check=True, capture_output=True, env={**os.environ, "PYTHONPATH": str(ROOT / "src")})
+    subprocess.run(cmd, check=True, capture_output=True, env={**os.environ, "PYTHONPATH": str(src)})
     seconds = time.perf_counter() - start
     row = json.loads(result.read_text())["rows"][0]
     return seconds, row["accuracy"], row["completeness"]
 
 
-def run_port(port: Path, cloud: Path, gt: Path, shim: Path) -> tuple:
-    cmd = [sys.executable, str(port / "eval.py"), "--data", str(cloud), "--scan", str(SCAN), "--mode", "pcd",
+def run_port(port: Path, cloud: Path, gt: Path, shim: Path, python: str) -> tuple:
+    cmd = [python, str(port / "eval.py"), "--data", str(cloud), "--scan", str(SCAN), "--mode", "pcd",
            "--dataset_dir", str(gt), "--vis_out_dir", str(shim)]
     start = time.perf_counter()
     out = subprocess.run(cmd, check=True, capture_output=True, text=True,
@@ -141,6 +141,10 @@ def main() -> None:
     ap.add_argument("--port", help="checkout of DTUeval-python (github jzhangbs/DTUeval-python)")
     ap.add_argument("--points", type=int, nargs="+", default=[1_000_000, 5_000_000])
     ap.add_argument("--outliers", type=float, nargs="+", default=[0.0, 0.01, 0.05])
+    ap.add_argument("--port-python", default=sys.executable,
+                    help="the Python that runs the port (it needs numpy, scipy, scikit-learn, plyfile, tqdm)")
+    ap.add_argument("--baseline-src", help="the src folder of another dmvsnet checkout (e.g. an older "
+                    "commit): also timed, and its accuracy and completeness compared with this one's")
     ap.add_argument("--repeats", type=int, default=1)
     ap.add_argument("--json", help="also write the results here")
     args = ap.parse_args()
@@ -158,8 +162,14 @@ def main() -> None:
             ours = min((run_dmvsnet(cloud, gt) for _ in range(args.repeats)), key=lambda r: r[0])
             row = {"points": points, "outliers": share, "dmvsnet_s": round(ours[0], 2),
                    "dmvsnet_accuracy": ours[1], "dmvsnet_completeness": ours[2]}
+            if args.baseline_src:
+                base = min((run_dmvsnet(cloud, gt, Path(args.baseline_src)) for _ in range(args.repeats)),
+                           key=lambda r: r[0])
+                row.update({"baseline_s": round(base[0], 2),
+                            "baseline_max_difference": max(abs(base[1] - ours[1]), abs(base[2] - ours[2]))})
             if args.port:
-                port = min((run_port(Path(args.port), cloud, gt, shim) for _ in range(args.repeats)),
+                port = min((run_port(Path(args.port), cloud, gt, shim, args.port_python)
+                            for _ in range(args.repeats)),
                            key=lambda r: r[0])
                 row.update({"port_s": round(port[0], 2), "port_accuracy": port[1],
                             "port_completeness": port[2], "dmvsnet_vs_port": round(ours[0] / port[0], 3)})

@@ -12,7 +12,8 @@ ratios of the error (the cell geometry the paper is about).
 For dual-depth variants it also reports why the cells look as they do: the share of pixels whose true
 depth lies inside the pixel's dual-depth interval of the last pass (``covered``; the checkerboard
 selection makes saddle cells only where it does), and the median ratio of that interval's width to
-the selected depth's absolute error (``int/err``).
+the selected depth's absolute error (``int/err``). ``no depth``: the share of pixels with a
+non-finite depth (a miss in the shares, left out of the mean error).
 """
 from __future__ import annotations
 
@@ -47,7 +48,7 @@ def pixel_interval(stage) -> "tuple | None":
 
 def evaluate(model, data: BlendedMVSDataset) -> dict:
     err, n, w05, w2, cells, saddle, one = 0.0, 0, 0, 0, 0, 0, 0
-    covered, ratios = 0, []
+    covered, ratios, bad = 0, [], 0
     with torch.no_grad():
         for i in range(len(data)):
             s = data[i]
@@ -55,10 +56,13 @@ def evaluate(model, data: BlendedMVSDataset) -> dict:
             out = model(t["images"], t["intrinsics"], t["extrinsics"], t["planes"])
             depth = out.depth[0].numpy()
             truth, valid = s["depth"][2], s["mask"][2] > 0
-            e = depth.astype(np.float64) - truth
+            # a non-finite depth (an unstable checkpoint) is a miss, kept out of the mean error
+            bad += int((valid & ~np.isfinite(depth)).sum())
+            n += int(valid.sum())
+            valid = valid & np.isfinite(depth)
+            e = np.where(valid, depth.astype(np.float64) - truth, 0.0)
             rel = np.abs(e[valid]) / truth[valid]
             err += float(np.abs(e[valid]).sum())
-            n += int(valid.sum())
             w05 += int((rel < 0.005).sum())
             w2 += int((rel < 0.02).sum())
             c = cell_geometry(e, valid)
@@ -69,8 +73,8 @@ def evaluate(model, data: BlendedMVSDataset) -> dict:
                 covered += int(((lo <= truth[valid]) & (truth[valid] <= hi)).sum())
                 ratios.append((hi - lo) / np.maximum(np.abs(e[valid]), 1e-6))
     has_interval = bool(ratios)
-    return {"abs_error": err / n, "within_0.5%": w05 / n, "within_2%": w2 / n, "saddle": saddle / cells,
-            "one_sided": one / cells, "samples": len(data),
+    return {"abs_error": err / (n - bad), "non_finite": bad / n, "within_0.5%": w05 / n, "within_2%": w2 / n,
+            "saddle": saddle / cells, "one_sided": one / cells, "samples": len(data),
             "covered": covered / n if has_interval else float("nan"),
             "interval_over_error": float(np.median(np.concatenate(ratios))) if has_interval else float("nan")}
 
@@ -95,7 +99,7 @@ def main() -> int:
         scenes = len([d for d in Path(root).iterdir() if d.is_dir()])
         print(f"held-out photo scenes: {root} ({scenes} scene folders{made}), up to {args.views} views")
         print(f"{'checkpoint':<40} {'variant':<13} {'abs err':>8} {'<0.5%':>7} {'<2%':>7} {'saddle':>7} "
-              f"{'one-sided':>9} {'covered':>8} {'int/err':>8}")
+              f"{'one-sided':>9} {'covered':>8} {'int/err':>8} {'no depth':>8}")
         for ckpt in args.checkpoint:
             model, opts = build_model(ckpt, PredictOptions(), torch.device("cpu"), prefer_stored=True)
             mo = opts.model
@@ -104,7 +108,7 @@ def main() -> int:
             r = evaluate(model, data)
             print(f"{Path(ckpt).name:<40} {mo.variant:<13} {r['abs_error']:>8.3f} {r['within_0.5%']:>7.3f} "
                   f"{r['within_2%']:>7.3f} {r['saddle']:>7.3f} {r['one_sided']:>9.3f} {r['covered']:>8.3f} "
-                  f"{r['interval_over_error']:>8.3f}")
+                  f"{r['interval_over_error']:>8.3f} {r['non_finite']:>8.4f}")
     return 0
 
 
