@@ -22,3 +22,15 @@ def test_photo_preset_matches_what_reconstruct_predicts_with():
 def test_view_count_range_needs_single_samples_of_the_blendedmvs_layout(changes, fragment):
     with pytest.raises(DMVSNetError, match=fragment):
         TrainConfig.photo(**changes)
+
+
+def test_interval_target_flag_reaches_the_config():
+    from dmvsnet.cli.main import build_parser
+    from dmvsnet.cli.train import _changes
+    from dmvsnet.training.config import apply_overrides
+
+    args = build_parser("train").parse_args(["train", "--preset", "photo", "--interval-target", "detached"])
+    train, model = _changes(args)
+    assert apply_overrides(TrainConfig.photo(), train, model).interval_target == "detached"
+    default = build_parser("train").parse_args(["train", "--preset", "photo"])
+    assert apply_overrides(TrainConfig.photo(), *_changes(default)).interval_target == "released"
