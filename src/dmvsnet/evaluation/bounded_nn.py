@@ -72,7 +72,7 @@ def _lookup(points, near, origin, inv_cell, sub):
         if not (x >= 0 and y >= 0 and z >= 0 and x < dims[0] and y < dims[1] and z < dims[2]):
             continue  # also NaN coordinates
         i, j, k = np.int64(np.floor(x)), np.int64(np.floor(y)), np.int64(np.floor(z))
-        if i < dims[0] and j < dims[1] and k < dims[2] and near[i, j, k]:
+        if near[i, j, k]:
             si = min(np.int64((x - i) * sub), sub - 1)
             sj = min(np.int64((y - j) * sub), sub - 1)
             sk = min(np.int64((z - k) * sub), sub - 1)
@@ -220,9 +220,10 @@ def bounded_nearest(query: np.ndarray, reference: np.ndarray, bound: float) -> n
         # A tree of only the reference points that can be within the bound of them: a hole in a cloud
         # or a patch of floaters needs a fraction of the reference. Unbalanced and uncompacted, it
         # builds in half the time and searches as fast (on fused-cloud-like data).
-        subset = reference[cells.near_points(reference, query[rest])]
+        unsettled = query[rest]
+        subset = reference[cells.near_points(reference, unsettled)]
         tree = cKDTree(subset, balanced_tree=False, compact_nodes=False)
-        d, _ = tree.query(query[rest], k=1, distance_upper_bound=bound, workers=-1)
+        d, _ = tree.query(unsettled, k=1, distance_upper_bound=bound, workers=-1)
         dist[rest] = np.minimum(d, bound)
     return dist
 

@@ -104,12 +104,17 @@ class DTUScanResult:
         return d
 
 
-def matlab_round(x: np.ndarray) -> np.ndarray:
-    """MATLAB ``round``: to the nearest integer, halves away from zero (NumPy rounds halves to even)."""
-    x = np.asarray(x, dtype=np.float64)
+@numba.njit(inline="always", cache=True)
+def _round_half_away(x):
     lower = np.floor(x)
     frac = x - lower  # exact in binary floating point
-    return lower + ((frac > 0.5) | ((frac == 0.5) & (x > 0)))
+    return lower + 1.0 if (frac > 0.5 or (frac == 0.5 and x > 0)) else lower
+
+
+@numba.vectorize(["float64(float64)"], cache=True)
+def matlab_round(x):
+    """MATLAB ``round``: to the nearest integer, halves away from zero (NumPy rounds halves to even)."""
+    return _round_half_away(x)
 
 
 def patch_cover(points: np.ndarray, bb: np.ndarray, patch: float) -> np.ndarray:
@@ -164,21 +169,14 @@ def nearest_distances(query: np.ndarray, reference: np.ndarray, bb: np.ndarray, 
 @numba.njit(parallel=True, cache=True, error_model="numpy")
 def _mask_lookup(points, obs_mask, low, res):
     n = points.shape[0]
+    nx, ny, nz = obs_mask.shape
     out = np.zeros(n, np.bool_)
     for p in numba.prange(n):
-        ok = True
-        v = np.zeros(3, np.int64)
-        for a in range(3):
-            x = (points[p, a] - low[a]) / res + 1.0
-            lower = np.floor(x)
-            frac = x - lower
-            r = lower + 1.0 if (frac > 0.5 or (frac == 0.5 and x > 0)) else lower  # matlab_round
-            if not (r >= 1 and r <= obs_mask.shape[a]):
-                ok = False
-                break
-            v[a] = np.int64(r) - 1
-        if ok:
-            out[p] = obs_mask[v[0], v[1], v[2]]
+        i = _round_half_away((points[p, 0] - low[0]) / res + 1.0)
+        j = _round_half_away((points[p, 1] - low[1]) / res + 1.0)
+        k = _round_half_away((points[p, 2] - low[2]) / res + 1.0)
+        if 1 <= i <= nx and 1 <= j <= ny and 1 <= k <= nz:  # False for NaN
+            out[p] = obs_mask[np.int64(i) - 1, np.int64(j) - 1, np.int64(k) - 1]
     return out
 
 
