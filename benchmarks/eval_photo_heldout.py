@@ -29,21 +29,19 @@ from dmvsnet.data.blendedmvs import BlendedMVSDataset
 from dmvsnet.synthetic.photo.dataset import write_photo_dataset
 from dmvsnet.synthetic.photo.options import PhotoOptions
 from dmvsnet.evaluation.depth_metrics import cell_geometry
+from dmvsnet.model.dual_depth import branch_interval
 from dmvsnet.inference import PredictOptions
 from dmvsnet.inference.model import build_model
 
 
 def pixel_interval(stage) -> "tuple | None":
     """(lo, hi) ``(H, W)`` of each pixel's dual depths in the last pass, from the branch the final
-    depth takes (row parity with two branches), or None for single-depth networks."""
+    depth takes, or None for single-depth networks."""
     pair = stage.dual_refined if stage.dual_refined is not None else stage.dual
-    pair = pair[0].numpy()
-    if pair.shape[0] < 2:
+    if pair.shape[1] < 2:
         return None
-    if pair.shape[0] == 4:
-        rows = (np.arange(pair.shape[1]) % 2 == 0)[:, None]
-        pair = np.where(rows, pair[0:2], pair[2:4])
-    return pair.min(0), pair.max(0)
+    lo, hi = branch_interval(pair) if pair.shape[1] == 4 else (pair.min(1)[0], pair.max(1)[0])
+    return lo[0].numpy(), hi[0].numpy()
 
 
 def evaluate(model, data: BlendedMVSDataset) -> dict:

@@ -32,29 +32,39 @@ def checkerboard_select(d_min: torch.Tensor, d_max: torch.Tensor) -> torch.Tenso
     return torch.where(mask, d_min, d_max)
 
 
+def branch_interval(dual: torch.Tensor):
+    """Each pixel's dual-depth interval from the branch the released network reads there: branch 1
+    (channels 0-1) on even rows, branch 2 (channels 2-3) on odd rows.
+
+    Args:
+        dual: ``(B, 4, H, W)``.
+    Returns:
+        ``(lo, hi)``, each ``(B, H, W)``.
+    """
+    h = dual.shape[-2]
+    even_row = (torch.arange(h, device=dual.device) % 2 == 0).view(h, 1)
+    b1, b2 = dual[:, 0:2], dual[:, 2:4]
+    return (torch.where(even_row, b1.min(1)[0], b2.min(1)[0]),
+            torch.where(even_row, b1.max(1)[0], b2.max(1)[0]))
+
+
 def dual_checkerboard_select(dual: torch.Tensor) -> torch.Tensor:
     """Final depth from the two branches' dual depths, as the released network selects it.
 
-    Eq. 6 applied with the branch chosen by row parity: even rows use branch 1, odd rows branch 2.
+    Eq. 6 applied to :func:`branch_interval` (branch chosen by row parity).
 
     Args:
         dual: ``(B, 4, H, W)``: channels 0-1 branch 1, 2-3 branch 2.
     Returns:
         ``(B, H, W)``.
     """
-    h = dual.shape[-2]
-    lo1, hi1 = dual[:, 0:2].min(1)[0], dual[:, 0:2].max(1)[0]
-    lo2, hi2 = dual[:, 2:4].min(1)[0], dual[:, 2:4].max(1)[0]
-    even_row = (torch.arange(h, device=dual.device) % 2 == 0).view(h, 1)
-    return torch.where(even_row, checkerboard_select(lo1, hi1), checkerboard_select(lo2, hi2))
+    return checkerboard_select(*branch_interval(dual))
 
 
 def min_select(dual: torch.Tensor) -> torch.Tensor:
     """The one-sided alternative to the checkerboard (paper Table 4): the minimum of each pixel's
     branch dual depth, branch chosen by row parity as in :func:`dual_checkerboard_select`."""
-    h = dual.shape[-2]
-    even_row = (torch.arange(h, device=dual.device) % 2 == 0).view(h, 1)
-    return torch.where(even_row, dual[:, 0:2].min(1)[0], dual[:, 2:4].min(1)[0])
+    return branch_interval(dual)[0]
 
 
 def interval_confidence(dual: torch.Tensor, interval: torch.Tensor, eps: float = 1e-5) -> torch.Tensor:
@@ -73,5 +83,5 @@ def interval_confidence(dual: torch.Tensor, interval: torch.Tensor, eps: float =
     return 2 * (torch.sigmoid(interval / (spread + eps)) - 0.5)
 
 
-__all__ = ["checkerboard_mask", "depth_regression", "checkerboard_select", "dual_checkerboard_select",
-           "min_select", "interval_confidence"]
+__all__ = ["checkerboard_mask", "depth_regression", "checkerboard_select", "branch_interval",
+           "dual_checkerboard_select", "min_select", "interval_confidence"]
