@@ -43,3 +43,20 @@ def test_tile_channels_equals_repeat_in_channels_last_format():
         tiled = tile_channels(volume, 8)
         assert tiled.is_contiguous(memory_format=torch.channels_last_3d)
         torch.testing.assert_close(tiled, volume.repeat(1, 8, 1, 1, 1), rtol=0, atol=0)
+
+
+def test_tiled_volume_equals_repeated_volume(cameras, features):
+    """tile=2 writes the volume straight into the layout the fast 3-D CNN reads: the same values as
+    tiling the untiled volume afterwards, bit for bit."""
+    h, w = 16, 24
+    gen = torch.Generator().manual_seed(11)
+    projs = cameras(4, h, w)
+    feats = [features(8, h, w, gen) for _ in range(4)]
+    depth = 60 + 10 * torch.rand(1, 1, h, w, generator=gen) + 3.0 * torch.arange(5).view(1, -1, 1, 1)
+    with torch.no_grad():
+        plain = fused_correlation_volume(feats[0], feats[1:], projs, depth, 2)
+        tiled = fused_correlation_volume(feats[0], feats[1:], projs, depth, 2, tile=2)
+    assert tiled.shape == (1, 4, 5, h, w)
+    assert tiled.is_contiguous(memory_format=torch.channels_last_3d)
+    assert torch.equal(tiled, plain.repeat(1, 2, 1, 1, 1))
+    assert plain.abs().sum() > 0

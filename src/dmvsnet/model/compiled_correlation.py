@@ -40,46 +40,62 @@ def bilinear_tap(rot, trans, x, y, dd, w, h):
     return (True, int(x0) + 1, int(y0) + 1, (1 - fx) * (1 - fy), fx * (1 - fy), (1 - fx) * fy, fx * fy)
 
 
+@numba.njit(inline="always", **_JIT)
+def _add_group_products(ref, src, x, y, ix, iy, w00, w01, w10, w11, scale, tap, acc):
+    """``acc[g] += scale * sum over the channels c of group g (c % G == g) of
+    bilinear(src)[c] * ref[y, x, c]``, with ``tap`` a ``(C,)`` scratch row."""
+    c = ref.shape[2]
+    groups = acc.shape[0]
+    for ch in range(c):  # contiguous channels: vectorised
+        tap[ch] = (w00 * src[iy, ix, ch] + w01 * src[iy, ix + 1, ch]
+                   + w10 * src[iy + 1, ix, ch] + w11 * src[iy + 1, ix + 1, ch]) * ref[y, x, ch]
+    for g in range(groups):
+        s = np.float32(0)
+        for ch in range(g, c, groups):
+            s += tap[ch]
+        acc[g] += s * scale
+
+
 @numba.njit(parallel=True, **_JIT)
-def _correlate(ref, src, rot, trans, depth, out):
-    """Add one source view's group correlation to ``out``.
+def _correlate(ref, src, rot, trans, depth, acc, out):
+    """``out`` = ``acc`` plus one source view's group correlation, with the G channels tiled R times
+    in ``out`` (``out[..., r * G + g]``). ``out`` may be ``acc`` itself (R = 1: added in place). The
+    last view of a volume writes straight into the tiled layout the fast 3-D CNN's grouped first
+    layer reads, so no separate pass copies the volume.
 
     Args:
         ref: ``(H, W, C)`` reference features; src: ``(H + 2, W + 2, C)`` source features with a zero
         border (bilinear taps outside the image read 0, like grid_sample's zero padding);
         rot ``(3, 3)``, trans ``(3,)``: reference pixel * depth -> source homogeneous pixel;
-        depth: ``(D, H, W)``; out: ``(D, H, W, G)`` (channels last), channel c in group ``c % G``.
+        depth: ``(D, H, W)``; acc: ``(D, H, W, G)`` (channels last), channel c in group ``c % G``;
+        out: ``(D, H, W, R * G)``.
     """
     h, w, c = ref.shape
-    groups = out.shape[3]
+    groups = acc.shape[3]
+    tiles = out.shape[3] // groups
     scale = np.float32(1.0 / (c // groups))
     for y in numba.prange(h):
         tap = np.empty(c, np.float32)
+        sums = np.empty(groups, np.float32)
         # hypotheses outermost within a row: depth and out are read and written along x
         for d in range(depth.shape[0]):
             for x in range(w):
-                inside, ix, iy, w00, w01, w10, w11 = bilinear_tap(rot, trans, x, y, depth[d, y, x], w, h)
-                if not inside:
-                    continue
-                for ch in range(c):  # contiguous channels: vectorised
-                    tap[ch] = (w00 * src[iy, ix, ch] + w01 * src[iy, ix + 1, ch]
-                               + w10 * src[iy + 1, ix, ch] + w11 * src[iy + 1, ix + 1, ch]) * ref[y, x, ch]
                 for g in range(groups):
-                    acc = np.float32(0)
-                    for ch in range(g, c, groups):
-                        acc += tap[ch]
-                    out[d, y, x, g] += acc * scale
-
-
-@numba.njit(parallel=True, **_JIT)
-def _replicate(acc, out):
-    """``out[..., r * G + g] = acc[..., g]``: the volume with its G channels tiled (D, H, W, R * G)."""
-    groups = acc.shape[3]
-    for d in numba.prange(acc.shape[0]):
-        for y in range(acc.shape[1]):
-            for x in range(acc.shape[2]):
-                for c in range(out.shape[3]):
-                    out[d, y, x, c] = acc[d, y, x, c % groups]
+                    sums[g] = acc[d, y, x, g]
+                inside, ix, iy, w00, w01, w10, w11 = bilinear_tap(rot, trans, x, y, depth[d, y, x], w, h)
+                if inside:
+                    top, bottom = src[iy], src[iy + 1]
+                    for ch in range(c):  # contiguous channels: vectorised
+                        tap[ch] = (w00 * top[ix, ch] + w01 * top[ix + 1, ch]
+                                   + w10 * bottom[ix, ch] + w11 * bottom[ix + 1, ch]) * ref[y, x, ch]
+                    for g in range(groups):
+                        part = np.float32(0)
+                        for ch in range(g, c, groups):
+                            part += tap[ch]
+                        sums[g] += part * scale
+                for r in range(tiles):
+                    for g in range(groups):
+                        out[d, y, x, r * groups + g] = sums[g]
 
 
 def _channels_last(feature: torch.Tensor, border: int) -> np.ndarray:
@@ -91,43 +107,42 @@ def _channels_last(feature: torch.Tensor, border: int) -> np.ndarray:
 
 
 def fused_correlation_volume(ref_feature: torch.Tensor, src_features: Sequence[torch.Tensor],
-                             src_from_ref: Sequence[torch.Tensor], depth: torch.Tensor, groups: int = 2
-                             ) -> torch.Tensor:
-    """:func:`~dmvsnet.model.cost_volume.correlation_volume` for float32 CPU tensors without gradients.
+                             src_from_ref: Sequence[torch.Tensor], depth: torch.Tensor, groups: int = 2,
+                             tile: int = 1) -> torch.Tensor:
+    """:func:`~dmvsnet.model.cost_volume.correlation_volume` for float32 CPU tensors without gradients,
+    optionally with its channels tiled (``volume.repeat(1, tile, 1, 1, 1)``) at no extra pass.
 
     Args:
         ref_feature: ``(B, C, H, W)``; src_features: each ``(B, C, H, W)``; src_from_ref: per source
         ``(B, 4, 4)``;
-        depth: ``(B, D, H, W)`` hypotheses.
+        depth: ``(B, D, H, W)`` hypotheses; tile: copies of the ``groups`` channels.
     Returns:
-        ``(B, groups, D, H, W)`` in ``channels_last_3d`` memory format.
+        ``(B, tile * groups, D, H, W)`` in ``channels_last_3d`` memory format.
     """
     b, c, h, w = ref_feature.shape
+    # torch's allocator (64-byte aligned): oneDNN then sees the same alignment in every process
     acc = np.zeros((b, depth.shape[1], h, w, groups), np.float32)
+    out_t = torch.empty((b, depth.shape[1], h, w, tile * groups), dtype=torch.float32) if tile > 1 else None
     depth_np = depth.detach().float().contiguous().numpy()
     with compiled_threads():
         for i in range(b):
             ref = _channels_last(ref_feature[i].detach().float(), 0)
-            for src, rel in zip(src_features, src_from_ref):
+            for k, (src, rel) in enumerate(zip(src_features, src_from_ref)):
                 rot, trans = relative_projection(rel[i:i + 1].float())
+                last = k == len(src_features) - 1
                 _correlate(ref, _channels_last(src[i].detach().float(), 1), rot[0].numpy(),
-                           trans[0, :, 0].numpy().copy(), depth_np[i], acc[i])
-    return torch.from_numpy(acc).permute(0, 4, 1, 2, 3)
+                           trans[0, :, 0].numpy().copy(), depth_np[i], acc[i],
+                           out_t[i].numpy() if last and out_t is not None else acc[i])
+    if out_t is None or not src_features:
+        out_t = torch.from_numpy(acc)
+        if tile > 1:
+            return tile_channels(out_t.permute(0, 4, 1, 2, 3), tile)
+    return out_t.permute(0, 4, 1, 2, 3)
 
 
 def tile_channels(volume: torch.Tensor, tile: int) -> torch.Tensor:
-    """``volume.repeat(1, tile, 1, 1, 1)`` in ``channels_last_3d`` format, in one pass (a float32 CPU
-    ``(B, G, D, H, W)`` volume, itself channels-last, as :func:`fused_correlation_volume` returns)."""
-    b, g, d, h, w = volume.shape
-    flat = volume.permute(0, 2, 3, 4, 1)
-    if not flat.is_contiguous() or volume.dtype != torch.float32 or volume.device.type != "cpu":
-        return volume.repeat(1, tile, 1, 1, 1).contiguous(memory_format=torch.channels_last_3d)
-    out = np.empty((b, d, h, w, g * tile), np.float32)
-    src = flat.numpy()
-    with compiled_threads():
-        for i in range(b):
-            _replicate(src[i], out[i])
-    return torch.from_numpy(out).permute(0, 4, 1, 2, 3)
+    """``volume.repeat(1, tile, 1, 1, 1)`` in ``channels_last_3d`` format."""
+    return volume.repeat(1, tile, 1, 1, 1).contiguous(memory_format=torch.channels_last_3d)
 
 
 __all__ = ["fused_correlation_volume", "tile_channels", "bilinear_tap"]

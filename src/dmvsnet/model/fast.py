@@ -5,10 +5,15 @@
   instead of two small ones. Grouped convolutions always take oneDNN's path, while PyTorch sends
   ungrouped 3-D convolutions of a small ``N*C*D*H`` (the 2-channel first layer, the 4-hypothesis
   refinement volumes) to a slow reference kernel; the first layer, shared by both branches, reads
-  its 2 input channels repeated to 2 x 8 (zero weights on the copies) so it is grouped too.
+  its G input channels tiled to 2 x 2 (zero weights on the copies where G is 1) so it is grouped too.
+  Two channels per group is the fastest layout measured for that layer (86 ms at 8x512x640 against
+  146 ms for 8 per group, 2 threads), and the compiled warp-and-correlate writes the volume tiled
+  (``tile``), so no pass copies it.
 * 3-D activations in channels-last layout; skip connections added in place.
 
-Results equal the plain network up to float32 summation order (~1e-6 relative).
+Results equal the plain network up to float32 summation order (~1e-6 relative). Opt-in, not exact:
+``prepare_for_inference(model, torch.bfloat16)`` runs the 3-D CNNs in bfloat16 (oneDNN's AMX kernels),
+their input cast once and their logits returned in float32 (see :mod:`dmvsnet.inference.precision`).
 """
 from __future__ import annotations
 
@@ -24,7 +29,7 @@ from dmvsnet.model.compiled_correlation import tile_channels
 from dmvsnet.model.layers import _ConvBNReLU
 from dmvsnet.model.regularization import CostRegNet3d, DualBranch, RefineRegNet, unet_forward
 
-_PAD_IN = 8
+_PAD_IN = 2  # input channels per group of the merged first layer
 
 
 def fold_batchnorm(block: nn.Module) -> Tuple[torch.Tensor, torch.Tensor]:
@@ -87,18 +92,30 @@ class FastDualRegNet(nn.Module):
     _LAYERS = ["conv0", "conv1", "conv2", "conv3", "conv4", "conv5", "conv6", "conv7", "conv9", "conv11",
                "prob"]
 
-    def __init__(self, dual: DualBranch):
+    def __init__(self, dual: DualBranch, dtype: torch.dtype = torch.float32):
         super().__init__()
         s, h = dual.cosR_small, dual.cosR_huge
         self.refine = isinstance(s, RefineRegNet)
         for name in self._LAYERS:
             setattr(self, name, _merged(getattr(s, name), getattr(h, name), shared_input=(name == "conv0")))
+        self.to(dtype)
+        self.dtype = dtype
+
+    @staticmethod
+    def tile(groups: int) -> int:
+        """Copies of a ``groups``-channel volume the merged first layer reads."""
+        if _PAD_IN % groups:
+            raise ValueError(f"volume has {groups} channels; expected a divisor of {_PAD_IN}")
+        return 2 * _PAD_IN // groups
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        if _PAD_IN % x.shape[1]:
-            raise ValueError(f"volume has {x.shape[1]} channels; expected a divisor of {_PAD_IN}")
-        x = tile_channels(x, 2 * _PAD_IN // x.shape[1])
-        return unet_forward(lambda name, t: getattr(self, name)(t), x, self.refine, inplace=True).contiguous()
+        """``(B, G, D, H, W)`` volume, or the same already tiled to ``(B, 2 * _PAD_IN, D, H, W)``
+        (as ``fused_correlation_volume(..., tile=FastDualRegNet.tile(G))`` gives) -> logits."""
+        if x.shape[1] != 2 * _PAD_IN:
+            x = tile_channels(x, self.tile(x.shape[1]))
+        x = x.to(self.dtype)  # (no copy in float32)
+        y = unet_forward(lambda name, t: getattr(self, name)(t), x, self.refine, inplace=True)
+        return y.to(torch.float32, memory_format=torch.contiguous_format)
 
 
 def _fold_module(module: nn.Module) -> nn.Module:
@@ -113,20 +130,24 @@ def _fold_module(module: nn.Module) -> nn.Module:
 
 
 @torch.no_grad()
-def prepare_for_inference(model: nn.Module) -> nn.Module:
+def prepare_for_inference(model: nn.Module, cnn_dtype: torch.dtype = torch.float32) -> nn.Module:
     """A copy of a :class:`~dmvsnet.model.network.DMVSNet` rewritten for fast inference (eval only):
     BatchNorm folded, the two 3-D CNN branches as one grouped network, the compiled warp-and-correlate.
-    ``model`` itself is left as it is (its ``state_dict`` keeps the trained layout, for saving)."""
+    ``model`` itself is left as it is (its ``state_dict`` keeps the trained layout, for saving).
+    ``cnn_dtype`` torch.bfloat16: the merged 3-D CNNs compute in bfloat16 (not exact; CPUs with AMX)."""
     model = copy.deepcopy(model).eval()
     _fold_module(model.feature)
     for attr in ("cost_regularization", "cost_regularization_refine"):
         nets: List[nn.Module] = list(getattr(model, attr))
         setattr(model, attr, nn.ModuleList(
-            [FastDualRegNet(n)
+            [FastDualRegNet(n, cnn_dtype)
              if isinstance(n, DualBranch) and isinstance(n.cosR_small, (CostRegNet3d, RefineRegNet))
              else _fold_module(n) for n in nets]))
     for p in model.parameters():
         p.requires_grad_(False)
+    nets = list(model.cost_regularization) + list(model.cost_regularization_refine)
+    if all(isinstance(n, FastDualRegNet) for n in nets):  # the volume comes tiled for their first layer
+        model.volume_tile = FastDualRegNet.tile(model.options.groups)
     model.fast_inference = True
     return model
 

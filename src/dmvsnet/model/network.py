@@ -73,6 +73,8 @@ class DMVSNet(nn.Module):
         # set by dmvsnet.model.fast.prepare_for_inference: the compiled warp-and-correlate for float32
         # CPU inference (the module's weights are then folded and it is for inference only)
         self.fast_inference = False
+        # copies of the volume's channels the fast 3-D CNNs read (set with fast_inference)
+        self.volume_tile = 1
         # True: training on the CPU warps and correlates in the compiled loop with its own backward
         # (15 % faster steps). Off by default: a run resumed in another process then differed from an
         # uninterrupted one at 1e-6 (tests/training/test_resume.py, under pytest -n 2), so exact resume
@@ -165,7 +167,7 @@ class DMVSNet(nn.Module):
         ref, srcs, groups = features[0], features[1:], self.options.groups
         if (self.fast_inference and not torch.is_grad_enabled()
                 and hyp.device.type == "cpu" and hyp.dtype == torch.float32 and ref.dtype == torch.float32):
-            return fused_correlation_volume(ref, srcs, projs, hyp, groups)
+            return fused_correlation_volume(ref, srcs, projs, hyp, groups, self.volume_tile)
         # (not under CPU autocast: bf16 gradients are left to grid_sample's own backward)
         if (torch.is_grad_enabled() and hyp.device.type == "cpu" and self.compiled_training
                 and not torch.is_autocast_enabled("cpu")):
