@@ -52,9 +52,10 @@ def main() -> None:
         net = DMVSNet()
         net.load_state_dict(sd)
         net.eval()
-        if cfg["impl"] == "fast":
+        if cfg["impl"] in ("fast", "baseline", "bf16"):  # baseline: another checkout's fast path
             from dmvsnet.model.fast import prepare_for_inference
-            net = prepare_for_inference(net)
+            extra = (torch.bfloat16,) if cfg["impl"] == "bf16" else ()  # (older checkouts take no dtype)
+            net = prepare_for_inference(net, *extra)
 
         def run():
             out = net(imgs, intr, extr, planes)

@@ -1,11 +1,15 @@
 """Speed and peak memory of one prediction (CPU, fp32): this package vs the reference implementation.
 
     python benchmarks/bench_predict.py --reference /path/to/DMVSNet-release --checkpoint CKPT \
-        [--height 512 --width 640 --views 5 --threads 2 --repeats 3]
+        [--height 512 --width 640 --views 5 --threads 2 --repeats 3] [--baseline-src OLD/src]
 
 The reference is the authors' released code (a checkout outside this repository). Inputs are built
 from the parity fixture's scene (cameras scaled to the size asked for, images upsampled), so both
 networks see identical tensors; the report also gives their largest output difference.
+``--baseline-src`` adds the fast path of another dmvsnet checkout (e.g. the commit before a change),
+measured in the same run. ``--precision bf16`` adds the opt-in bfloat16 path and its accuracy: the
+share of pixels whose depth differs from the exact path's by more than 0.1 %, and the demo scene
+(a synthetic scan) reconstructed at both precisions, its fused cloud scored against the truth.
 Each implementation runs in its own process; times are the best of ``--repeats`` runs, memory is the
 peak resident set size minus the size before the first prediction.
 """
@@ -51,7 +55,15 @@ def main() -> None:
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--impls", nargs="+", default=["reference", "plain", "fast"])
+    ap.add_argument("--baseline-src", help="src folder of another dmvsnet checkout: its fast path is "
+                    "measured too, as 'baseline'")
+    ap.add_argument("--precision", choices=["fp32", "bf16"], default="fp32",
+                    help="bf16: also time and score the opt-in bfloat16 path")
     args = ap.parse_args()
+    if args.precision == "bf16":
+        args.impls = list(args.impls) + ["bf16"]
+    if args.baseline_src:
+        args.impls = list(args.impls) + ["baseline"]
     tmp = Path(tempfile.mkdtemp(prefix="bench_predict_"))
     build_inputs(tmp / "inputs.npz", args.height, args.width, args.views)
     results = {}
@@ -59,7 +71,7 @@ def main() -> None:
         cfg = {"impl": impl, "threads": args.threads, "inputs": str(tmp / "inputs.npz"),
                "repeats": args.repeats, "checkpoint": args.checkpoint, "reference": args.reference,
                "output": str(tmp / f"{impl}.npy")}
-        env_path = str(ROOT / "src")
+        env_path = str(Path(args.baseline_src).resolve()) if impl == "baseline" else str(ROOT / "src")
         out = subprocess.run([sys.executable, str(Path(__file__).with_name("_predict_worker.py")),
                               json.dumps(cfg)],
                              capture_output=True, text=True,
@@ -83,6 +95,32 @@ def main() -> None:
                      f"  depth rel diff max {rel.max():.1e} (>1e-4: {(rel > 1e-4).mean() * 100:.3f}%)"
                      f"  conf abs diff max {np.abs(o[1] - ref_out[1]).max():.1e}")
         print(line)
+    if "bf16" in results and "fast" in results:
+        exact, bf16 = np.load(tmp / "fast.npy")[0], np.load(tmp / "bf16.npy")[0]
+        rel = np.abs(bf16 - exact) / np.abs(exact)
+        speed = min(results["bf16"]["times"]) / min(results["fast"]["times"])
+        print(f"bf16 against fp32 (fast): x{speed:.2f} time; depth off by more than 0.1 %: "
+              f"{(rel > 1e-3).mean() * 100:.1f}% of pixels, more than 1 %: {(rel > 1e-2).mean() * 100:.1f}%; "
+              f"median {np.median(rel):.1e}")
+        score_demo(args.threads, tmp)
+
+
+def score_demo(threads: int, tmp: Path) -> None:
+    """The demo scene (synthetic scan, shipped weights) reconstructed in fp32 and bf16, one process each."""
+    code = ("import json, sys, torch; torch.set_num_threads(%d); "
+            "from dmvsnet.pipeline.demo import DemoOptions, run_demo; "
+            "r = run_demo(sys.argv[1], DemoOptions(precision=sys.argv[2]), progress=False); "
+            "print(json.dumps({**r.dtu, 'depth error (mm)': r.depth['depth error (mm)']}))" % threads)
+    for precision in ("fp32", "bf16"):
+        out = subprocess.run([sys.executable, "-c", code, str(tmp / f"demo_{precision}"), precision],
+                             capture_output=True, text=True, env={"PYTHONPATH": str(ROOT / "src"),
+                                                                  "PATH": "/usr/bin:/bin"})
+        if out.returncode != 0:
+            raise SystemExit(f"demo at {precision} failed:\n{out.stderr[-3000:]}")
+        r = json.loads(out.stdout.strip().splitlines()[-1])
+        print(f"demo scene, {precision}: depth error {r['depth error (mm)']:.2f} mm, fused accuracy "
+              f"{r['accuracy (mm)']:.3f} mm, completeness {r['completeness (mm)']:.3f} mm, overall "
+              f"{r['overall (mm)']:.3f} mm")
 
 
 if __name__ == "__main__":

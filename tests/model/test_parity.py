@@ -61,3 +61,26 @@ def test_fast_matches_plain_on_other_size_and_views(parity_dir, nets):
     rel = ((a.depth - b.depth).abs() / a.depth).max().item()
     assert rel < 1e-4
     assert (a.confidence - b.confidence).abs().max().item() < 1e-4
+
+
+def test_bf16_cnns_stay_close_to_fp32_and_leave_the_rest_in_fp32(parity_dir, nets):
+    """The opt-in bfloat16 feature and 3-D CNNs: weights in bfloat16, outputs float32, depth near the
+    exact path's (not equal: bfloat16 keeps 8 bits of mantissa)."""
+    _, fast = nets
+    plain = DMVSNet()
+    load_weights(plain, parity_dir / "checkpoint.ckpt")
+    bf16 = prepare_for_inference(plain, torch.bfloat16)
+    regnets = list(bf16.cost_regularization) + list(bf16.cost_regularization_refine)
+    assert all(p.dtype == torch.bfloat16 for n in regnets for p in n.parameters())
+    assert all(p.dtype == torch.bfloat16 for p in bf16.feature.parameters())
+    scene = MVSFolderScene(parity_dir / "data/scan1", num_views=4, max_h=128, max_w=160)
+    s = scene.load(scene.pairs[0])
+    t = lambda a: torch.from_numpy(a)[None]  # noqa: E731
+    with torch.no_grad():
+        a = fast(t(s.images), t(s.intrinsics), t(s.extrinsics), t(s.planes))
+        b = bf16(t(s.images), t(s.intrinsics), t(s.extrinsics), t(s.planes))
+    assert b.depth.dtype == b.confidence.dtype == torch.float32
+    rel = ((a.depth - b.depth).abs() / a.depth)
+    assert torch.isfinite(b.depth).all()
+    assert rel.median().item() < 5e-3 and (rel > 5e-2).float().mean().item() < 0.02
+    assert rel.max().item() > 0  # it really ran in reduced precision

@@ -5,6 +5,7 @@ import argparse
 
 from dmvsnet.cli.common import add_device_arg, resolve_device
 from dmvsnet.cli.argtypes import output_folder
+from dmvsnet.inference.precision import PRECISIONS
 
 
 def register(sub) -> None:
@@ -16,6 +17,8 @@ def register(sub) -> None:
     p.add_argument("--height", type=int, default=256, help="image height, a multiple of 32 (default 256)")
     p.add_argument("--width", type=int, default=320, help="image width, a multiple of 32 (default 320)")
     p.add_argument("--seed", type=int, default=7, help="scene seed (default 7)")
+    p.add_argument("--precision", choices=PRECISIONS, default="fp32",
+                   help="of the prediction: fp32 (default, exact) or bf16/fp16 (NOT exact; see predict)")
     add_device_arg(p)
     p.set_defaults(func=run)
 
@@ -25,7 +28,7 @@ def run(args: argparse.Namespace) -> int:
 
     resolve_device(args)
     opts = DemoOptions(views=args.views, height=args.height, width=args.width, seed=args.seed,
-                       checkpoint=args.checkpoint, device=args.device)
+                       checkpoint=args.checkpoint, device=args.device, precision=args.precision)
     print_summary(run_demo(args.out, opts))
     return 0
 

@@ -9,6 +9,7 @@ from dmvsnet.errors import DMVSNetError
 from dmvsnet.model.options import SELECTIONS
 from dmvsnet.inference import PREDICT_PRESETS, list_scenes, predict_scene
 from dmvsnet.inference.options import PREDICT_BACKENDS
+from dmvsnet.inference.precision import PRECISIONS
 from dmvsnet.inference.runner import open_scene
 from dmvsnet.inference.model import build_model
 from dmvsnet.cli.argtypes import output_folder
@@ -41,15 +42,22 @@ def register(sub) -> None:
     p.add_argument("--max-h", type=int, help="maximum image height (preset)")
     p.add_argument("--max-w", type=int, help="maximum image width (preset)")
     p.add_argument("--overwrite", action="store_true", help="recompute views already written")
-    p.add_argument("--amp", action="store_true", help="reduced-precision autocast: faster on GPU, NOT exact")
+    p.add_argument("--precision", choices=PRECISIONS, default="fp32",
+                   help="fp32 (default, exact); bf16: the convolutions in bfloat16 on CPUs with AMX, or "
+                        "autocast on CUDA; fp16: autocast on CUDA. Reduced precision is faster and NOT exact")
+    p.add_argument("--amp", action="store_true",
+                   help="reduced precision: --precision fp16 on CUDA, bf16 on the CPU")
     p.add_argument("--no-fast", action="store_true", help="run the plain network (slower, same result)")
     add_device_arg(p)
     p.set_defaults(func=run)
 
 
 def options_from_args(args):
-    opts = PREDICT_PRESETS[args.preset or "dtu"](device=args.device, overwrite=args.overwrite, amp=args.amp,
-                                                 fast=not args.no_fast)
+    precision = args.precision
+    if args.amp and precision == "fp32":
+        precision = "fp16" if str(args.device).startswith("cuda") else "bf16"
+    opts = PREDICT_PRESETS[args.preset or "dtu"](device=args.device, overwrite=args.overwrite,
+                                                 precision=precision, fast=not args.no_fast)
     opts = opts.with_(model=opts.model.with_(selection=args.selection))
     changes = {k: v for k, v in (("num_views", args.num_views), ("max_h", args.max_h), ("max_w", args.max_w))
                if v is not None}
@@ -66,8 +74,8 @@ def onnx_model(args: argparse.Namespace, opts):
     if not args.checkpoint or not str(args.checkpoint).endswith(".onnx"):
         raise DMVSNetError("--backend onnxruntime runs an .onnx file: give it as --checkpoint (write one "
                            "with `dmvsnet export-onnx --out model.onnx`)")
-    if args.amp:
-        raise DMVSNetError("--amp applies to the torch backend only")
+    if args.amp or args.precision != "fp32":
+        raise DMVSNetError("--precision and --amp apply to the torch backend only")
     model = OnnxRuntimeModel(args.checkpoint, args.device)
     return model, model.with_options(opts, args.num_views)
 

@@ -43,7 +43,10 @@ def settings_of(options, size) -> Dict:
             "num_views": options.num_views, "ndepths": list(m.ndepths),
             "interval_ratios": list(m.interval_ratios),
             "num_depth": m.num_depth, "interval_scale": m.interval_scale, "inverse_depth": m.inverse_depth,
-            "selection": m.selection, "variant": m.variant, "amp": options.amp}
+            "selection": m.selection, "variant": m.variant,
+            # (fp32 outputs keep the key of earlier versions, so their folders stay current)
+            "amp": options.precision != "fp32",
+            **({"precision": options.precision} if options.precision != "fp32" else {})}
 
 
 def read_manifest(out_scene: Path) -> Optional[Dict]:

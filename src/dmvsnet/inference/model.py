@@ -39,7 +39,10 @@ def build_model(checkpoint: Optional[PathLike], options: PredictOptions, device:
     model_opts = model.options
     model.eval().to(device)
     if options.fast:
-        model = prepare_for_inference(model)
+        # bf16 on the CPU: the convolutions in bfloat16 (on CUDA, reduced precision is autocast at predict
+        # time)
+        cpu_bf16 = options.precision == "bf16" and torch.device(device).type == "cpu"
+        model = prepare_for_inference(model, torch.bfloat16 if cpu_bf16 else torch.float32)
     logger.info("loaded %s (%s, epoch %s)", path, model_opts.variant, ckpt.get("epoch", "?"))
     return model, options
 

@@ -6,6 +6,7 @@ from dataclasses import dataclass, field, replace
 
 from dmvsnet.data.tanks import tanks_scene
 from dmvsnet.errors import DMVSNetError
+from dmvsnet.inference.precision import check_precision
 from dmvsnet.model.options import ModelOptions
 
 
@@ -13,7 +14,8 @@ from dmvsnet.model.options import ModelOptions
 class PredictOptions:
     """num_views: reference + sources per prediction; max_h/max_w: the image is shrunk to fit, then
     floored to multiples of 32; fast: exact-math inference optimisations (BN folding, oneDNN-friendly
-    layouts); amp: reduced-precision autocast (faster on GPU, NOT exact; off by default)."""
+    layouts); precision: ``fp32`` (default, exact) or an opt-in reduced precision, NOT exact
+    (:mod:`dmvsnet.inference.precision`: bf16 on CPUs with AMX, bf16/fp16 autocast on CUDA)."""
 
     model: ModelOptions = field(default_factory=ModelOptions.dtu)
     num_views: int = 5
@@ -21,7 +23,7 @@ class PredictOptions:
     max_w: int = 1152
     device: str = "cpu"
     fast: bool = True
-    amp: bool = False
+    precision: str = "fp32"
     overwrite: bool = False
     per_scene_size: bool = False  # look scene names up in the Tanks and Temples table
     weights: str = ""  # SHA-256 of the weights used (set by build_model; recorded with the outputs)
@@ -64,6 +66,7 @@ class PredictOptions:
                 raise DMVSNetError(f"predict: {name} must be an integer of at least {low}, got {value!r}")
         if not re.fullmatch(r"cpu|cuda(:\d+)?", str(self.device)):
             raise DMVSNetError(f"predict: device must be cpu, cuda or cuda:N, got {self.device!r}")
+        check_precision(self.precision, self.device, self.fast)
         return self
 
 

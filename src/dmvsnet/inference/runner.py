@@ -3,7 +3,6 @@ the released output layout ``OUT/SCENE/{depth_est,confidence}/0000000N.pfm``, ``
 (the camera at the inference resolution) and ``images/0000000N.jpg`` (the resized reference image)."""
 from __future__ import annotations
 
-import contextlib
 import logging
 import time
 from dataclasses import dataclass
@@ -19,6 +18,7 @@ from dmvsnet.errors import DMVSNetError, PathLike
 from dmvsnet.inference.manifest import (check_current, pfm_complete, remove_leftovers, scene_lock,
                                         settings_of, write_manifest)
 from dmvsnet.inference.options import PredictOptions
+from dmvsnet.inference.precision import autocast_for
 from dmvsnet.io import CamFile, write_cam, write_image, write_pfm
 
 logger = logging.getLogger(__name__)
@@ -46,15 +46,8 @@ def output_paths(out_scene: Path, view: int) -> dict:
     }
 
 
-def _autocast(device: torch.device, enabled: bool):
-    if not enabled:
-        return contextlib.nullcontext()
-    dtype = torch.float16 if device.type == "cuda" else torch.bfloat16
-    return torch.autocast(device_type=device.type, dtype=dtype)
-
-
 @torch.no_grad()
-def predict_view(model, sample: ViewSample, device: torch.device, amp: bool = False):
+def predict_view(model, sample: ViewSample, device: torch.device, precision: str = "fp32"):
     """Run the network (a module, or a backend with ``predict(sample)`` such as
     :class:`~dmvsnet.inference.onnx_backend.OnnxRuntimeModel`) on one sample. Returns
     ``(depth (H, W), confidence (H, W))`` float32 numpy."""
@@ -64,7 +57,7 @@ def predict_view(model, sample: ViewSample, device: torch.device, amp: bool = Fa
     def t(a: np.ndarray) -> torch.Tensor:
         return torch.from_numpy(a).unsqueeze(0).to(device)
 
-    with _autocast(device, amp):
+    with autocast_for(precision, device):
         out = model(t(sample.images), t(sample.intrinsics), t(sample.extrinsics), t(sample.planes))
     depth = out.depth[0].float().cpu().numpy()
     conf = out.confidence[0].float().cpu().numpy()
@@ -136,7 +129,7 @@ def predict_scene(model, scene_dir: PathLike, out_root: PathLike, options: Predi
         start = time.perf_counter()
         for pair in tqdm(todo, desc=scene.name, unit="view", disable=not progress):
             sample = scene.load(pair)
-            depth, conf = predict_view(model, sample, device, opts.amp)
+            depth, conf = predict_view(model, sample, device, opts.precision)
             if not (np.isfinite(depth).all() and np.isfinite(conf).all()):
                 raise DMVSNetError(f"{scene.name} view {pair.ref}: the network produced non-finite depth "
                                    "(check the cam file's depth range and the checkpoint)")

@@ -12,8 +12,9 @@
 * 3-D activations in channels-last layout; skip connections added in place.
 
 Results equal the plain network up to float32 summation order (~1e-6 relative). Opt-in, not exact:
-``prepare_for_inference(model, torch.bfloat16)`` runs the 3-D CNNs in bfloat16 (oneDNN's AMX kernels),
-their input cast once and their logits returned in float32 (see :mod:`dmvsnet.inference.precision`).
+``prepare_for_inference(model, torch.bfloat16)`` runs the feature pyramid and the 3-D CNNs in bfloat16
+(oneDNN's AMX kernels); their inputs are cast once, and their outputs (features, logits) come back in
+float32 for the correlation, softmax and depth regression (see :mod:`dmvsnet.inference.precision`).
 """
 from __future__ import annotations
 
@@ -118,6 +119,19 @@ class FastDualRegNet(nn.Module):
         return y.to(torch.float32, memory_format=torch.contiguous_format)
 
 
+class CastFeatures(nn.Module):
+    """A (folded) feature pyramid computing in ``dtype``: float32 images in, float32 maps out (what the
+    compiled warp-and-correlate reads)."""
+
+    def __init__(self, pyramid: nn.Module, dtype: torch.dtype):
+        super().__init__()
+        self.pyramid = pyramid.to(dtype)
+        self.dtype = dtype
+
+    def forward(self, image: torch.Tensor) -> List[Tuple[torch.Tensor, ...]]:
+        return [tuple(t.float() for t in level) for level in self.pyramid(image.to(self.dtype))]
+
+
 def _fold_module(module: nn.Module) -> nn.Module:
     """Replace every conv+BN(+ReLU) block below ``module`` by its folded convolution."""
     for name, child in list(module.named_children()):
@@ -134,9 +148,12 @@ def prepare_for_inference(model: nn.Module, cnn_dtype: torch.dtype = torch.float
     """A copy of a :class:`~dmvsnet.model.network.DMVSNet` rewritten for fast inference (eval only):
     BatchNorm folded, the two 3-D CNN branches as one grouped network, the compiled warp-and-correlate.
     ``model`` itself is left as it is (its ``state_dict`` keeps the trained layout, for saving).
-    ``cnn_dtype`` torch.bfloat16: the merged 3-D CNNs compute in bfloat16 (not exact; CPUs with AMX)."""
+    ``cnn_dtype`` torch.bfloat16: the feature pyramid and the merged 3-D CNNs compute in bfloat16 (not
+    exact; fast on CPUs with AMX)."""
     model = copy.deepcopy(model).eval()
     _fold_module(model.feature)
+    if cnn_dtype != torch.float32:
+        model.feature = CastFeatures(model.feature, cnn_dtype)
     for attr in ("cost_regularization", "cost_regularization_refine"):
         nets: List[nn.Module] = list(getattr(model, attr))
         setattr(model, attr, nn.ModuleList(
@@ -152,4 +169,4 @@ def prepare_for_inference(model: nn.Module, cnn_dtype: torch.dtype = torch.float
     return model
 
 
-__all__ = ["fold_batchnorm", "FusedConv", "FastDualRegNet", "prepare_for_inference"]
+__all__ = ["fold_batchnorm", "FusedConv", "FastDualRegNet", "CastFeatures", "prepare_for_inference"]

@@ -35,7 +35,8 @@ logger = logging.getLogger(__name__)
 
 @dataclass(frozen=True)
 class DemoOptions:
-    """views/height/width: the synthetic scene; num_views: views per prediction."""
+    """views/height/width: the synthetic scene; num_views: views per prediction; precision: of the
+    prediction (``fp32``, or an opt-in reduced one, see :mod:`dmvsnet.inference.precision`)."""
 
     views: int = 16
     height: int = 256
@@ -44,6 +45,7 @@ class DemoOptions:
     num_views: int = 5
     checkpoint: Optional[str] = None
     device: str = "cpu"
+    precision: str = "fp32"
     fusion: FusionOptions = field(default_factory=lambda: FusionOptions.dtu(min_views=3))
     stl_spacing: float = 0.5
 
@@ -121,7 +123,7 @@ def run_demo(out: Path, options: DemoOptions, progress: bool = True) -> DemoResu
     logger.info("2/5 predicting depth maps")
     device = torch.device(options.device)
     popts = PredictOptions.synthetic(num_views=options.num_views, max_h=options.height, max_w=options.width,
-                                     device=options.device)
+                                     device=options.device, precision=options.precision).check()
     model, popts = build_model(options.checkpoint, popts, device, prefer_stored=True)
     # depth maps of other weights or settings are redone, not reported
     current = check_current(depths / "scan1", settings_of(popts, open_scene(scan_dir, popts).size),
