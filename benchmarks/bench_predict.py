@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import subprocess
 import sys
 import tempfile
@@ -57,31 +58,34 @@ def main() -> None:
     ap.add_argument("--impls", nargs="+", default=["reference", "plain", "fast"])
     ap.add_argument("--baseline-src", help="src folder of another dmvsnet checkout: its fast path is "
                     "measured too, as 'baseline'")
-    ap.add_argument("--precision", choices=["fp32", "bf16"], default="fp32",
-                    help="bf16: also time and score the opt-in bfloat16 path")
+    ap.add_argument("--precision", choices=["fp32", "bf16", "fp16"], default="fp32",
+                    help="bf16 (fp16: CUDA only): also time and score that reduced-precision path")
+    ap.add_argument("--device", default="cpu", help="cpu, or cuda for a GPU (memory: the allocator's peak)")
+    ap.add_argument("--no-demo", action="store_true", help="skip the demo-scene accuracy of --precision")
     args = ap.parse_args()
-    if args.precision == "bf16":
-        args.impls = list(args.impls) + ["bf16"]
+    if args.precision != "fp32":
+        args.impls = list(args.impls) + [args.precision]
     if args.baseline_src:
         args.impls = list(args.impls) + ["baseline"]
     tmp = Path(tempfile.mkdtemp(prefix="bench_predict_"))
     build_inputs(tmp / "inputs.npz", args.height, args.width, args.views)
     results = {}
     for impl in args.impls:
-        cfg = {"impl": impl, "threads": args.threads, "inputs": str(tmp / "inputs.npz"),
+        cfg = {"impl": impl, "threads": args.threads, "device": args.device,
+               "inputs": str(tmp / "inputs.npz"),
                "repeats": args.repeats, "checkpoint": args.checkpoint, "reference": args.reference,
                "output": str(tmp / f"{impl}.npy")}
         env_path = str(Path(args.baseline_src).resolve()) if impl == "baseline" else str(ROOT / "src")
         out = subprocess.run([sys.executable, str(Path(__file__).with_name("_predict_worker.py")),
                               json.dumps(cfg)],
                              capture_output=True, text=True,
-                             env={"PYTHONPATH": env_path, "PATH": "/usr/bin:/bin"})
+                             env={**os.environ, "PYTHONPATH": env_path})
         if out.returncode != 0:
             raise SystemExit(f"{impl} failed:\n{out.stderr[-3000:]}")
         results[impl] = json.loads(out.stdout.strip().splitlines()[-1])
     ref = results.get("reference")
     ref_out = np.load(tmp / "reference.npy") if ref else None
-    print(f"size {args.width}x{args.height}, {args.views} views, {args.threads} threads, "
+    print(f"size {args.width}x{args.height}, {args.views} views, {args.device}, {args.threads} threads, "
           f"best of {args.repeats}")
     for impl, r in results.items():
         best = min(r["times"])
@@ -95,26 +99,30 @@ def main() -> None:
                      f"  depth rel diff max {rel.max():.1e} (>1e-4: {(rel > 1e-4).mean() * 100:.3f}%)"
                      f"  conf abs diff max {np.abs(o[1] - ref_out[1]).max():.1e}")
         print(line)
-    if "bf16" in results and "fast" in results:
-        exact, bf16 = np.load(tmp / "fast.npy")[0], np.load(tmp / "bf16.npy")[0]
-        rel = np.abs(bf16 - exact) / np.abs(exact)
-        speed = min(results["bf16"]["times"]) / min(results["fast"]["times"])
-        print(f"bf16 against fp32 (fast): x{speed:.2f} time; depth off by more than 0.1 %: "
+    reduced = args.precision
+    if reduced != "fp32" and reduced in results and "fast" in results:
+        exact, low = np.load(tmp / "fast.npy")[0], np.load(tmp / f"{reduced}.npy")[0]
+        rel = np.abs(low - exact) / np.abs(exact)
+        speed = min(results[reduced]["times"]) / min(results["fast"]["times"])
+        print(f"{reduced} against fp32 (fast): x{speed:.2f} time; depth off by more than 0.1 %: "
               f"{(rel > 1e-3).mean() * 100:.1f}% of pixels, more than 1 %: {(rel > 1e-2).mean() * 100:.1f}%; "
               f"median {np.median(rel):.1e}")
-        score_demo(args.threads, tmp)
+        if not args.no_demo:
+            score_demo(args.threads, tmp, reduced, args.device)
 
 
-def score_demo(threads: int, tmp: Path) -> None:
-    """The demo scene (synthetic scan, shipped weights) reconstructed in fp32 and bf16, one process each."""
+def score_demo(threads: int, tmp: Path, reduced: str, device: str) -> None:
+    """The demo scene (synthetic scan, shipped weights) reconstructed in fp32 and ``reduced``, one
+    process each."""
     code = ("import json, sys, torch; torch.set_num_threads(%d); "
             "from dmvsnet.pipeline.demo import DemoOptions, run_demo; "
-            "r = run_demo(sys.argv[1], DemoOptions(precision=sys.argv[2]), progress=False); "
+            "opts = DemoOptions(precision=sys.argv[2], device=sys.argv[3]); "
+            "r = run_demo(sys.argv[1], opts, progress=False); "
             "print(json.dumps({**r.dtu, 'depth error (mm)': r.depth['depth error (mm)']}))" % threads)
-    for precision in ("fp32", "bf16"):
-        out = subprocess.run([sys.executable, "-c", code, str(tmp / f"demo_{precision}"), precision],
-                             capture_output=True, text=True, env={"PYTHONPATH": str(ROOT / "src"),
-                                                                  "PATH": "/usr/bin:/bin"})
+    for precision in ("fp32", reduced):
+        out = subprocess.run([sys.executable, "-c", code, str(tmp / f"demo_{precision}"), precision, device],
+                             capture_output=True, text=True,
+                             env={**os.environ, "PYTHONPATH": str(ROOT / "src")})
         if out.returncode != 0:
             raise SystemExit(f"demo at {precision} failed:\n{out.stderr[-3000:]}")
         r = json.loads(out.stdout.strip().splitlines()[-1])
