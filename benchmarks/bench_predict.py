@@ -1,4 +1,4 @@
-"""Speed and peak memory of one prediction (CPU, fp32): this package vs the reference implementation.
+"""Speed and peak memory of one prediction (CPU or CUDA): this package vs the reference implementation.
 
     python benchmarks/bench_predict.py --reference /path/to/DMVSNet-release --checkpoint CKPT \
         [--height 512 --width 640 --views 5 --threads 2 --repeats 3] [--baseline-src OLD/src]
@@ -11,7 +11,7 @@ measured in the same run. ``--precision bf16`` adds the opt-in bfloat16 path and
 share of pixels whose depth differs from the exact path's by more than 0.1 %, and the demo scene
 (a synthetic scan) reconstructed at both precisions, its fused cloud scored against the truth.
 Each implementation runs in its own process; times are the best of ``--repeats`` runs, memory is the
-peak resident set size minus the size before the first prediction.
+peak resident set size minus the size before the first prediction (on CUDA: the allocator's peak).
 """
 from __future__ import annotations
 
@@ -63,6 +63,8 @@ def main() -> None:
     ap.add_argument("--device", default="cpu", help="cpu, or cuda for a GPU (memory: the allocator's peak)")
     ap.add_argument("--no-demo", action="store_true", help="skip the demo-scene accuracy of --precision")
     args = ap.parse_args()
+    if args.precision == "fp16" and args.device == "cpu":
+        raise SystemExit("--precision fp16 runs on CUDA only (--device cuda)")
     if args.precision != "fp32":
         args.impls = list(args.impls) + [args.precision]
     if args.baseline_src:

@@ -39,15 +39,17 @@ class Prediction:
     intrinsics: np.ndarray
 
 
-def load_model(checkpoint: Optional[PathLike] = None, device: str = "cpu", fast: bool = True) -> Model:
+def load_model(checkpoint: Optional[PathLike] = None, device: str = "cpu", fast: bool = True,
+               precision: str = "fp32") -> Model:
     """The network of ``checkpoint`` (default: the shipped weights) in eval mode on ``device``, with
-    the depth sampling the checkpoint stores."""
+    the depth sampling the checkpoint stores; ``precision`` fp32 (exact) or an opt-in reduced one
+    (:mod:`dmvsnet.inference.precision`)."""
     import torch
 
     from dmvsnet.inference.model import build_model
     from dmvsnet.inference.options import PredictOptions
 
-    options = PredictOptions(device=str(device), fast=fast).check()
+    options = PredictOptions(device=str(device), fast=fast, precision=precision).check()
     net, options = build_model(checkpoint, options, torch.device(device), prefer_stored=True)
     return Model(net, options, torch.device(device))
 
@@ -108,7 +110,7 @@ def predict(model: Model, images: Sequence[np.ndarray], intrinsics: Sequence[np.
     sample = ViewSample(0, list(range(len(images))), np.stack(resized).astype(np.float32), np.stack(ks),
                         es, planes, cam, far)
     with torch.no_grad():
-        depth, conf = predict_view(model.network, sample, model.device)
+        depth, conf = predict_view(model.network, sample, model.device, model.options.precision)
     depth, conf, _ = drop_depths_behind_camera(depth, conf)  # 0: no depth, as the files have it
     return Prediction(depth, conf, ks[0])
 

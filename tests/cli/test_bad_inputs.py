@@ -69,6 +69,15 @@ CASES = {
                                   "give it as --checkpoint"),
     "dtu cloud name": (lambda t: ["evaluate", "dtu", "--ply", str(t / "a_file"), "--gt-root", str(t)],
                        "cannot tell the scan number"),
+    "fp16 on the CPU": (lambda t: _predict(t, "--precision", "fp16"), "fp16 runs on CUDA only"),
+    "bf16 without the fast path": (lambda t: _predict(t, "--precision", "bf16", "--no-fast"),
+                                   "drop --no-fast"),
+    "amp without the fast path": (lambda t: _predict(t, "--amp", "--no-fast"),
+                                  "bf16 (also what --amp means on the CPU)"),
+    "precision with onnx": (lambda t: _predict(t, "--backend", "onnxruntime", "--precision", "fp16"),
+                            "apply to the torch backend only"),
+    "demo fp16 on the CPU": (lambda t: ["demo", "--out", str(t / "demo"), "--precision", "fp16"],
+                             "fp16 runs on CUDA only"),
 }
 
 

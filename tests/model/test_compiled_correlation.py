@@ -60,3 +60,21 @@ def test_tiled_volume_equals_repeated_volume(cameras, features):
     assert tiled.is_contiguous(memory_format=torch.channels_last_3d)
     assert torch.equal(tiled, plain.repeat(1, 2, 1, 1, 1))
     assert plain.abs().sum() > 0
+
+
+def test_tiled_volume_per_batch_item_and_without_sources(cameras, features):
+    h, w = 16, 24
+    gen = torch.Generator().manual_seed(3)
+    projs = cameras(3, h, w)
+    swapped = [torch.cat([p, q]) for p, q in zip(projs, [projs[1], projs[0]])]
+    feats = [features(8, h, w, gen).repeat(2, 1, 1, 1) for _ in range(3)]
+    depth = (50 + 2.0 * torch.arange(3)).view(1, -1, 1, 1).expand(2, 3, h, w).contiguous()
+    with torch.no_grad():
+        want = correlation_volume(feats[0], feats[1:], swapped, depth)
+        got = fused_correlation_volume(feats[0], feats[1:], swapped, depth, tile=2)
+        empty = fused_correlation_volume(feats[0], [], [], depth, tile=2)
+    torch.testing.assert_close(got, want.repeat(1, 2, 1, 1, 1), rtol=1e-4, atol=1e-5)
+    assert not torch.equal(got[0], got[1])  # each item used its own cameras
+    assert empty.shape == (2, 4, 3, h, w) and not empty.any()
+    with pytest.raises(ValueError, match="tile must be at least 1"):
+        fused_correlation_volume(feats[0], feats[1:], swapped, depth, tile=0)

@@ -88,3 +88,19 @@ def test_fast_inference_path_handles_every_variant(variant):
         plain = model(*tiny_inputs()).depth
         fast = prepare_for_inference(model)(*tiny_inputs()).depth
     assert torch.allclose(plain, fast, rtol=1e-5)
+
+
+@pytest.mark.parametrize("groups", [4, 8])
+def test_fast_path_with_other_group_counts_matches_plain(groups):
+    """The merged first layer reads max(2, G) channels per group: checkpoints of 4 or 8 correlation
+    groups run on the fast path as well, with the plain network's results."""
+    from dmvsnet.model.fast import FastDualRegNet, prepare_for_inference
+
+    torch.manual_seed(groups)
+    plain = DMVSNet(TINY.with_(groups=groups)).eval()
+    fast = prepare_for_inference(plain)
+    assert all(isinstance(n, FastDualRegNet) for n in fast.cost_regularization)
+    assert fast.volume_tile == 2
+    with torch.no_grad():
+        a, b = plain(*tiny_inputs()), fast(*tiny_inputs())
+    assert ((a.depth - b.depth).abs() / a.depth).max().item() < 1e-4

@@ -9,7 +9,12 @@ OUT=${OUT:-$PWD/gpu_out}
 REF=${REF:-.ref/DMVSNet}; REPEATS=${REPEATS:-5}
 [ -f "$REF/networks/mvsnet.py" ] || { echo "no released checkout at $REF (set REF)" >&2; exit 2; }
 mkdir -p "$OUT"
+if [ -d .whl ]; then  # packages the machine's image may lack, carried as wheels (docs/training.md)
+  python3 -m pip install -q --no-index --find-links .whl numba opencv-python-headless
+fi
 python3 -m pip install -q --no-deps --no-build-isolation -e .
+python3 -c "import numba, cv2" 2>/dev/null || {
+  echo "numba or cv2 missing: carry wheels of numba and opencv-python-headless in .whl" >&2; exit 2; }
 nvidia-smi --query-gpu=name,memory.total --format=csv,noheader | tee "$OUT/card.txt"
 for size in "512 640" "864 1152"; do
   set -- $size

@@ -46,7 +46,8 @@ def register(sub) -> None:
                    help="fp32 (default, exact); bf16: the convolutions in bfloat16 on CPUs with AMX, or "
                         "autocast on CUDA; fp16: autocast on CUDA. Reduced precision is faster and NOT exact")
     p.add_argument("--amp", action="store_true",
-                   help="reduced precision: --precision fp16 on CUDA, bf16 on the CPU")
+                   help="the older spelling of reduced precision: --precision fp16 on CUDA, bf16 on the "
+                        "CPU (needs AMX)")
     p.add_argument("--no-fast", action="store_true", help="run the plain network (slower, same result)")
     add_device_arg(p)
     p.set_defaults(func=run)
@@ -74,14 +75,15 @@ def onnx_model(args: argparse.Namespace, opts):
     if not args.checkpoint or not str(args.checkpoint).endswith(".onnx"):
         raise DMVSNetError("--backend onnxruntime runs an .onnx file: give it as --checkpoint (write one "
                            "with `dmvsnet export-onnx --out model.onnx`)")
-    if args.amp or args.precision != "fp32":
-        raise DMVSNetError("--precision and --amp apply to the torch backend only")
     model = OnnxRuntimeModel(args.checkpoint, args.device)
     return model, model.with_options(opts, args.num_views)
 
 
 def run(args: argparse.Namespace) -> int:
     device = resolve_device(args)
+    if args.backend == "onnxruntime" and (args.amp or args.precision != "fp32"):
+        raise DMVSNetError("--precision and --amp apply to the torch backend only (ONNX Runtime runs the "
+                           "exported float32 model)")
     opts = options_from_args(args)
     onnx = onnx_model(args, opts) if args.backend == "onnxruntime" else None
     scenes = list_scenes(args.data, args.scenes)

@@ -29,6 +29,7 @@ def build_model(checkpoint: Optional[PathLike], options: PredictOptions, device:
     sampling comes from ``options.model``, or, with ``prefer_stored``, from the settings a checkpoint
     written by ``dmvsnet train`` stores. The options returned carry what was used.
     """
+    options.check()  # (a precision this device cannot run is refused, not silently replaced)
     path = checkpoint or default_checkpoint()
     if path is None:
         raise DMVSNetError("no --checkpoint given and this installation ships no default weights")

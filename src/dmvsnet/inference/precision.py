@@ -1,9 +1,10 @@
 """Arithmetic precision of inference: exact float32 (the default), or an opt-in reduced precision.
 
 * ``fp32``: every layer in float32; the fast path gives the plain network's results to ~1e-6.
-* ``bf16`` on the CPU: the fast path's convolutions (feature pyramid and 3-D CNNs: nearly all the
-  multiply-adds) run in bfloat16 on oneDNN's AMX kernels, several times faster there; warping,
-  correlation, softmax, depth regression and confidence stay float32. Only offered where the CPU
+* ``bf16`` on the CPU: the fast path's convolutions (feature pyramid and the merged 3-D CNNs of the
+  dual-branch network: nearly all the multiply-adds) run in bfloat16 on oneDNN's AMX kernels, several
+  times faster there; warping, correlation, softmax, depth regression and confidence stay float32
+  (so do the 3-D CNNs of the single-branch variants). Only offered where the CPU
   has AMX-BF16: elsewhere bfloat16 convolutions are emulated and slower than float32.
 * ``bf16`` / ``fp16`` on CUDA: autocast.
 
@@ -41,10 +42,12 @@ def check_precision(precision: str, device: str, fast: bool) -> None:
         raise DMVSNetError("predict: precision fp16 runs on CUDA only; on the CPU use bf16 (with AMX) or "
                            "fp32")
     if not fast:
-        raise DMVSNetError("predict: precision bf16 on the CPU runs in the fast path; drop --no-fast")
+        raise DMVSNetError("predict: precision bf16 (also what --amp means on the CPU) runs in the fast "
+                           "path; drop --no-fast")
     if not cpu_has_amx_bf16():
-        raise DMVSNetError("predict: precision bf16 needs a CPU with AMX-BF16 (Intel Sapphire Rapids or "
-                           "later); this CPU has none, and emulated bfloat16 is slower than fp32")
+        raise DMVSNetError("predict: precision bf16 (also what --amp means on the CPU) needs a CPU with "
+                           "AMX-BF16 (Intel Sapphire Rapids or later); this CPU has none, and emulated "
+                           "bfloat16 is slower than fp32")
 
 
 def autocast_for(precision: str, device):

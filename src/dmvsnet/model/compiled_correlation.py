@@ -40,22 +40,6 @@ def bilinear_tap(rot, trans, x, y, dd, w, h):
     return (True, int(x0) + 1, int(y0) + 1, (1 - fx) * (1 - fy), fx * (1 - fy), (1 - fx) * fy, fx * fy)
 
 
-@numba.njit(inline="always", **_JIT)
-def _add_group_products(ref, src, x, y, ix, iy, w00, w01, w10, w11, scale, tap, acc):
-    """``acc[g] += scale * sum over the channels c of group g (c % G == g) of
-    bilinear(src)[c] * ref[y, x, c]``, with ``tap`` a ``(C,)`` scratch row."""
-    c = ref.shape[2]
-    groups = acc.shape[0]
-    for ch in range(c):  # contiguous channels: vectorised
-        tap[ch] = (w00 * src[iy, ix, ch] + w01 * src[iy, ix + 1, ch]
-                   + w10 * src[iy + 1, ix, ch] + w11 * src[iy + 1, ix + 1, ch]) * ref[y, x, ch]
-    for g in range(groups):
-        s = np.float32(0)
-        for ch in range(g, c, groups):
-            s += tap[ch]
-        acc[g] += s * scale
-
-
 @numba.njit(parallel=True, **_JIT)
 def _correlate(ref, src, rot, trans, depth, acc, out):
     """``out`` = ``acc`` plus one source view's group correlation, with the G channels tiled R times
@@ -119,9 +103,11 @@ def fused_correlation_volume(ref_feature: torch.Tensor, src_features: Sequence[t
     Returns:
         ``(B, tile * groups, D, H, W)`` in ``channels_last_3d`` memory format.
     """
+    if tile < 1:
+        raise ValueError(f"tile must be at least 1, got {tile}")
     b, c, h, w = ref_feature.shape
-    # torch's allocator (64-byte aligned): oneDNN then sees the same alignment in every process
     acc = np.zeros((b, depth.shape[1], h, w, groups), np.float32)
+    # torch's allocator (64-byte aligned): oneDNN then sees the same alignment in every process
     out_t = torch.empty((b, depth.shape[1], h, w, tile * groups), dtype=torch.float32) if tile > 1 else None
     depth_np = depth.detach().float().contiguous().numpy()
     with compiled_threads():

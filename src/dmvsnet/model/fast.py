@@ -5,10 +5,10 @@
   instead of two small ones. Grouped convolutions always take oneDNN's path, while PyTorch sends
   ungrouped 3-D convolutions of a small ``N*C*D*H`` (the 2-channel first layer, the 4-hypothesis
   refinement volumes) to a slow reference kernel; the first layer, shared by both branches, reads
-  its G input channels tiled to 2 x 2 (zero weights on the copies where G is 1) so it is grouped too.
-  Two channels per group is the fastest layout measured for that layer (86 ms at 8x512x640 against
-  146 ms for 8 per group, 2 threads), and the compiled warp-and-correlate writes the volume tiled
-  (``tile``), so no pass copies it.
+  its G input channels tiled to 2 groups of max(2, G) (zero weights on the copies where G is 1) so it
+  is grouped too. Two channels per group is the fastest layout measured for that layer (86 ms at
+  8x512x640 against 146 ms for 8 per group, 2 threads), and the compiled warp-and-correlate writes
+  the volume tiled (``tile``), so no pass copies it.
 * 3-D activations in channels-last layout; skip connections added in place.
 
 Results equal the plain network up to float32 summation order (~1e-6 relative). Opt-in, not exact:
@@ -30,7 +30,7 @@ from dmvsnet.model.compiled_correlation import tile_channels
 from dmvsnet.model.layers import _ConvBNReLU
 from dmvsnet.model.regularization import CostRegNet3d, DualBranch, RefineRegNet, unet_forward
 
-_PAD_IN = 2  # input channels per group of the merged first layer
+_MIN_PER_GROUP = 2  # input channels per group of the merged first layer, at least
 
 
 def fold_batchnorm(block: nn.Module) -> Tuple[torch.Tensor, torch.Tensor]:
@@ -77,12 +77,13 @@ class FusedConv(nn.Module):
         return F.relu_(y) if self.relu else y
 
 
-def _merged(a: nn.Module, b: nn.Module, shared_input: bool = False) -> FusedConv:
-    """Two branches' layers as one grouped layer (or, on a shared input, one layer with both outputs)."""
+def _merged(a: nn.Module, b: nn.Module, per_group: int = 0) -> FusedConv:
+    """Two branches' layers as one grouped layer; ``per_group`` > 0: a layer on an input shared by
+    both, each group reading it tiled to ``per_group`` channels (weights on the first copy)."""
     (wa, ba), (wb, bb) = fold_batchnorm(a), fold_batchnorm(b)
     relu = a.relu if isinstance(a, _ConvBNReLU) else False
-    if shared_input:  # each group sees the input repeated to _PAD_IN channels: weights on the first copy
-        pad = [0, 0] * (wa.dim() - 2) + [0, _PAD_IN - wa.shape[1]]
+    if per_group:
+        pad = [0, 0] * (wa.dim() - 2) + [0, per_group - wa.shape[1]]
         wa, wb = F.pad(wa, pad), F.pad(wb, pad)
     return FusedConv(a, torch.cat([wa, wb], 0), torch.cat([ba, bb], 0), 2, relu)
 
@@ -97,23 +98,22 @@ class FastDualRegNet(nn.Module):
         super().__init__()
         s, h = dual.cosR_small, dual.cosR_huge
         self.refine = isinstance(s, RefineRegNet)
+        self.groups = s.conv0.conv.in_channels  # the volume's channels (correlation groups)
+        self.tile = 2 * max(_MIN_PER_GROUP, self.groups) // self.groups  # copies the first layer reads
         for name in self._LAYERS:
-            setattr(self, name, _merged(getattr(s, name), getattr(h, name), shared_input=(name == "conv0")))
+            per_group = self.tile * self.groups // 2 if name == "conv0" else 0
+            setattr(self, name, _merged(getattr(s, name), getattr(h, name), per_group))
         self.to(dtype)
         self.dtype = dtype
 
-    @staticmethod
-    def tile(groups: int) -> int:
-        """Copies of a ``groups``-channel volume the merged first layer reads."""
-        if _PAD_IN % groups:
-            raise ValueError(f"volume has {groups} channels; expected a divisor of {_PAD_IN}")
-        return 2 * _PAD_IN // groups
-
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        """``(B, G, D, H, W)`` volume, or the same already tiled to ``(B, 2 * _PAD_IN, D, H, W)``
-        (as ``fused_correlation_volume(..., tile=FastDualRegNet.tile(G))`` gives) -> logits."""
-        if x.shape[1] != 2 * _PAD_IN:
-            x = tile_channels(x, self.tile(x.shape[1]))
+        """``(B, G, D, H, W)`` volume, or the same already tiled to ``(B, tile * G, D, H, W)`` (as
+        ``fused_correlation_volume(..., tile=self.tile)`` gives) -> ``(B, 2K, D, H, W)`` float32 logits."""
+        if x.shape[1] == self.groups:
+            x = tile_channels(x, self.tile)
+        elif x.shape[1] != self.tile * self.groups:
+            raise ValueError(f"volume has {x.shape[1]} channels; expected {self.groups} or, tiled, "
+                             f"{self.tile * self.groups}")
         x = x.to(self.dtype)  # (no copy in float32)
         y = unet_forward(lambda name, t: getattr(self, name)(t), x, self.refine, inplace=True)
         return y.to(torch.float32, memory_format=torch.contiguous_format)
@@ -149,7 +149,8 @@ def prepare_for_inference(model: nn.Module, cnn_dtype: torch.dtype = torch.float
     BatchNorm folded, the two 3-D CNN branches as one grouped network, the compiled warp-and-correlate.
     ``model`` itself is left as it is (its ``state_dict`` keeps the trained layout, for saving).
     ``cnn_dtype`` torch.bfloat16: the feature pyramid and the merged 3-D CNNs compute in bfloat16 (not
-    exact; fast on CPUs with AMX)."""
+    exact; fast on CPUs with AMX). The single-branch variants' 3-D CNNs, which are not merged, stay
+    float32."""
     model = copy.deepcopy(model).eval()
     _fold_module(model.feature)
     if cnn_dtype != torch.float32:
@@ -163,8 +164,8 @@ def prepare_for_inference(model: nn.Module, cnn_dtype: torch.dtype = torch.float
     for p in model.parameters():
         p.requires_grad_(False)
     nets = list(model.cost_regularization) + list(model.cost_regularization_refine)
-    if all(isinstance(n, FastDualRegNet) for n in nets):  # the volume comes tiled for their first layer
-        model.volume_tile = FastDualRegNet.tile(model.options.groups)
+    if nets and all(isinstance(n, FastDualRegNet) for n in nets):  # then the volume comes tiled for them
+        model.volume_tile = nets[0].tile
     model.fast_inference = True
     return model
 

@@ -23,6 +23,7 @@ from dmvsnet.evaluation.dtu_assets import load_dtu_assets
 from dmvsnet.fusion import FusionOptions, fuse_scene
 from dmvsnet.inference import PredictOptions, predict_scene
 from dmvsnet.inference.manifest import check_current, settings_of
+from dmvsnet.inference.precision import check_precision
 from dmvsnet.inference.runner import open_scene
 from dmvsnet.inference.model import build_model
 from dmvsnet.io import read_pfm
@@ -67,6 +68,7 @@ class DemoOptions:
             fail(f"stl_spacing must be positive, got {self.stl_spacing}")
         if not re.fullmatch(r"cpu|cuda(:\d+)?", str(self.device)):
             fail(f"device must be cpu, cuda or cuda:N, got {self.device!r}")
+        check_precision(self.precision, self.device, fast=True)  # before the scene is rendered
         return self
 
     @classmethod

@@ -37,11 +37,12 @@ class ReconstructOptions:
         self.check()
 
     def check(self) -> "ReconstructOptions":
-        """Each step's options check themselves when made; here only that each is the right kind."""
+        """That each step's options are the right kind, and the prediction's are valid (before SfM)."""
         for name, kind in (("sfm", SfmOptions), ("predict", PredictOptions), ("fusion", FusionOptions)):
             if not isinstance(getattr(self, name), kind):
                 raise DMVSNetError(f"reconstruct: {name} must be a {kind.__name__}, "
                                    f"got {type(getattr(self, name)).__name__}")
+        self.predict.check()
         return self
 
 
