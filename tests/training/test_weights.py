@@ -73,3 +73,41 @@ def test_export_averages_several_checkpoints(tmp_path, capsys):
     assert main(["export-weights", str(tmp_path / "a.ckpt"), str(tmp_path / "c.ckpt"),
                  "--out", str(tmp_path / "bad.pt")]) == 2
     assert not (tmp_path / "bad.pt").exists()
+
+
+def test_export_recomputes_batchnorm_statistics_over_training_samples(tmp_path, small_dtu):
+    torch.manual_seed(3)
+    model = DMVSNet(TINY)
+    for name, buf in model.named_buffers():
+        if "running_mean" in name:
+            buf.fill_(5.0)  # statistics no sample would give
+    opt = torch.optim.Adam(model.parameters())
+    sched = torch.optim.lr_scheduler.LambdaLR(opt, lambda s: 1.0)
+    config = TrainConfig.synthetic(data="elsewhere", train_list="all", lights=(0,), model=TINY, views=3)
+    save_training_state(tmp_path / "last.ckpt", model, opt, sched, config, Progress(1, 0, 10), 1)
+    assert main(["export-weights", str(tmp_path / "last.ckpt"), "--fp32", "--out", str(tmp_path / "w.pt"),
+                 "--recompute-bn", str(small_dtu), "--bn-samples", "3", "--threads", "1"]) == 0
+    stored = read_checkpoint(tmp_path / "w.pt")
+    assert "over 3 training samples of" in stored["training"]["batchnorm"]
+    before = model.state_dict()
+    for k, v in stored["model"].items():
+        if "running_mean" in k:
+            assert torch.isfinite(v).all() and not torch.allclose(v, before[k]), k
+        elif "running" not in k and "num_batches" not in k:
+            assert torch.equal(v, before[k]), k  # the weights are kept
+    # the samples are drawn with a seed: the same command gives the same statistics
+    assert main(["export-weights", str(tmp_path / "last.ckpt"), "--fp32", "--out", str(tmp_path / "v.pt"),
+                 "--recompute-bn", str(small_dtu), "--bn-samples", "3", "--threads", "1"]) == 0
+    again = read_checkpoint(tmp_path / "v.pt")["model"]
+    assert all(torch.equal(again[k], v) for k, v in stored["model"].items())
+
+
+def test_export_recompute_refuses_what_it_cannot_read_before_writing(tmp_path, small_dtu, caplog):
+    _training_checkpoint(tmp_path / "last.ckpt", "full")  # its settings name no data: --recompute-bn gives it
+    assert main(["export-weights", str(tmp_path / "last.ckpt"), "--out", str(tmp_path / "x.pt"),
+                 "--recompute-bn", str(tmp_path / "missing")]) == 2
+    assert "missing: DTU training folder not found" in caplog.text and not (tmp_path / "x.pt").exists()
+    export_weights(tmp_path / "last.ckpt", tmp_path / "w.pt")  # an exported file stores no training settings
+    assert main(["export-weights", str(tmp_path / "w.pt"), "--out", str(tmp_path / "y.pt"),
+                 "--recompute-bn", str(small_dtu)]) == 2
+    assert "w.pt: stores no training settings" in caplog.text and not (tmp_path / "y.pt").exists()

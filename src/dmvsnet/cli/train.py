@@ -91,6 +91,15 @@ def register(subparsers) -> None:
     e.add_argument("--out", required=True, help="weights file to write")
     e.add_argument("--fp32", action="store_true", help="keep float32 weights")
     e.add_argument("--training", help="JSON file describing how the weights were made (stored with them)")
+    e.add_argument("--recompute-bn", metavar="DATA",
+                   help="recompute the BatchNorm running statistics over training samples of this data "
+                        "folder (weights unchanged); with batch 1 the stored ones follow the last samples")
+    e.add_argument("--bn-samples", type=positive_int, default=200, help="samples for --recompute-bn")
+    e.add_argument("--bn-seed", type=int, default=0, help="seed drawing those samples")
+    e.add_argument("--bn-preset", choices=sorted(PRESETS),
+                   help="training settings for --recompute-bn when the checkpoint stores none "
+                        "(default: the last checkpoint's)")
+    e.add_argument("--threads", type=positive_int, help="CPU threads (torch.set_num_threads)")
     e.set_defaults(func=run_export)
 
 
@@ -153,8 +162,40 @@ def run_export(args: argparse.Namespace) -> int:
                 training = json.load(f)
         except (OSError, ValueError) as e:
             raise FormatError(args.training, f"not a readable JSON file: {e}") from None
+    if args.threads:
+        import torch
+        torch.set_num_threads(args.threads)
     sources = args.checkpoint[0] if len(args.checkpoint) == 1 else args.checkpoint
-    state = export_weights(sources, args.out, half=not args.fp32, training=training)
+    batchnorm = _batchnorm_recompute(args) if args.recompute_bn else None
+    state = export_weights(sources, args.out, half=not args.fp32, training=training, batchnorm=batchnorm)
     print(f"wrote {args.out}: variant {state['variant']}, {len(state['model'])} tensors, "
           f"{os.path.getsize(args.out) / 1e6:.1f} MB")
     return 0
+
+
+def _batchnorm_recompute(args: argparse.Namespace):
+    """The ``batchnorm`` step of :func:`~dmvsnet.weights.export_weights` for ``--recompute-bn``, with
+    its settings and data checked before any work."""
+    from dmvsnet.model.checkpoint import read_checkpoint
+    from dmvsnet.training.batchnorm_stats import recompute_from_training_data
+    from dmvsnet.training.config import PRESETS, TrainConfig
+    from dmvsnet.training.datasets import build_dataset
+
+    last = args.checkpoint[-1]
+    stored = read_checkpoint(last).get("config")
+    if isinstance(stored, dict):
+        config = TrainConfig.from_dict(stored)
+    elif args.bn_preset:
+        config = PRESETS[args.bn_preset]()
+    else:
+        raise DMVSNetError(f"{last}: stores no training settings to read --recompute-bn's data with; "
+                           "give --bn-preset")
+    config = config.with_(data=args.recompute_bn)
+    data_name = os.path.basename(os.path.normpath(args.recompute_bn))
+    build_dataset(config, "train")  # unreadable data fails here, before the checkpoints are averaged
+
+    def recompute(model) -> str:
+        used = recompute_from_training_data(model, config, args.bn_samples, args.bn_seed)
+        return (f"running statistics recomputed over {used} training samples of {data_name} "
+                f"(cumulative average, weights unchanged)")
+    return recompute

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import logging
 from pathlib import Path
-from typing import Any, Dict, Mapping, Optional, Sequence, Union
+from typing import Any, Callable, Dict, Mapping, Optional, Sequence, Union
 
 import torch
 
@@ -44,7 +44,8 @@ def average_state_dicts(state_dicts: Sequence[Mapping[str, torch.Tensor]], names
 
 
 def export_weights(checkpoint: Union[PathLike, Sequence[PathLike]], out: PathLike, half: bool = True,
-                   training: Optional[Dict[str, Any]] = None) -> Dict[str, Any]:
+                   training: Optional[Dict[str, Any]] = None,
+                   batchnorm: Optional[Callable[[torch.nn.Module], str]] = None) -> Dict[str, Any]:
     """Write the model weights of a training checkpoint, or the average of several, as a small
     inference checkpoint.
 
@@ -52,6 +53,12 @@ def export_weights(checkpoint: Union[PathLike, Sequence[PathLike]], out: PathLik
     ``options``, the ``variant``, the (last) source's ``epoch`` and ``progress``, and ``training`` (how the
     weights were made: command, data recipe, time; ``averaged`` lists the sources when there are
     several). No optimizer state. Written atomically. Returns the dict.
+
+    ``batchnorm``, if given, is applied to the float32 network holding those weights (after averaging)
+    before they are written, to recompute its BatchNorm statistics (e.g.
+    :func:`dmvsnet.training.batchnorm_stats.recompute_from_training_data`); the text it returns is
+    stored as ``training["batchnorm"]``. An averaged checkpoint's statistics are the average of its
+    sources', which matches none of them, so averaging and recomputing belong together.
     """
     sources = [checkpoint] if isinstance(checkpoint, (str, Path)) else list(checkpoint)
     ckpts = [read_checkpoint(c) for c in sources]
@@ -63,6 +70,8 @@ def export_weights(checkpoint: Union[PathLike, Sequence[PathLike]], out: PathLik
     ckpt, options = ckpts[-1], options[0]
     sd = sds[0] if len(sds) == 1 else average_state_dicts(sds, sources)
     training = dict(training or {})
+    if batchnorm is not None:
+        sd, training["batchnorm"] = _recomputed(sd, options, batchnorm)
     if len(sources) > 1:
         training.setdefault("averaged", [str(Path(s).name) for s in sources])
     model = {k: (v.half() if half and v.is_floating_point() else v).clone() for k, v in sd.items()}
@@ -75,6 +84,15 @@ def export_weights(checkpoint: Union[PathLike, Sequence[PathLike]], out: PathLik
     logger.info("exported %s (%s, %d tensors%s) to %s", ", ".join(map(str, sources)), options.variant,
                 len(model), ", fp16" if half else "", out)
     return state
+
+
+def _recomputed(sd: Mapping[str, torch.Tensor], options, batchnorm: Callable[[torch.nn.Module], str]):
+    from dmvsnet.model.network import DMVSNet
+
+    model = DMVSNet(options)
+    model.load_state_dict({k: v.float() if v.is_floating_point() else v for k, v in sd.items()}, strict=True)
+    description = batchnorm(model)
+    return {k: v.detach().clone() for k, v in model.state_dict().items()}, description
 
 
 __all__ = ["WEIGHTS_DIR", "export_weights", "average_state_dicts"]
