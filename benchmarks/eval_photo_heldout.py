@@ -1,7 +1,7 @@
 """Depth accuracy on held-out photographic synthetic scenes (paper Table 3 style), per checkpoint.
 
     python benchmarks/eval_photo_heldout.py --checkpoint A.pt [B.pt ...] [--scenes 20 --seed 999]
-        [--views 5] [--size 128 160] [--threads 2] [--data DIR]
+        [--views 5] [--size 128 160] [--threads 2] [--data DIR] [--infer-scale 0.5]
 
 Renders ``--scenes`` scenes of ``dmvsnet synth --preset photo`` with a seed no training set uses (or
 reads ``--data``), rescales each sample to a median depth of 600 (as training and the SfM import do),
@@ -14,6 +14,11 @@ depth lies inside the pixel's dual-depth interval of the last pass (``covered``;
 selection makes saddle cells only where it does), and the median ratio of that interval's width to
 the selected depth's absolute error (``int/err``). ``no depth``: the share of pixels with a
 non-finite depth (a miss in the shares, left out of the mean error).
+
+``--infer-scale S`` predicts from the images resized by S (as ``predict`` resizes them) and
+compares the depth, resized back to the data's grid (bilinear), with the truth there: which inference
+size gives a network its best full-size depth. The cell ratios of a resized map describe the
+resizing more than the network.
 """
 from __future__ import annotations
 
@@ -22,10 +27,12 @@ import logging
 import tempfile
 from pathlib import Path
 
+import cv2
 import numpy as np
 import torch
 
 from dmvsnet.data.blendedmvs import BlendedMVSDataset
+from dmvsnet.data.preprocess import resize_view
 from dmvsnet.synthetic.photo.dataset import write_photo_dataset
 from dmvsnet.synthetic.photo.options import PhotoOptions
 from dmvsnet.evaluation.depth_metrics import cell_geometry
@@ -44,16 +51,43 @@ def pixel_interval(stage) -> "tuple | None":
     return lo[0].numpy(), hi[0].numpy()
 
 
-def evaluate(model, data: BlendedMVSDataset) -> dict:
+def rescaled_inputs(sample: dict, scale: float) -> dict:
+    """The network inputs of ``sample`` at ``scale`` times its size, made as ``predict`` makes them
+    (:func:`~dmvsnet.data.preprocess.resize_view`: bilinear, intrinsics' rows scaled)."""
+    h, w = sample["images"].shape[-2:]
+    new_h, new_w = int(round(h * scale)), int(round(w * scale))
+    if new_h % 32 or new_w % 32:
+        raise SystemExit(f"--infer-scale {scale} gives {new_h}x{new_w}, not a multiple of 32")
+    views = [resize_view(im.transpose(1, 2, 0), k, new_h, new_w)
+             for im, k in zip(sample["images"], sample["intrinsics"])]
+    return {"images": np.stack([im.transpose(2, 0, 1) for im, _ in views]),
+            "intrinsics": np.stack([k for _, k in views]), "extrinsics": sample["extrinsics"],
+            "planes": sample["planes"]}
+
+
+def to_grid(depth: np.ndarray, shape) -> np.ndarray:
+    """``depth`` sampled bilinearly at the pixels of a ``shape`` grid, in the coordinates the scaled
+    intrinsics give (full-size pixel x at x * new_w / w)."""
+    h, w = shape
+    ys, xs = np.mgrid[0:h, 0:w].astype(np.float32)
+    return cv2.remap(depth, xs * (depth.shape[1] / w), ys * (depth.shape[0] / h), cv2.INTER_LINEAR,
+                     borderMode=cv2.BORDER_REPLICATE)
+
+
+def evaluate(model, data: BlendedMVSDataset, infer_scale: float = 1.0) -> dict:
     err, n, w05, w2, cells, saddle, one = 0.0, 0, 0, 0, 0, 0, 0
     covered, ratios, bad = 0, [], 0
     with torch.no_grad():
         for i in range(len(data)):
             s = data[i]
-            t = {k: torch.from_numpy(s[k])[None] for k in ("images", "intrinsics", "extrinsics", "planes")}
+            inputs = s if infer_scale == 1.0 else rescaled_inputs(s, infer_scale)
+            t = {k: torch.from_numpy(np.ascontiguousarray(inputs[k]))[None]
+                 for k in ("images", "intrinsics", "extrinsics", "planes")}
             out = model(t["images"], t["intrinsics"], t["extrinsics"], t["planes"])
             depth = out.depth[0].numpy()
             truth, valid = s["depth"][2], s["mask"][2] > 0
+            if depth.shape != truth.shape:
+                depth = to_grid(depth, truth.shape)
             # a non-finite depth (an unstable checkpoint) is a miss, kept out of the mean error
             bad += int((valid & ~np.isfinite(depth)).sum())
             n += int(valid.sum())
@@ -65,7 +99,7 @@ def evaluate(model, data: BlendedMVSDataset) -> dict:
             w2 += int((rel < 0.02).sum())
             c = cell_geometry(e, valid)
             cells, saddle, one = cells + c.cells, saddle + c.saddle, one + c.one_sided
-            interval = pixel_interval(out.stages[-1])
+            interval = pixel_interval(out.stages[-1]) if infer_scale == 1.0 else None
             if interval is not None:
                 lo, hi = interval[0][valid], interval[1][valid]
                 covered += int(((lo <= truth[valid]) & (truth[valid] <= hi)).sum())
@@ -86,6 +120,8 @@ def main() -> int:
     p.add_argument("--size", type=int, nargs=2, default=(128, 160), metavar=("H", "W"))
     p.add_argument("--threads", type=int, default=2)
     p.add_argument("--data", help="an existing photo dataset to evaluate on instead")
+    p.add_argument("--infer-scale", type=float, default=1.0,
+                   help="predict from images resized by this factor, judged at the data's size")
     args = p.parse_args()
     logging.basicConfig(level=logging.WARNING)
     torch.set_num_threads(args.threads)
@@ -95,7 +131,9 @@ def main() -> int:
             args.seed, progress=True)
         made = "" if args.data else f", {args.scenes} scenes rendered with seed {args.seed}"
         scenes = len([d for d in Path(root).iterdir() if d.is_dir()])
-        print(f"held-out photo scenes: {root} ({scenes} scene folders{made}), up to {args.views} views")
+        scaled = "" if args.infer_scale == 1.0 else f", predicted at {args.infer_scale}x the size"
+        print(f"held-out photo scenes: {root} ({scenes} scene folders{made}), up to {args.views} "
+              f"views{scaled}")
         print(f"{'checkpoint':<40} {'variant':<13} {'abs err':>8} {'<0.5%':>7} {'<2%':>7} {'saddle':>7} "
               f"{'one-sided':>9} {'covered':>8} {'int/err':>8} {'no depth':>8}")
         for ckpt in args.checkpoint:
@@ -103,7 +141,7 @@ def main() -> int:
             mo = opts.model
             data = BlendedMVSDataset(root, "all", args.views, mo.num_depth, mo.interval_scale, min_views=2,
                                      median_depth=600.0, inverse_depth=mo.inverse_depth)
-            r = evaluate(model, data)
+            r = evaluate(model, data, args.infer_scale)
             print(f"{Path(ckpt).name:<40} {mo.variant:<13} {r['abs_error']:>8.3f} {r['within_0.5%']:>7.3f} "
                   f"{r['within_2%']:>7.3f} {r['saddle']:>7.3f} {r['one_sided']:>9.3f} {r['covered']:>8.3f} "
                   f"{r['interval_over_error']:>8.3f} {r['non_finite']:>8.4f}")
