@@ -65,7 +65,7 @@ def main() -> None:
     for size in args.sizes:
         h, w = (int(v) for v in size.split("x"))
         folder = write_plane_scene(tmp / f"plane_{size}", (h, w), views=args.views)
-        popts = PredictOptions(num_views=args.views, max_h=h, max_w=w)
+        popts = PredictOptions(num_views=args.views, max_h=h, max_w=w, size_from_weights=False)
         net, opts = build_model(args.checkpoint, popts, "cpu", prefer_stored=True)
         mo = opts.model
         scene = MVSFolderScene(folder, args.views, h, w, mo.num_depth, mo.interval_scale, mo.inverse_depth)

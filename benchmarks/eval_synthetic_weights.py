@@ -67,6 +67,7 @@ def main() -> int:
     for name, path, selection in runs:
         start = time.perf_counter()
         popts = PredictOptions.synthetic(num_views=5, max_h=args.height, max_w=args.width,
+                                         size_from_weights=False,
                                          model=ModelOptions.synthetic().with_(selection=selection))
         model, popts = build_model(path, popts, device)
         pred = args.out / "pred" / name.replace(" ", "_").replace("(", "").replace(")", "")

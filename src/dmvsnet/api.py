@@ -68,7 +68,7 @@ def _as_rgb(image: np.ndarray, index: int) -> np.ndarray:
 
 def predict(model: Model, images: Sequence[np.ndarray], intrinsics: Sequence[np.ndarray],
             extrinsics: Sequence[np.ndarray], depth_range: Tuple[float, float],
-            max_size: Tuple[int, int] = (864, 1152)) -> Prediction:
+            max_size: Optional[Tuple[int, int]] = None) -> Prediction:
     """Depth of view 0 from itself and the other views.
 
     Args:
@@ -76,7 +76,8 @@ def predict(model: Model, images: Sequence[np.ndarray], intrinsics: Sequence[np.
         intrinsics: V ``(3, 3)`` pinhole matrices at that size; extrinsics: V ``(4, 4)`` world-to-camera.
         depth_range: ``(near, far)`` of the reference view; the network samples its planes over it.
         max_size: ``(max_h, max_w)``: larger images are shrunk to fit; both sides are floored to
-            multiples of 32.
+            multiples of 32. Default: the model's (864x1152, or the smaller size its weights declare
+            they are meant for).
     """
     import torch
 
@@ -95,7 +96,7 @@ def predict(model: Model, images: Sequence[np.ndarray], intrinsics: Sequence[np.
     if len({im.shape for im in rgb}) != 1:
         raise DMVSNetError(f"predict: the images differ in size: {sorted({im.shape[:2] for im in rgb})}")
     h, w = rgb[0].shape[:2]
-    new_h, new_w = inference_size(h, w, *max_size)
+    new_h, new_w = inference_size(h, w, *(max_size or (model.options.max_h, model.options.max_w)))
     if min(new_h, new_w) < 32:
         raise DMVSNetError(f"predict: images of {w}x{h} are too small (the network needs 32x32 or more)")
     resized, ks = [], []
@@ -116,12 +117,16 @@ def predict(model: Model, images: Sequence[np.ndarray], intrinsics: Sequence[np.
 
 
 def predict_folder(model: Model, scene: PathLike, out: PathLike, num_views: int = 5,
-                   max_size: Tuple[int, int] = (864, 1152)):
+                   max_size: Optional[Tuple[int, int]] = None):
     """:func:`predict` over every view of an MVSNet scene folder (images/, cams/, pair.txt), written
-    as ``dmvsnet predict`` writes it (``OUT/SCENE/depth_est``, ...). Returns its SceneResult."""
+    as ``dmvsnet predict`` writes it (``OUT/SCENE/depth_est``, ...); ``max_size`` as there. Returns its
+    SceneResult."""
     from dmvsnet.inference.runner import predict_scene
 
-    options = model.options.with_(num_views=num_views, max_h=max_size[0], max_w=max_size[1]).check()
+    options = model.options.with_(num_views=num_views)
+    if max_size is not None:
+        options = options.with_(max_h=max_size[0], max_w=max_size[1])
+    options = options.check()
     return predict_scene(model.network, scene, out, options, model.device, progress=False)
 
 

@@ -44,6 +44,13 @@ def test_export_cli(tmp_path, capsys):
                  "--training", str(tmp_path / "how.json")]) == 0
     assert "variant full" in capsys.readouterr().out
     assert read_checkpoint(tmp_path / "w.pt")["training"] == {"data": "synthetic"}
+    assert "inference_size" not in read_checkpoint(tmp_path / "w.pt")  # nothing declared unless asked
+    assert main(["export-weights", str(tmp_path / "last.ckpt"), "--out", str(tmp_path / "s.pt"),
+                 "--inference-size", "64", "96"]) == 0
+    assert read_checkpoint(tmp_path / "s.pt")["inference_size"] == [64, 96]
+    assert main(["export-weights", str(tmp_path / "last.ckpt"), "--out", str(tmp_path / "t.pt"),
+                 "--inference-size", "16", "96"]) == 2
+    assert not (tmp_path / "t.pt").exists()
     (tmp_path / "bad.json").write_text("{not json")
     assert main(["export-weights", str(tmp_path / "last.ckpt"), "--out", str(tmp_path / "x.pt"),
                  "--training", str(tmp_path / "bad.json")]) == 2

@@ -63,8 +63,8 @@ def options_from_args(args):
     changes = {k: v for k, v in (("num_views", args.num_views), ("max_h", args.max_h), ("max_w", args.max_w))
                if v is not None}
     if changes:
-        opts = opts.with_(per_scene_size=False, **changes) if {"max_h", "max_w"} & changes.keys() \
-            else opts.with_(**changes)
+        opts = opts.with_(per_scene_size=False, size_from_weights=False, **changes) \
+            if {"max_h", "max_w"} & changes.keys() else opts.with_(**changes)
     return opts.check()
 
 

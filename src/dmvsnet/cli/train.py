@@ -99,6 +99,10 @@ def register(subparsers) -> None:
     e.add_argument("--bn-preset", choices=sorted(PRESETS),
                    help="training settings for --recompute-bn when the checkpoint stores none "
                         "(default: the last checkpoint's)")
+    e.add_argument("--inference-size", type=positive_int, nargs=2, metavar=("H", "W"),
+                   help="the largest images these weights are meant for: predict and reconstruct shrink "
+                        "their default size to it (networks trained on small images lose accuracy on much "
+                        "larger ones)")
     e.add_argument("--threads", type=positive_int, help="CPU threads (torch.set_num_threads)")
     e.set_defaults(func=run_export)
 
@@ -167,7 +171,10 @@ def run_export(args: argparse.Namespace) -> int:
         torch.set_num_threads(args.threads)
     sources = args.checkpoint[0] if len(args.checkpoint) == 1 else args.checkpoint
     batchnorm = _batchnorm_recompute(args) if args.recompute_bn else None
-    state = export_weights(sources, args.out, half=not args.fp32, training=training, batchnorm=batchnorm)
+    if args.inference_size and min(args.inference_size) < 32:
+        raise DMVSNetError(f"--inference-size must be at least 32x32, got {args.inference_size}")
+    state = export_weights(sources, args.out, half=not args.fp32, training=training, batchnorm=batchnorm,
+                           inference_size=args.inference_size)
     print(f"wrote {args.out}: variant {state['variant']}, {len(state['model'])} tensors, "
           f"{os.path.getsize(args.out) / 1e6:.1f} MB")
     return 0

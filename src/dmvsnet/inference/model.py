@@ -2,11 +2,12 @@
 from __future__ import annotations
 
 import logging
+from pathlib import Path
 from typing import Optional, Tuple
 
 import torch
 
-from dmvsnet.errors import DMVSNetError, PathLike
+from dmvsnet.errors import DMVSNetError, FormatError, PathLike
 from dmvsnet.inference.manifest import file_digest
 from dmvsnet.inference.options import PredictOptions
 from dmvsnet.model.checkpoint import default_weights_path, load_model, read_checkpoint
@@ -37,6 +38,7 @@ def build_model(checkpoint: Optional[PathLike], options: PredictOptions, device:
     base = None if prefer_stored and isinstance(ckpt.get("options"), dict) else options.model
     model, _ = load_model(path, base, selection=options.model.selection, ckpt=ckpt)
     options = options.with_(model=model.options, weights=file_digest(path))
+    options = _size_for_weights(options, ckpt.get("inference_size"), path)
     model_opts = model.options
     model.eval().to(device)
     if options.fast:
@@ -46,6 +48,23 @@ def build_model(checkpoint: Optional[PathLike], options: PredictOptions, device:
         model = prepare_for_inference(model, torch.bfloat16 if cpu_bf16 else torch.float32)
     logger.info("loaded %s (%s, epoch %s)", path, model_opts.variant, ckpt.get("epoch", "?"))
     return model, options
+
+
+def _size_for_weights(options: PredictOptions, declared, path) -> PredictOptions:
+    """``options`` with max_h/max_w shrunk to the size the weights declare they are meant for, unless
+    the user set the size (``size_from_weights`` off)."""
+    if not options.size_from_weights or declared is None:
+        return options
+    try:
+        h, w = (int(v) for v in declared)
+    except (TypeError, ValueError):
+        raise FormatError(path, f"inference_size must be [height, width], got {declared!r}") from None
+    if h >= options.max_h and w >= options.max_w:
+        return options
+    capped = options.with_(max_h=min(h, options.max_h), max_w=min(w, options.max_w), per_scene_size=False)
+    logger.info("%s: these weights are meant for images up to %dx%d; predicting at most at %dx%d "
+                "(--max-h/--max-w to choose)", Path(path).name, w, h, capped.max_w, capped.max_h)
+    return capped
 
 
 __all__ = ["build_model", "default_checkpoint"]

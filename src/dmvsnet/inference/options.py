@@ -15,7 +15,11 @@ class PredictOptions:
     """num_views: reference + sources per prediction; max_h/max_w: the image is shrunk to fit, then
     floored to multiples of 32; fast: exact-math inference optimisations (BN folding, oneDNN-friendly
     layouts); precision: ``fp32`` (default, exact) or an opt-in reduced precision, NOT exact
-    (:mod:`dmvsnet.inference.precision`: bf16 on CPUs with AMX, bf16/fp16 autocast on CUDA)."""
+    (:mod:`dmvsnet.inference.precision`: bf16 on CPUs with AMX, bf16/fp16 autocast on CUDA).
+
+    size_from_weights: where the weights declare the largest size they are meant to predict at
+    (``inference_size`` in the file: networks trained on small images lose accuracy on much larger
+    ones), max_h/max_w shrink to it when the model is built; off when the user sets a size."""
 
     model: ModelOptions = field(default_factory=ModelOptions.dtu)
     num_views: int = 5
@@ -26,6 +30,7 @@ class PredictOptions:
     precision: str = "fp32"
     overwrite: bool = False
     per_scene_size: bool = False  # look scene names up in the Tanks and Temples table
+    size_from_weights: bool = True
     weights: str = ""  # SHA-256 of the weights used (set by build_model; recorded with the outputs)
 
     @classmethod

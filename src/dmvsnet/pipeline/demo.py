@@ -124,8 +124,10 @@ def run_demo(out: Path, options: DemoOptions, progress: bool = True) -> DemoResu
     t = time.perf_counter()
     logger.info("2/5 predicting depth maps")
     device = torch.device(options.device)
+    # the scene's size is the user's choice, and its depth is judged at that size
     popts = PredictOptions.synthetic(num_views=options.num_views, max_h=options.height, max_w=options.width,
-                                     device=options.device, precision=options.precision).check()
+                                     size_from_weights=False, device=options.device,
+                                     precision=options.precision).check()
     model, popts = build_model(options.checkpoint, popts, device, prefer_stored=True)
     # depth maps of other weights or settings are redone, not reported
     current = check_current(depths / "scan1", settings_of(popts, open_scene(scan_dir, popts).size),

@@ -45,7 +45,8 @@ def average_state_dicts(state_dicts: Sequence[Mapping[str, torch.Tensor]], names
 
 def export_weights(checkpoint: Union[PathLike, Sequence[PathLike]], out: PathLike, half: bool = True,
                    training: Optional[Dict[str, Any]] = None,
-                   batchnorm: Optional[Callable[[torch.nn.Module], str]] = None) -> Dict[str, Any]:
+                   batchnorm: Optional[Callable[[torch.nn.Module], str]] = None,
+                   inference_size: Optional[Sequence[int]] = None) -> Dict[str, Any]:
     """Write the model weights of a training checkpoint, or the average of several, as a small
     inference checkpoint.
 
@@ -59,6 +60,9 @@ def export_weights(checkpoint: Union[PathLike, Sequence[PathLike]], out: PathLik
     :func:`dmvsnet.training.batchnorm_stats.recompute_from_training_data`); the text it returns is
     stored as ``training["batchnorm"]``. An averaged checkpoint's statistics are the average of its
     sources', which matches none of them, so averaging and recomputing belong together.
+
+    ``inference_size`` ``(H, W)``: the largest images the weights are meant to predict at (``predict``
+    and ``reconstruct`` shrink their default size to it); default: what the last source declares.
     """
     sources = [checkpoint] if isinstance(checkpoint, (str, Path)) else list(checkpoint)
     ckpts = [read_checkpoint(c) for c in sources]
@@ -68,6 +72,11 @@ def export_weights(checkpoint: Union[PathLike, Sequence[PathLike]], out: PathLik
         if o != options[0]:
             raise FormatError(name, f"its network options differ from {sources[0]}'s: cannot average them")
     ckpt, options = ckpts[-1], options[0]
+    inference_size = ckpt.get("inference_size") if inference_size is None else inference_size
+    if inference_size is not None:
+        inference_size = [int(v) for v in inference_size]
+        if len(inference_size) != 2 or min(inference_size) < 32:
+            raise ValueError(f"inference_size must be (height, width) of at least 32, got {inference_size}")
     sd = sds[0] if len(sds) == 1 else average_state_dicts(sds, sources)
     training = dict(training or {})
     if batchnorm is not None:
@@ -78,7 +87,8 @@ def export_weights(checkpoint: Union[PathLike, Sequence[PathLike]], out: PathLik
     state = {"model": model, "options": {k: (list(v) if isinstance(v, tuple) else v)
                                          for k, v in vars(options).items()},
              "variant": options.variant, "epoch": ckpt.get("epoch"), "progress": ckpt.get("progress"),
-             "training": training, "metrics": ckpt.get("metrics", {})}
+             "training": training, "metrics": ckpt.get("metrics", {}),
+             **({"inference_size": inference_size} if inference_size is not None else {})}
     with atomic_path(out) as tmp:
         torch.save(state, tmp)
     logger.info("exported %s (%s, %d tensors%s) to %s", ", ".join(map(str, sources)), options.variant,
