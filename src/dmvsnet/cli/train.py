@@ -197,12 +197,12 @@ def _batchnorm_recompute(args: argparse.Namespace):
     else:
         raise DMVSNetError(f"{last}: stores no training settings to read --recompute-bn's data with; "
                            "give --bn-preset")
-    config = config.with_(data=args.recompute_bn)
+    # built here, so that unreadable data fails before the checkpoints are averaged
+    data = build_dataset(config.with_(data=args.recompute_bn, augment=False), "train")
     data_name = os.path.basename(os.path.normpath(args.recompute_bn))
-    build_dataset(config, "train")  # unreadable data fails here, before the checkpoints are averaged
 
     def recompute(model) -> str:
-        used = recompute_from_training_data(model, config, args.bn_samples, args.bn_seed)
+        used = recompute_from_training_data(model, data, args.bn_samples, args.bn_seed)
         return (f"running statistics recomputed over {used} training samples of {data_name} "
                 f"(cumulative average, weights unchanged)")
     return recompute

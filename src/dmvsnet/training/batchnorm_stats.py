@@ -55,28 +55,24 @@ def _network_forward(model: nn.Module, batch: Mapping[str, torch.Tensor]) -> obj
     return model(batch["images"], batch["intrinsics"], batch["extrinsics"], batch["planes"])
 
 
-def recompute_from_training_data(model: nn.Module, config, samples: int = 200, seed: int = 0,
+def recompute_from_training_data(model: nn.Module, data, samples: int = 200, seed: int = 0,
                                  progress: bool = True) -> int:
-    """:func:`recompute_batchnorm_stats` of a DMVSNet over ``samples`` training samples of
-    ``config`` (a :class:`~dmvsnet.training.config.TrainConfig`: its data root, layout and settings,
-    augmentation off), drawn without replacement with ``seed``, one at a time as training saw them.
+    """:func:`recompute_batchnorm_stats` of a DMVSNet over ``samples`` samples of ``data`` (a training
+    dataset, :func:`~dmvsnet.training.datasets.build_dataset`, best without augmentation), drawn
+    without replacement with ``seed``, one at a time as training saw them.
 
-    Raises :class:`~dmvsnet.errors.DMVSNetError` (through the dataset) when the data is unreadable,
-    ValueError when ``samples`` is not positive.
+    Raises ValueError when ``samples`` is not positive.
     """
     from torch.utils.data import DataLoader, Subset
     from tqdm import tqdm
 
-    from dmvsnet.training.datasets import build_dataset
-
     if samples < 1:
         raise ValueError(f"samples must be positive, got {samples}")
-    data = build_dataset(config.with_(augment=False), "train")
     pick = np.random.default_rng(seed).choice(len(data), min(samples, len(data)), replace=False)
     loader = DataLoader(Subset(data, sorted(pick.tolist())), batch_size=1)
     batches = tqdm(loader, desc="BatchNorm statistics", unit="sample", disable=not progress)
     used = recompute_batchnorm_stats(model, batches, _network_forward)
-    logger.info("BatchNorm statistics recomputed over %d samples of %s", used, config.data)
+    logger.info("BatchNorm statistics recomputed over %d training samples", used)
     return used
 
 
