@@ -5,7 +5,7 @@
 # results written to $OUT. Every setting is an environment variable:
 #   SCENES (3000)  STEPS (3000 per model)  WORKERS (16)  DEVICE (cuda)  INIT (scratch | shipped)
 #   SEED (2: a data seed the shipped weights never saw)
-#   DATA_PRESET (photo-large: 256x320; models trained at 128x160 lose accuracy above about 2.5x that size)
+#   DATA_PRESET (photo-large: 256x320; networks predict best near the size they were trained at)
 set -euo pipefail
 OUT=${OUT:-$PWD/gpu_out}
 SCENES=${SCENES:-3000}; STEPS=${STEPS:-3000}; WORKERS=${WORKERS:-16}; DEVICE=${DEVICE:-cuda}
