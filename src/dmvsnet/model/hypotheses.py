@@ -7,7 +7,7 @@ dual depths themselves (:func:`refinement_hypotheses`).
 """
 from __future__ import annotations
 
-from typing import Tuple
+from typing import Optional, Tuple
 
 import numpy as np
 import torch
@@ -60,8 +60,20 @@ def initial_hypotheses(planes: torch.Tensor, num_depth: int, height: int, width:
     return hyp.float(), interval.float()
 
 
+def depth_floor(planes: torch.Tensor) -> torch.Tensor:
+    """``(B, 1, 1)``: half the nearest plane-sweep depth, the least depth any later hypothesis may take.
+
+    Without it a pass whose dual depths come out far apart (an untrained or diverging network) builds
+    the next ladder (:func:`refinement_hypotheses`) or sweep through zero depth, which warps behind the
+    camera and, in inverse depth, divides by zero. A trained network's hypotheses stay far above it, so
+    it changes nothing there.
+    """
+    return 0.5 * planes[:, :1, None]
+
+
 def cascade_hypotheses(prev_depth: torch.Tensor, num_depth: int, interval: torch.Tensor, inverse: bool,
-                       out_shape: Tuple[int, int]) -> Tuple[torch.Tensor, torch.Tensor]:
+                       out_shape: Tuple[int, int], floor: Optional[torch.Tensor] = None
+                       ) -> Tuple[torch.Tensor, torch.Tensor]:
     """Hypotheses around the previous stage's depth, upsampled to this stage's resolution.
 
     Around depth d with step s = ``interval``: the near set spans ``[d - (N+2)/2 s, d + (N-2)/2 s]``,
@@ -69,11 +81,14 @@ def cascade_hypotheses(prev_depth: torch.Tensor, num_depth: int, interval: torch
     the checkerboard at the previous resolution, then bilinearly upsampled.
 
     Args:
-        prev_depth: ``(B, h, w)``; interval: 0-dim tensor; out_shape: ``(H, W)``.
+        prev_depth: ``(B, h, w)``; interval: 0-dim tensor; out_shape: ``(H, W)``;
+        floor: ``(B, 1, 1)`` least sweep bound (:func:`depth_floor`), or None for none.
     Returns:
         hypotheses ``(B, num_depth, H, W)`` and the stage interval ``N s / (N - 1)``.
     """
     def sweep(lo: torch.Tensor, hi: torch.Tensor) -> torch.Tensor:
+        if floor is not None:
+            lo, hi = torch.maximum(lo, floor), torch.maximum(hi, floor)
         if inverse:
             return 1 / _linspace(1 / lo, 1 / hi, num_depth).permute(0, 3, 1, 2)
         return _linspace(lo, hi, num_depth).permute(0, 3, 1, 2)
@@ -86,7 +101,7 @@ def cascade_hypotheses(prev_depth: torch.Tensor, num_depth: int, interval: torch
     return hyp.float(), (num_depth * interval / (num_depth - 1)).float()
 
 
-def refinement_hypotheses(dual: torch.Tensor) -> torch.Tensor:
+def refinement_hypotheses(dual: torch.Tensor, floor: Optional[torch.Tensor] = None) -> torch.Tensor:
     """The 4 hypotheses per pixel of the cascade dual-depth pass (paper sec. 4.3, Fig. 5b).
 
     From a branch's dual depths ``(lo, hi)`` with gap g = hi - lo, the candidate ladder is
@@ -97,6 +112,7 @@ def refinement_hypotheses(dual: torch.Tensor) -> torch.Tensor:
 
     Args:
         dual: ``(B, 4, H, W)`` first-pass depths: channels 0-1 branch 1, 2-3 branch 2.
+        floor: ``(B, 1, 1)`` least hypothesis (:func:`depth_floor`), or None for none.
     Returns:
         ``(B, 4, H, W)``.
     """
@@ -116,7 +132,8 @@ def refinement_hypotheses(dual: torch.Tensor) -> torch.Tensor:
         row = rows == r
         out = torch.where(row & lower, lad[:, :4], out)
         out = torch.where(row & ~lower, lad[:, 2:], out)
-    return out
+    return out if floor is None else torch.maximum(out, floor.unsqueeze(1))
 
 
-__all__ = ["plane_sweep_depths", "initial_hypotheses", "cascade_hypotheses", "refinement_hypotheses"]
+__all__ = ["depth_floor", "plane_sweep_depths", "initial_hypotheses", "cascade_hypotheses",
+           "refinement_hypotheses"]

@@ -13,7 +13,8 @@ from dmvsnet.model.compiled_correlation import fused_correlation_volume
 from dmvsnet.model.cost_volume import correlation_volume
 from dmvsnet.model.dual_depth import depth_regression, interval_confidence
 from dmvsnet.model.features import FeaturePyramid
-from dmvsnet.model.hypotheses import cascade_hypotheses, initial_hypotheses, refinement_hypotheses
+from dmvsnet.model.hypotheses import (cascade_hypotheses, depth_floor, initial_hypotheses,
+                                      refinement_hypotheses)
 from dmvsnet.model.options import ModelOptions
 from dmvsnet.model.trainable_correlation import trainable_correlation_volume
 from dmvsnet.model.regularization import CostRegNet3d, DualBranch, RefineRegNet, SingleBranch
@@ -115,6 +116,7 @@ class DMVSNet(nn.Module):
         plane_interval = (planes[0, -1] - planes[0, 0]) / planes.shape[1]
         features = [self.feature(images[:, i]) for i in range(v)]
         stages: List[StageOutput] = []
+        floor = depth_floor(planes)
         prev_depth = None
         for s, num_depth in enumerate(o.ndepths):
             scale = 2 ** (len(o.ndepths) - 1 - s)
@@ -126,7 +128,7 @@ class DMVSNet(nn.Module):
             else:
                 cascade = cascade_hypotheses if spec.dual_depth else centred_cascade_hypotheses
                 hyp, interval = cascade(prev_depth.detach(), num_depth, o.interval_ratios[s] * plane_interval,
-                                        o.inverse_depth, (h, w))
+                                        o.inverse_depth, (h, w), floor)
             match = [f[s][0] for f in features]
             volume = self._volume(match, projs, hyp)
             logits = self.cost_regularization[s](volume)
@@ -141,7 +143,7 @@ class DMVSNet(nn.Module):
             del prob
             dual_refined = None
             if spec.cascade:
-                dual_refined = self._cascade_dual_depths(s, dual, features, projs)
+                dual_refined = self._cascade_dual_depths(s, dual, features, projs, floor)
             depth = select_depth(dual if dual_refined is None else dual_refined, o.selection)
             stages.append(StageOutput(dual, dual_refined, depth, confidence, interval))
             prev_depth = depth
@@ -174,10 +176,11 @@ class DMVSNet(nn.Module):
             return trainable_correlation_volume(ref, srcs, projs, hyp, groups)
         return correlation_volume(ref, srcs, projs, hyp, groups)
 
-    def _cascade_dual_depths(self, s: int, dual: torch.Tensor, features, projs) -> torch.Tensor:
+    def _cascade_dual_depths(self, s: int, dual: torch.Tensor, features, projs, floor: torch.Tensor
+                             ) -> torch.Tensor:
         """The cascade dual-depth pass of stage ``s`` (sec. 4.3): 4 hypotheses per pixel from the first
         pass's dual depths, matched with the second half of the features."""
-        hyp_c = refinement_hypotheses(as_two_branches(dual))
+        hyp_c = refinement_hypotheses(as_two_branches(dual), floor)
         refine = [f[s][1] for f in features]
         volume = self._volume(refine, projs, hyp_c)
         logits = self.cost_regularization_refine[s](volume)

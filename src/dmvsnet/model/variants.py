@@ -15,7 +15,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Dict, Tuple
+from typing import Dict, Optional, Tuple
 
 import torch
 import torch.nn.functional as F
@@ -105,19 +105,22 @@ def centred_initial_hypotheses(planes: torch.Tensor, num_depth: int, height: int
 
 
 def centred_cascade_hypotheses(prev_depth: torch.Tensor, num_depth: int, interval: torch.Tensor,
-                               inverse: bool, out_shape: Tuple[int, int]
-                               ) -> Tuple[torch.Tensor, torch.Tensor]:
+                               inverse: bool, out_shape: Tuple[int, int],
+                               floor: Optional[torch.Tensor] = None) -> Tuple[torch.Tensor, torch.Tensor]:
     """Cascade hypotheses of the single-depth baseline: the previous depth upsampled bilinearly, then
     ``num_depth`` samples over ``[d - N/2 s, d + N/2 s]`` (s = ``interval``), as CasMVSNet samples.
 
     Args:
-        prev_depth: ``(B, h, w)``; out_shape ``(H, W)``.
+        prev_depth: ``(B, h, w)``; out_shape ``(H, W)``; floor: ``(B, 1, 1)`` least sweep bound
+        (:func:`~dmvsnet.model.hypotheses.depth_floor`), or None for none.
     Returns:
         ``(B, num_depth, H, W)`` and the stage interval ``N s / (N - 1)``.
     """
     d = F.interpolate(prev_depth.unsqueeze(1), size=tuple(out_shape), mode="bilinear",
                       align_corners=False)[:, 0]
     lo, hi = d - num_depth / 2 * interval, d + num_depth / 2 * interval
+    if floor is not None:
+        lo, hi = torch.maximum(lo, floor), torch.maximum(hi, floor)
     if inverse:
         hyp = 1 / _linspace(1 / lo, 1 / hi, num_depth)
     else:
