@@ -34,3 +34,14 @@ def test_interval_target_flag_reaches_the_config():
     assert apply_overrides(TrainConfig.photo(), train, model).interval_target == "detached"
     default = build_parser("train").parse_args(["train", "--preset", "photo"])
     assert apply_overrides(TrainConfig.photo(), *_changes(default)).interval_target == "released"
+
+
+def test_crop_flag_reaches_the_config_as_a_tuple():
+    from dmvsnet.cli.main import build_parser
+    from dmvsnet.cli.train import _changes
+    from dmvsnet.training.config import apply_overrides
+
+    args = build_parser("train").parse_args(["train", "--preset", "photo", "--crop", "256", "320"])
+    assert apply_overrides(TrainConfig.photo(), *_changes(args)).crop == (256, 320)
+    default = build_parser("train").parse_args(["train", "--preset", "photo"])
+    assert apply_overrides(TrainConfig.photo(), *_changes(default)).crop is None

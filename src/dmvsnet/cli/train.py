@@ -16,8 +16,8 @@ from dmvsnet.errors import DMVSNetError
 log = logging.getLogger(__name__)
 
 # flag -> TrainConfig field (training) or ModelOptions field (network)
-_TRAIN_FLAGS = ("data", "output", "train_list", "val_list", "views", "val_views", "min_views", "lights",
-                "batch_size", "accumulate", "epochs", "lr", "weight_decay", "warmup", "milestones",
+_TRAIN_FLAGS = ("data", "output", "train_list", "val_list", "views", "val_views", "min_views", "crop",
+                "lights", "batch_size", "accumulate", "epochs", "lr", "weight_decay", "warmup", "milestones",
                 "lr_decay", "seed", "workers", "augment", "sync_bn", "amp", "init", "checkpoint_every",
                 "summary_every", "val_every", "max_steps", "max_bad_steps", "interval_target", "device")
 _MODEL_FLAGS = ("variant", "ndepths", "num_depth", "interval_scale", "inverse_depth")
@@ -53,6 +53,9 @@ def register(subparsers) -> None:
     p.add_argument("--val-views", type=int, help="views per validation sample")
     p.add_argument("--min-views", type=int,
                    help="draw each sample's view count from MIN..--views (BlendedMVS layout, batch 1)")
+    p.add_argument("--crop", type=positive_int, nargs=2, metavar=("H", "W"),
+                   help="train on a random HxW window of each sample (BlendedMVS layout; multiples of 32): "
+                        "the pixel scale of larger renders at the cost of the crop")
     p.add_argument("--lights", type=int, nargs="+", help="DTU light conditions (default all 7)")
     p.add_argument("--ndepths", type=int, nargs=3, help="hypotheses per stage")
     p.add_argument("--num-depth", type=int, help="plane-sweep planes")
@@ -110,7 +113,7 @@ def register(subparsers) -> None:
 def _changes(args: argparse.Namespace):
     train = {k: getattr(args, k) for k in _TRAIN_FLAGS if getattr(args, k) is not None}
     model = {k: getattr(args, k) for k in _MODEL_FLAGS if getattr(args, k) is not None}
-    for k in ("lights", "milestones"):
+    for k in ("lights", "milestones", "crop"):
         if k in train:
             train[k] = tuple(train[k])
     if "ndepths" in model:

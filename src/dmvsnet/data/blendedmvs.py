@@ -8,7 +8,8 @@
 Each reference view with at least ``nviews - 1`` source views is one sample; with ``min_views`` below
 ``nviews``, references with fewer sources are samples too, and each sample takes a random number of
 views between ``min_views`` and what it has (at most ``nviews``): one network for 2-view pairs and
-larger sets (batches of one sample, as views differ).
+larger sets (batches of one sample, as views differ). With ``crop``, each sample is a random window of
+that size of its views (:mod:`dmvsnet.data.crop`).
 """
 from __future__ import annotations
 
@@ -19,6 +20,7 @@ from typing import Dict, List, Optional, Tuple
 import numpy as np
 
 from dmvsnet.data.augment import Augmentation
+from dmvsnet.data.crop import crop_views, crop_window
 from dmvsnet.data.train_sample import (ListSpec, TrainDataset, common_image_size, make_sample, read_scan_list,
                                        require_files)
 from dmvsnet.errors import DMVSNetError, PathLike
@@ -35,13 +37,14 @@ class BlendedMVSDataset(TrainDataset):
         root: the folder holding one folder per scene; scenes: a scan list (``all``: every scene folder
             with ``cams/pair.txt``); nviews: views per sample; num_depth / interval_scale: plane sweep;
         augmentation: photometric augmentation (the release uses :meth:`Augmentation.blendedmvs` for
-            training, none for validation).
+            training, none for validation); crop: ``(H, W)`` window cut at random from each sample
+            (multiples of 32, at most the images' size), or None for whole images.
     """
 
     def __init__(self, root: PathLike, scenes: ListSpec, nviews: int = 7, num_depth: int = 128,
                  interval_scale: float = 1.06, augmentation: Optional[Augmentation] = None, seed: int = 0,
                  min_views: Optional[int] = None, median_depth: Optional[float] = None,
-                 inverse_depth: bool = False):
+                 inverse_depth: bool = False, crop: Optional[Tuple[int, int]] = None):
         super().__init__(augmentation, seed)
         self.root = Path(root)
         if not self.root.is_dir():
@@ -71,6 +74,11 @@ class BlendedMVSDataset(TrainDataset):
         for scene, ref, _ in self.metas:
             firsts.setdefault(scene, self.image_path(scene, ref))
         self.image_shape = common_image_size(firsts.values(), "scenes")
+        self.crop = None if crop is None else (int(crop[0]), int(crop[1]))
+        if self.crop is not None and (self.crop[0] > self.image_shape[0] or self.crop[1] > self.image_shape[1]
+                                      or self.crop[0] % 32 or self.crop[1] % 32 or min(self.crop) <= 0):
+            raise DMVSNetError(f"{self.root}: crop {self.crop[1]}x{self.crop[0]} must be positive multiples "
+                               f"of 32 within the images' {self.image_shape[1]}x{self.image_shape[0]}")
         logger.info("BlendedMVS set %s: %d scenes, %d samples", self.root, len(self.scenes), len(self.metas))
 
     def image_path(self, scene: str, vid: int) -> Path:
@@ -114,6 +122,9 @@ class BlendedMVSDataset(TrainDataset):
             if i == 0:
                 depth_min, interval = cam.depth_min, cam.depth_interval * self.interval_scale
         depth = read_pfm(self.depth_path(scene, ref))
+        if self.crop is not None:
+            window = crop_window(depth.shape, self.crop, rng)
+            images, ks, depth = crop_views(images, ks, depth, window, self.crop)
         mask = (depth >= depth_min).astype(np.float32)
         if self.median_depth is not None and mask.any():
             s = self.median_depth / float(np.median(depth[mask > 0]))

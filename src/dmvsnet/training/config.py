@@ -24,7 +24,9 @@ class TrainConfig:
     output: checkpoint and TensorBoard folder. model: network options (``model.variant`` picks the
     ablation variant). views / val_views: views per sample; min_views: when below ``views``, each sample
     takes a random number of views in min_views..views (BlendedMVS layout, batch size 1); median_depth:
-    rescale each BlendedMVS-layout sample so its reference view's median depth is this;
+    rescale each BlendedMVS-layout sample so its reference view's median depth is this; crop: ``(H, W)``
+    random window of each BlendedMVS-layout sample (train at the pixel scale of larger renders for the
+    cost of the crop), None for whole images;
     lights: DTU light conditions (None: all 7).
     batch_size: samples per process per step; accumulate: micro-batches per optimizer step.
     Optimiser: Adam(lr, weight_decay); LR: warm-up over ``warmup`` epochs from lr/3, then x lr_decay at
@@ -50,6 +52,7 @@ class TrainConfig:
     val_views: int = 5
     min_views: Optional[int] = None
     median_depth: Optional[float] = None
+    crop: Optional[Tuple[int, int]] = None
     lights: Optional[Tuple[int, ...]] = None
     batch_size: int = 2
     accumulate: int = 1
@@ -92,6 +95,11 @@ class TrainConfig:
             if self.dataset != "blendedmvs" or self.batch_size != 1:
                 raise DMVSNetError("min_views (a view count per sample) needs the blendedmvs layout and "
                                    "batch size 1")
+        if self.crop is not None:
+            if len(self.crop) != 2 or min(self.crop) <= 0 or self.crop[0] % 32 or self.crop[1] % 32:
+                raise DMVSNetError(f"crop must be two positive multiples of 32 (H W), got {self.crop}")
+            if self.dataset != "blendedmvs":
+                raise DMVSNetError("crop needs the blendedmvs layout")
         if self.lr <= 0 or self.lr_decay <= 0 or self.warmup < 0:
             raise DMVSNetError(f"lr ({self.lr}) and lr_decay ({self.lr_decay}) must be positive, warmup "
                                f"({self.warmup}) not negative")

@@ -29,7 +29,7 @@ def build_dataset(config: TrainConfig, split: str) -> TrainDataset:
         return DTUTrainDataset(config.data, scans, views, m.num_depth, m.interval_scale,
                                config.lights or LIGHTS, augmentation, config.seed)
     return BlendedMVSDataset(config.data, scans, views, m.num_depth, m.interval_scale, augmentation,
-                             config.seed, config.min_views, config.median_depth, m.inverse_depth)
+                             config.seed, config.min_views, config.median_depth, m.inverse_depth, config.crop)
 
 
 def make_loader(dataset: Dataset, sampler: ShardedSampler, batch_size: int, workers: int,
