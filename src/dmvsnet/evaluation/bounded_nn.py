@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import numba
 import numpy as np
-from scipy.spatial import cKDTree
 
 from dmvsnet.evaluation.hash_grid import HashGrid, column_hash, find
 from dmvsnet.parallel import compiled_threads
@@ -222,6 +221,7 @@ def bounded_nearest(query: np.ndarray, reference: np.ndarray, bound: float) -> n
         # builds in half the time and searches as fast (on fused-cloud-like data).
         unsettled = query[rest]
         subset = reference[cells.near_points(reference, unsettled)]
+        from scipy.spatial import cKDTree  # only some evaluations need it; its import is slow
         tree = cKDTree(subset, balanced_tree=False, compact_nodes=False)
         d, _ = tree.query(unsettled, k=1, distance_upper_bound=bound, workers=-1)
         dist[rest] = np.minimum(d, bound)

@@ -19,7 +19,6 @@ from typing import Optional
 
 import numba
 import numpy as np
-from scipy.spatial import cKDTree
 
 from dmvsnet.evaluation.hash_grid import HashGrid, column_hash, find
 from dmvsnet.parallel import compiled_threads
@@ -167,6 +166,7 @@ def reduce_points_loop(points: np.ndarray, min_dist: float, order: Optional[np.n
     points = np.asarray(points, dtype=np.float64)
     order = visiting_order(len(points)) if order is None else np.asarray(order, dtype=np.int64)
     _check(points, order)
+    from scipy.spatial import cKDTree  # here: the evaluation itself never needs its slow import
     tree = cKDTree(points)
     keep = np.ones(len(points), dtype=bool)
     for i in order:

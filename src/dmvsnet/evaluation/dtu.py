@@ -111,10 +111,17 @@ def _round_half_away(x):
     return lower + 1.0 if (frac > 0.5 or (frac == 0.5 and x > 0)) else lower
 
 
-@numba.vectorize(["float64(float64)"], cache=True)
-def matlab_round(x):
-    """MATLAB ``round``: to the nearest integer, halves away from zero (NumPy rounds halves to even)."""
-    return _round_half_away(x)
+def matlab_round(x) -> np.ndarray:
+    """MATLAB ``round``: to the nearest integer, halves away from zero (NumPy rounds halves to even).
+
+    The compiled passes inline :func:`_round_half_away`; this NumPy twin (same floating-point steps)
+    serves the rest, since a compiled ufunc is built eagerly at import, which costs the command more
+    than it ever saves.
+    """
+    x = np.asarray(x, dtype=np.float64)
+    lower = np.floor(x)
+    frac = x - lower
+    return np.where((frac > 0.5) | ((frac == 0.5) & (x > 0)), lower + 1.0, lower)
 
 
 def patch_cover(points: np.ndarray, bb: np.ndarray, patch: float) -> np.ndarray:
