@@ -20,7 +20,7 @@ from typing import Dict, List, Optional, Tuple
 import numpy as np
 
 from dmvsnet.data.augment import Augmentation
-from dmvsnet.data.crop import crop_views, crop_window
+from dmvsnet.data.crop import check_crop_size, crop_views, crop_window
 from dmvsnet.data.train_sample import (ListSpec, TrainDataset, common_image_size, make_sample, read_scan_list,
                                        require_files)
 from dmvsnet.errors import DMVSNetError, PathLike
@@ -74,11 +74,15 @@ class BlendedMVSDataset(TrainDataset):
         for scene, ref, _ in self.metas:
             firsts.setdefault(scene, self.image_path(scene, ref))
         self.image_shape = common_image_size(firsts.values(), "scenes")
-        self.crop = None if crop is None else (int(crop[0]), int(crop[1]))
-        if self.crop is not None and (self.crop[0] > self.image_shape[0] or self.crop[1] > self.image_shape[1]
-                                      or self.crop[0] % 32 or self.crop[1] % 32 or min(self.crop) <= 0):
-            raise DMVSNetError(f"{self.root}: crop {self.crop[1]}x{self.crop[0]} must be positive multiples "
-                               f"of 32 within the images' {self.image_shape[1]}x{self.image_shape[0]}")
+        self.crop = None
+        if crop is not None:
+            try:
+                self.crop = check_crop_size(crop)
+            except ValueError as e:
+                raise DMVSNetError(f"{self.root}: {e}") from None
+            if self.crop[0] > self.image_shape[0] or self.crop[1] > self.image_shape[1]:
+                raise DMVSNetError(f"{self.root}: crop {self.crop[1]}x{self.crop[0]} does not fit "
+                                   f"the images' {self.image_shape[1]}x{self.image_shape[0]}")
         logger.info("BlendedMVS set %s: %d scenes, %d samples", self.root, len(self.scenes), len(self.metas))
 
     def image_path(self, scene: str, vid: int) -> Path:

@@ -11,6 +11,15 @@ from typing import List, Sequence, Tuple
 import numpy as np
 
 
+def check_crop_size(size: Sequence[int]) -> Tuple[int, int]:
+    """``size`` as an ``(H, W)`` tuple of ints; ValueError unless it is two positive multiples of 32 (the
+    network's input sizes)."""
+    size = tuple(int(v) for v in size)
+    if len(size) != 2 or min(size) <= 0 or size[0] % 32 or size[1] % 32:
+        raise ValueError(f"crop must be two positive multiples of 32 (H W), got {size}")
+    return size
+
+
 def crop_window(image_shape: Tuple[int, int], size: Tuple[int, int], rng: np.random.Generator
                 ) -> Tuple[int, int]:
     """A random top-left corner ``(y0, x0)`` of a ``size`` window inside ``image_shape`` (both
@@ -42,4 +51,4 @@ def crop_views(images: Sequence[np.ndarray], intrinsics: Sequence[np.ndarray], d
     return out_images, out_k, np.ascontiguousarray(depth[y0:y0 + ch, x0:x0 + cw])
 
 
-__all__ = ["crop_window", "crop_views"]
+__all__ = ["check_crop_size", "crop_window", "crop_views"]

@@ -6,6 +6,7 @@ import logging
 from dataclasses import dataclass, field, replace
 from typing import Any, Dict, Optional, Tuple
 
+from dmvsnet.data.crop import check_crop_size
 from dmvsnet.errors import DMVSNetError
 from dmvsnet.losses import INTERVAL_TARGETS
 from dmvsnet.model.options import ModelOptions
@@ -96,8 +97,10 @@ class TrainConfig:
                 raise DMVSNetError("min_views (a view count per sample) needs the blendedmvs layout and "
                                    "batch size 1")
         if self.crop is not None:
-            if len(self.crop) != 2 or min(self.crop) <= 0 or self.crop[0] % 32 or self.crop[1] % 32:
-                raise DMVSNetError(f"crop must be two positive multiples of 32 (H W), got {self.crop}")
+            try:
+                check_crop_size(self.crop)
+            except ValueError as e:
+                raise DMVSNetError(str(e)) from None
             if self.dataset != "blendedmvs":
                 raise DMVSNetError("crop needs the blendedmvs layout")
         if self.lr <= 0 or self.lr_decay <= 0 or self.warmup < 0:
