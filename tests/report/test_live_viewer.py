@@ -53,7 +53,9 @@ def test_viewer_serves_the_cloud_from_the_first_camera_to_a_real_browser(run_fol
         page.goto(f"http://127.0.0.1:{viewer.port}")
         page.wait_for_selector("canvas", timeout=30_000)
         blue = 0.0
-        for _ in range(40):  # the scene arrives over the websocket after the page loads
+        # the scene arrives over the websocket after the page loads; software rendering beside a busy
+        # test worker took over 20 s once, so wait up to 60 s (the loop ends as soon as it is drawn)
+        for _ in range(120):
             time.sleep(0.5)
             shot = np.asarray(Image.open(io.BytesIO(page.screenshot())).convert("RGB")).astype(int)
             band = shot[:, 340:660]  # where the F falls; the panels lie outside it
