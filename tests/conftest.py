@@ -16,6 +16,13 @@ def parity_dir() -> Path:
     return PARITY
 
 
+@pytest.fixture(autouse=True, scope="session")
+def _private_cache(tmp_path_factory):
+    # Caches written by the code under test (and by the commands it starts) stay out of the home folder.
+    os.environ["DMVSNET_CACHE"] = str(tmp_path_factory.mktemp("dmvsnet-cache"))
+    yield
+
+
 @pytest.fixture(autouse=True)
 def _single_thread_torch():
     # Tests run under xdist with 2 workers on 2 cores: one thread each avoids oversubscription.

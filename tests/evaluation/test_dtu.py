@@ -173,6 +173,14 @@ def test_cli_dtu(tmp_path, capsys):
     assert row["scan"] == 1 and row["overall"] == pytest.approx(0.5)
     assert (tmp_path / "r.csv").read_text().startswith("scan,accuracy,completeness,overall")
     assert main(args[:4] + ["--gt-root", str(tmp_path / "nowhere")]) == 2
+    # the STL's structures are kept in --cache and give the same numbers when read back; --no-cache
+    # writes nothing
+    cached = args + ["--cache", str(tmp_path / "cache")]
+    assert main(cached) == 0 and len(list((tmp_path / "cache").glob("stl001_total_*.npz"))) == 1
+    assert main(cached) == 0
+    assert json.loads((tmp_path / "r.json").read_text())["rows"][0] == row
+    assert main(args + ["--no-cache", "--cache", str(tmp_path / "none")]) == 0
+    assert not (tmp_path / "none").exists()
 
 
 def test_synthetic_generator_assets(tmp_path):

@@ -12,11 +12,13 @@ from dmvsnet.report.tables import format_table, write_csv, write_json
 
 def run_dtu(args) -> int:
     from dmvsnet.evaluation.dtu import DTUEvalOptions, evaluate_dtu, find_dtu_clouds, mean_result
+    from dmvsnet.evaluation.reference_index import default_cache_dir
     options = DTUEvalOptions.dtu()
     if args.seed is not None:
         options = options.with_(seed=None if args.seed < 0 else args.seed)
     clouds = find_dtu_clouds(args.ply, args.scans)
-    results = evaluate_dtu(clouds, args.gt_root, options, args.error_clouds)
+    cache = None if args.no_cache else (args.cache or default_cache_dir())
+    results = evaluate_dtu(clouds, args.gt_root, options, args.error_clouds, cache)
     rows = [r.row() for r in results]
     if len(rows) > 1:
         rows.append(mean_result(results))
@@ -78,6 +80,10 @@ def register(subparsers) -> None:
                      help="write coloured error clouds (white->red: 0->10 mm; blue/green: not used)")
     dtu.add_argument("--seed", type=int,
                      help="visiting order of the 0.2 mm reduction (default 0; -1: file order)")
+    dtu.add_argument("--cache", type=Path, metavar="DIR",
+                     help="where each scan's STL search structures are kept between evaluations, about 1.3x "
+                          "the STL file each (default $DMVSNET_CACHE/dtu, else ~/.cache/dmvsnet/dtu)")
+    dtu.add_argument("--no-cache", action="store_true", help="build the STL's structures every time")
     add_output_args(dtu)
     dtu.set_defaults(func=run_dtu)
 

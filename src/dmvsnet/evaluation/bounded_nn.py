@@ -96,6 +96,21 @@ def _cell_order(index, num_cells):
     return order
 
 
+@numba.njit(inline="always", **_JIT)
+def _scan_cell(table, local, x, y, z, i, j, k, best):
+    """The smaller of ``best`` and the squared distances from (x, y, z) to the points of cell (i, j, k)."""
+    slot, _ = find(table, column_hash(i, j), i, j, k)
+    if table[slot, 0] != -1:
+        for q in range(table[slot, 1], table[slot, 1] + table[slot, 2]):
+            ex = local[q, 0] - x
+            ey = local[q, 1] - y
+            ez = local[q, 2] - z
+            d2 = ex * ex + ey * ey + ez * ez
+            if d2 < best:
+                best = d2
+    return best
+
+
 @numba.njit(parallel=True, **_JIT)
 def _grid_nearest(query, table, local, origin, inv_cell, bound, chunks):
     """Nearest distances found among the 27 cells around each query point, where they are exact.
@@ -104,33 +119,41 @@ def _grid_nearest(query, table, local, origin, inv_cell, bound, chunks):
     to the block's faces), so the best distance inside the block is the nearest when it is at most
     ``margin``; when nothing inside is nearer than the bound and the margin is at least the bound,
     the answer is the bound. Returns distances (capped at ``bound``) and where they are exact.
+
+    The query's own cell is read first, then the faces', edges' and corners' neighbours, each only
+    if the gap between the query and that cell is below the best distance so far: a query on a
+    surface usually settles within its own cell and a few faces, and the minimum is the same.
     """
     n = query.shape[0]
     dist = np.full(n, bound)
     exact = np.zeros(n, np.bool_)
     cell = 1.0 / inv_cell
     for c in numba.prange(chunks):
+        gap = np.empty((3, 3))  # per axis, the squared gap to the cells at offset -1, 0, +1
         for p in range(n * c // chunks, n * (c + 1) // chunks):
             x, y, z = query[p, 0], query[p, 1], query[p, 2]
             fx = (x - origin[0]) * inv_cell
             fy = (y - origin[1]) * inv_cell
             fz = (z - origin[2]) * inv_cell
             cx, cy, cz = np.int64(np.floor(fx)), np.int64(np.floor(fy)), np.int64(np.floor(fz))
-            best = np.inf
-            for i in range(cx - 1, cx + 2):
-                for j in range(cy - 1, cy + 2):
-                    column = column_hash(i, j)
-                    for k in range(cz - 1, cz + 2):
-                        slot, _ = find(table, column, i, j, k)
-                        if table[slot, 0] == -1:
-                            continue
-                        for q in range(table[slot, 1], table[slot, 1] + table[slot, 2]):
-                            ex = local[q, 0] - x
-                            ey = local[q, 1] - y
-                            ez = local[q, 2] - z
-                            d2 = ex * ex + ey * ey + ez * ez
-                            if d2 < best:
-                                best = d2
+            for a, (f, lo) in enumerate(((fx, cx), (fy, cy), (fz, cz))):
+                # less 1e-9 cells for the rounding of the cell coordinates, as for the margin below
+                below = max(0.0, f - lo - 1e-9) * cell
+                above = max(0.0, lo + 1 - f - 1e-9) * cell
+                gap[a, 0] = below * below
+                gap[a, 1] = 0.0
+                gap[a, 2] = above * above
+            best = _scan_cell(table, local, x, y, z, cx, cy, cz, np.inf)
+            for offsets in range(1, 4):  # faces, then edges, then corners
+                for i in range(3):
+                    for j in range(3):
+                        for k in range(3):
+                            if (i != 1) + (j != 1) + (k != 1) != offsets:
+                                continue
+                            if gap[0, i] + gap[1, j] + gap[2, k] >= best:
+                                continue  # every point of that cell is at least this far
+                            best = _scan_cell(table, local, x, y, z, cx + i - 1, cy + j - 1, cz + k - 1,
+                                              best)
             # in cells; less 1e-9 for the rounding of the cell coordinates (below 2^21 cells)
             faces = min(fx - (cx - 1), cx + 2 - fx, fy - (cy - 1), cy + 2 - fy, fz - (cz - 1), cz + 2 - fz)
             margin = max(0.0, faces - 1e-9) * cell
@@ -168,6 +191,14 @@ class NearCells:
         dims = np.floor((high - self.origin) / self.cell).astype(np.int64) + 2
         self.near = _dilated_occupancy(reference, self.origin, 1.0 / self.cell, dims)
 
+    @classmethod
+    def from_arrays(cls, near: np.ndarray, cell: float, origin: np.ndarray, bound: float) -> "NearCells":
+        """The cells as :meth:`__init__` computed them (``near`` uint8 grid, cell side, grid origin)."""
+        cells = cls.__new__(cls)
+        cells.near = np.ascontiguousarray(near, dtype=np.uint8)
+        cells.cell, cells.origin, cells.bound = float(cell), np.asarray(origin, np.float64), float(bound)
+        return cells
+
     def _cells_of(self, points: np.ndarray) -> np.ndarray:
         points = np.ascontiguousarray(points, dtype=np.float64)
         with compiled_threads():
@@ -197,18 +228,23 @@ class NearCells:
         return _cell_order(self._cells_of(points), self.near.size * self._sub ** 3)
 
 
-def bounded_nearest(query: np.ndarray, reference: np.ndarray, bound: float) -> np.ndarray:
+def bounded_nearest(query: np.ndarray, reference: np.ndarray, bound: float, index=None) -> np.ndarray:
     """Distance of each ``query`` point ``(N, 3)`` to its nearest ``reference`` point ``(M, 3)``, exact
-    where it is below ``bound`` and ``bound`` elsewhere. Returns (N,) float64."""
+    where it is below ``bound`` and ``bound`` elsewhere. ``index``: the reference's
+    :class:`~dmvsnet.evaluation.reference_index.ReferenceIndex` for this bound, if one was built or
+    cached (else it is built here). Returns (N,) float64."""
     dist = np.full(len(query), float(bound))
     if len(reference) == 0 or len(query) == 0:
         return dist
     reference = np.ascontiguousarray(reference, dtype=np.float64)
-    cells = NearCells(reference, bound)
+    if index is not None and (index.num_points != len(reference) or index.bound != float(bound)):
+        raise ValueError(f"the index is of {index.num_points} points and bound {index.bound}, not of this "
+                         f"reference ({len(reference)} points) and bound {bound}")
+    cells = NearCells(reference, bound) if index is None else index.cells
     candidates = cells.search_order(query)
     if len(candidates) == 0:
         return dist
-    grid = HashGrid.build(reference, bound / GRID_CELLS_PER_BOUND)
+    grid = HashGrid.build(reference, bound / GRID_CELLS_PER_BOUND) if index is None else index.grid
     with compiled_threads() as threads:
         chunks = max(1, min(16 * threads, len(candidates) // _CHUNK_QUERIES))
         d, exact = _grid_nearest(np.ascontiguousarray(query[candidates], dtype=np.float64), grid.table,

@@ -31,6 +31,7 @@ from dmvsnet.errors import DMVSNetError, FormatError, PathLike
 from dmvsnet.evaluation.bounded_nn import bounded_nearest
 from dmvsnet.evaluation.downsample import reduce_points, visiting_order
 from dmvsnet.evaluation.dtu_assets import DTUAssets, dtu_asset_files, load_dtu_assets
+from dmvsnet.evaluation.reference_index import ReferenceIndex, cached_reference_index
 from dmvsnet.io.ply import read_ply, write_ply
 from dmvsnet.parallel import compiled_threads
 
@@ -158,18 +159,25 @@ def _in_blocks(points, lx, hx, ly, hy, lz, hz):
     return inside
 
 
+def search_bound(options: DTUEvalOptions) -> float:
+    """The distance within which the protocol's searches need exact answers: ``min(patch, max_dist)``."""
+    return float(min(options.patch, options.max_dist))
+
+
 def nearest_distances(query: np.ndarray, reference: np.ndarray, bb: np.ndarray, patch: float,
-                      bound: Optional[float] = None, select: Optional[np.ndarray] = None) -> np.ndarray:
+                      bound: Optional[float] = None, select: Optional[np.ndarray] = None,
+                      index: Optional[ReferenceIndex] = None) -> np.ndarray:
     """Distance of each ``query`` point (N, 3) to its nearest ``reference`` point (M, 3), as the
     official block search returns it for values below the cap ``min(patch, bound)``: the cap outside
     the block cover (:func:`patch_cover`), for distances beyond it, and for points not in ``select``
-    ((N,) bool; default all). Returns (N,) float64."""
+    ((N,) bool; default all). ``index``: the reference's search structures for the cap, if built
+    before. Returns (N,) float64."""
     cap = float(patch if bound is None else min(patch, bound))
     dist = np.full(len(query), cap, dtype=np.float64)
     todo = patch_cover(query, bb, patch)
     if select is not None:
         todo &= select
-    dist[todo] = bounded_nearest(query[todo], reference, cap)
+    dist[todo] = bounded_nearest(query[todo], reference, cap, index)
     return dist
 
 
@@ -211,8 +219,10 @@ def _mean_below(dist: np.ndarray, selected: np.ndarray, max_dist: float):
 
 
 def evaluate_dtu_points(points: np.ndarray, assets: DTUAssets, options: Optional[DTUEvalOptions] = None,
-                        source: PathLike = "<points>", keep_details: bool = False) -> DTUScanResult:
-    """Run the protocol on a cloud ``points`` (N, 3) in DTU coordinates (mm) against ``assets``.
+                        source: PathLike = "<points>", keep_details: bool = False,
+                        stl_index: Optional[ReferenceIndex] = None) -> DTUScanResult:
+    """Run the protocol on a cloud ``points`` (N, 3) in DTU coordinates (mm) against ``assets``
+    (``stl_index``: the STL's search structures for :func:`search_bound`, e.g. from the cache).
 
     Raises:
         FormatError (naming ``source``): empty cloud, no point inside the observation mask, no masked
@@ -233,9 +243,9 @@ def evaluate_dtu_points(points: np.ndarray, assets: DTUAssets, options: Optional
                                   f"scan {assets.scan} in DTU coordinates (mm)?")
     stl_above = above_plane(assets.stl, assets.plane)
     # error clouds colour every point; the protocol's numbers need the masked / above-plane ones only
-    bound = options.max_dist
+    bound = search_bound(options)
     data_dist = nearest_distances(data, assets.stl, assets.bb, options.patch, bound,
-                                  None if keep_details else in_mask)
+                                  None if keep_details else in_mask, stl_index)
     stl_dist = nearest_distances(assets.stl, data, assets.bb, options.patch, bound,
                                  None if keep_details else stl_above)
     acc, acc_med, n_acc = _mean_below(data_dist, in_mask, options.max_dist)
@@ -333,10 +343,13 @@ def find_dtu_clouds(ply: PathLike, scans: Optional[Sequence[int]] = None) -> Dic
 
 
 def evaluate_dtu(clouds: Dict[int, Path], gt_root: PathLike, options: Optional[DTUEvalOptions] = None,
-                 error_cloud_dir: Optional[PathLike] = None) -> List[DTUScanResult]:
+                 error_cloud_dir: Optional[PathLike] = None,
+                 cache_dir: Optional[PathLike] = None) -> List[DTUScanResult]:
     """Evaluate each scan's cloud file with the DTU protocol (optionally writing error clouds).
 
-    All evaluation files are checked to exist before the first scan is evaluated.
+    All evaluation files are checked to exist before the first scan is evaluated. ``cache_dir``: where
+    the STL's search structures are kept between evaluations
+    (:func:`~dmvsnet.evaluation.reference_index.cached_reference_index`); None builds them each time.
     """
     options = options or DTUEvalOptions.dtu()
     for scan in clouds:
@@ -345,7 +358,9 @@ def evaluate_dtu(clouds: Dict[int, Path], gt_root: PathLike, options: Optional[D
     for scan, path in clouds.items():
         assets = load_dtu_assets(gt_root, scan, options.margin)
         keep = error_cloud_dir is not None
-        result = evaluate_dtu_points(read_ply(path).points, assets, options, source=path, keep_details=keep)
+        index = cached_reference_index(assets.stl, assets.files["stl"], search_bound(options), cache_dir)
+        result = evaluate_dtu_points(read_ply(path).points, assets, options, source=path, keep_details=keep,
+                                     stl_index=index)
         if keep:
             write_error_clouds(result, error_cloud_dir)
             result.details = None
@@ -356,5 +371,6 @@ def evaluate_dtu(clouds: Dict[int, Path], gt_root: PathLike, options: Optional[D
 
 
 __all__ = ["DTUEvalOptions", "DTUDistances", "DTUScanResult", "matlab_round", "patch_cover",
-           "nearest_distances", "in_obs_mask", "above_plane", "evaluate_dtu_points", "mean_result",
+           "search_bound", "nearest_distances", "in_obs_mask", "above_plane", "evaluate_dtu_points",
+           "mean_result",
            "error_colors", "write_error_clouds", "scan_id_from_name", "find_dtu_clouds", "evaluate_dtu"]

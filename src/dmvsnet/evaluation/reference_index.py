@@ -1,0 +1,156 @@
+"""The search structures of a reference cloud for bounded nearest-neighbour queries, and their cache.
+
+:func:`~dmvsnet.evaluation.bounded_nn.bounded_nearest` builds two structures of its reference points
+for each call: the coarse :class:`~dmvsnet.evaluation.bounded_nn.NearCells` that rejects far queries
+and the fine :class:`~dmvsnet.evaluation.hash_grid.HashGrid` it searches. In the DTU protocol one of
+the two references is the scan's STL, the same for every cloud evaluated against that scan; building
+its structures took about a fifth of a whole evaluation. :class:`ReferenceIndex` holds them, and
+:func:`cached_reference_index` keeps them in a cache folder, keyed by the reference file (path, size,
+modification time), the bound and the structures' layout, so a changed STL or a new layout is never
+read from a stale entry. Entries are written whole (temporary file, then rename); an unreadable or
+mismatched entry is rebuilt and replaced, with a warning.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import os
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Optional
+
+import numpy as np
+
+from dmvsnet.errors import PathLike
+from dmvsnet.evaluation.bounded_nn import GRID_CELLS_PER_BOUND, MAX_CELLS_PER_AXIS, NearCells
+from dmvsnet.evaluation.hash_grid import HashGrid
+
+logger = logging.getLogger(__name__)
+
+# Bump when NearCells or HashGrid change what they store or how they lay it out.
+INDEX_VERSION = 1
+
+
+@dataclass
+class ReferenceIndex:
+    """The structures :func:`~dmvsnet.evaluation.bounded_nn.bounded_nearest` searches for one reference
+    cloud and one bound.
+
+    cells: the coarse test "may a reference point lie within the bound?"; grid: the reference points
+    hashed into cells of ``bound / GRID_CELLS_PER_BOUND``; num_points: the reference's size (a check
+    that an index is used with its own cloud).
+    """
+
+    cells: NearCells
+    grid: HashGrid
+    num_points: int
+
+    @classmethod
+    def build(cls, reference: np.ndarray, bound: float) -> "ReferenceIndex":
+        """Index ``reference`` (M, 3), M > 0, for queries bounded by ``bound`` (> 0)."""
+        reference = np.ascontiguousarray(reference, dtype=np.float64)
+        if len(reference) == 0:
+            raise ValueError("cannot index an empty reference cloud")
+        return cls(NearCells(reference, bound), HashGrid.build(reference, bound / GRID_CELLS_PER_BOUND),
+                   len(reference))
+
+    @property
+    def bound(self) -> float:
+        return self.cells.bound
+
+    def arrays(self) -> dict:
+        """Every array and number of the index, by name (what :meth:`from_arrays` takes). The points are
+        stored in float32 where that is exact (DTU's STL files are float32), the positions in int32
+        where they fit: the entry then takes about 1.3 times the STL file's bytes."""
+        c, g = self.cells, self.grid
+        local = g.local.astype(np.float32)
+        if not np.array_equal(local, g.local):
+            local = g.local
+        position = g.position.astype(np.int32) if self.num_points < 2 ** 31 else g.position
+        return {"near": c.near, "near_cell": np.float64(c.cell), "near_origin": c.origin,
+                "bound": np.float64(c.bound), "table": g.table, "local": local, "position": position,
+                "grid_origin": g.origin, "inv_cell": np.float64(g.inv_cell),
+                "num_points": np.int64(self.num_points)}
+
+    @classmethod
+    def from_arrays(cls, a) -> "ReferenceIndex":
+        cells = NearCells.from_arrays(a["near"], float(a["near_cell"]), a["near_origin"], float(a["bound"]))
+        grid = HashGrid(np.ascontiguousarray(a["table"], np.int64),
+                        np.ascontiguousarray(a["local"], np.float64),
+                        np.ascontiguousarray(a["position"], np.int64),
+                        np.asarray(a["grid_origin"], np.float64),
+                        float(a["inv_cell"]))
+        return cls(cells, grid, int(a["num_points"]))
+
+
+def index_key(source: PathLike, bound: float) -> str:
+    """A key that changes with the reference file (resolved path, size, modification time), the bound
+    and the index's layout."""
+    path = Path(source).resolve()
+    stat = path.stat()
+    fields = {"path": str(path), "size": stat.st_size, "mtime_ns": stat.st_mtime_ns, "bound": float(bound),
+              "version": INDEX_VERSION, "grid_cells_per_bound": GRID_CELLS_PER_BOUND,
+              "max_cells_per_axis": MAX_CELLS_PER_AXIS}
+    return hashlib.sha256(json.dumps(fields, sort_keys=True).encode()).hexdigest()[:24]
+
+
+def default_cache_dir() -> Path:
+    """``$DMVSNET_CACHE`` or ``$XDG_CACHE_HOME/dmvsnet`` (default ``~/.cache/dmvsnet``), plus ``dtu``."""
+    root = os.environ.get("DMVSNET_CACHE") or Path(os.environ.get("XDG_CACHE_HOME") or
+                                                   Path.home() / ".cache") / "dmvsnet"
+    return Path(root) / "dtu"
+
+
+def _read(path: Path, key: str, num_points: int, bound: float) -> Optional[ReferenceIndex]:
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            if str(data["key"]) != key:
+                raise ValueError("its key does not match the reference file")
+            index = ReferenceIndex.from_arrays(data)
+    except FileNotFoundError:
+        return None
+    except Exception as error:  # a truncated, foreign or stale file: rebuild it
+        logger.warning("reference index %s is unreadable (%s); rebuilding it", path, error)
+        return None
+    if index.num_points != num_points or index.bound != float(bound):
+        logger.warning("reference index %s is of another cloud or bound; rebuilding it", path)
+        return None
+    return index
+
+
+def _write(path: Path, key: str, index: ReferenceIndex) -> None:
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=path.parent, prefix=path.stem, suffix=".tmp.npz",
+                                         delete=False) as f:
+            np.savez(f, key=np.array(key), **index.arrays())
+        os.replace(f.name, path)
+    except OSError as error:  # a read-only or full cache costs speed, never the result
+        logger.warning("could not write the reference index %s (%s); evaluating without a cache", path,
+                       error)
+        if "f" in locals():
+            Path(f.name).unlink(missing_ok=True)
+
+
+def cached_reference_index(reference: np.ndarray, source: PathLike, bound: float,
+                           cache_dir: Optional[PathLike]) -> ReferenceIndex:
+    """The index of ``reference`` (M, 3), the points of file ``source``, for ``bound``: read from
+    ``cache_dir`` when an entry of this file, bound and layout is there, else built and stored there.
+    ``cache_dir=None``: built, not stored."""
+    if cache_dir is None:
+        return ReferenceIndex.build(reference, bound)
+    key = index_key(source, bound)
+    path = Path(cache_dir) / f"{Path(source).stem}_{key}.npz"
+    index = _read(path, key, len(reference), bound)
+    if index is not None:
+        logger.debug("reference index read from %s", path)
+        return index
+    index = ReferenceIndex.build(reference, bound)
+    _write(path, key, index)
+    logger.info("reference index of %s stored in %s", source, path)
+    return index
+
+
+__all__ = ["INDEX_VERSION", "ReferenceIndex", "index_key", "default_cache_dir", "cached_reference_index"]
