@@ -6,7 +6,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial import cKDTree
 
-from dmvsnet.evaluation.bounded_nn import GRID_CELLS_PER_BOUND, NearCells, _grid_nearest, bounded_nearest
+from dmvsnet.evaluation.bounded_nn import (GRID_CELLS_PER_BOUND, NearCells, _grid_nearest, _shell_nearest,
+                                           bounded_nearest)
 from dmvsnet.evaluation.hash_grid import HashGrid
 
 
@@ -57,7 +58,8 @@ def test_edge_cases():
 
 def test_dense_surface_through_both_the_grid_and_the_tree():
     """A surface sampled like DTU's reduced clouds (0.2 mm) with a hole and floaters: most queries are
-    settled in the grid's 27 cells, the rest by the KD-tree; all equal the exact distances."""
+    settled in the grid's 27 cells, many of the others in the next ring of cells, the rest (the hole,
+    floaters) by the KD-tree; all equal the exact distances."""
     rng = np.random.default_rng(4)
     x, y = np.meshgrid(np.arange(0, 30, 0.2), np.arange(0, 30, 0.2))
     ref = np.column_stack([x.ravel(), y.ravel(), np.sin(x.ravel() / 3)])
@@ -67,7 +69,13 @@ def test_dense_surface_through_both_the_grid_and_the_tree():
     query = np.concatenate([query, rng.uniform(-30, 60, (2000, 3))])
     bound = 20.0
     grid = HashGrid.build(ref, bound / GRID_CELLS_PER_BOUND)
-    _, settled = _grid_nearest(query, grid.table, grid.local, grid.origin, grid.inv_cell, bound, 4)
+    best2, settled = _grid_nearest(query, grid.table, grid.local, grid.origin, grid.inv_cell, bound, 4)
     assert 0.5 < settled.mean() < 0.99
     exact, _ = cKDTree(ref).query(query, k=1)
+    np.testing.assert_array_equal(np.sqrt(best2[settled]), np.minimum(exact[settled], bound))
+    open_ = np.flatnonzero(~settled)
+    ring = best2[open_]
+    more = _shell_nearest(query[open_], ring, grid.table, grid.local, grid.origin, grid.inv_cell, bound, 2, 4)
+    assert 0.2 < more.mean() < 0.95  # noise tails settle; the hole's far points do not
+    np.testing.assert_array_equal(np.sqrt(ring[more]), np.minimum(exact[open_][more], bound))
     np.testing.assert_array_equal(bounded_nearest(query, ref, bound), np.minimum(exact, bound))

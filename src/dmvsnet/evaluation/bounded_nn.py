@@ -9,6 +9,11 @@ within the bound differs from it by less than one cell along every axis, so it w
 those 27 cells. Only the remaining points are searched, with the bound as the search radius. The
 distances below the bound are exactly the KD-tree's.
 
+Each searched point reads the 27 fine cells around it (cells whose gap exceeds the best distance so far
+are skipped); where that does not settle it, the next ring of cells, and only then a KD-tree: the ring
+settles the noise tails of a cloud near its surface, which otherwise sent thousands of queries to a tree
+of the whole reference.
+
 The searched points are visited cell by cell (a counting sort over quarter cells): neighbouring
 queries then read the same memory, which halves the search time against the cloud's own (file or
 shuffled) order.
@@ -33,6 +38,9 @@ MAX_CELLS_PER_AXIS = 256
 # sampled every 0.2 mm (the protocol's reduction).
 GRID_CELLS_PER_BOUND = 25
 _CHUNK_QUERIES = 4096
+# Rings of cells read around a query before it goes to the KD-tree: ring 2 settles the noise tails of a
+# surface; farther rings cost more than the tree for floaters.
+SHELLS = 2
 # The search order groups points by sub-cells of a quarter cell, where 2^24 counters allow.
 _ORDER_SUBDIVISION = 4
 _ORDER_KEYS = 1 << 24
@@ -118,14 +126,15 @@ def _grid_nearest(query, table, local, origin, inv_cell, bound, chunks):
     A reference point outside the 3 x 3 x 3 block is at least ``margin`` away (the query's distance
     to the block's faces), so the best distance inside the block is the nearest when it is at most
     ``margin``; when nothing inside is nearer than the bound and the margin is at least the bound,
-    the answer is the bound. Returns distances (capped at ``bound``) and where they are exact.
+    the answer is the bound. Returns the squared best distance in the block (inf: none) and where its
+    root, capped at ``bound``, is the answer.
 
     The query's own cell is read first, then the faces', edges' and corners' neighbours, each only
     if the gap between the query and that cell is below the best distance so far: a query on a
     surface usually settles within its own cell and a few faces, and the minimum is the same.
     """
     n = query.shape[0]
-    dist = np.full(n, bound)
+    best2 = np.full(n, np.inf)
     exact = np.zeros(n, np.bool_)
     cell = 1.0 / inv_cell
     for c in numba.prange(chunks):
@@ -157,12 +166,51 @@ def _grid_nearest(query, table, local, origin, inv_cell, bound, chunks):
             # in cells; less 1e-9 for the rounding of the cell coordinates (below 2^21 cells)
             faces = min(fx - (cx - 1), cx + 2 - fx, fy - (cy - 1), cy + 2 - fy, fz - (cz - 1), cz + 2 - fz)
             margin = max(0.0, faces - 1e-9) * cell
-            if best <= margin * margin:
-                exact[p] = True
-                dist[p] = min(np.sqrt(best), bound)
-            elif margin >= bound:
-                exact[p] = True
-    return dist, exact
+            best2[p] = best
+            exact[p] = best <= margin * margin or margin >= bound
+    return best2, exact
+
+
+@numba.njit(parallel=True, **_JIT)
+def _shell_nearest(query, best2, table, local, origin, inv_cell, bound, r, chunks):
+    """The next ring of :func:`_grid_nearest` for the queries it did not settle: the cells at Chebyshev
+    distance ``r`` (>= 2) from each query's cell, read only where their gap is below the query's best
+    squared distance so far (``best2``, updated in place). The block of cells within ``r`` then has
+    faces at least ``r`` cells away, so most points just off the reference (noise tails, a hole's rim)
+    settle at ``r`` = 2 without a tree. Returns where the best is now the answer."""
+    n = query.shape[0]
+    exact = np.zeros(n, np.bool_)
+    cell = 1.0 / inv_cell
+    for c in numba.prange(chunks):
+        gap = np.empty((3, 2 * r + 1))  # per axis, the squared gap to the cells at offset -r .. r
+        for p in range(n * c // chunks, n * (c + 1) // chunks):
+            x, y, z = query[p, 0], query[p, 1], query[p, 2]
+            fx = (x - origin[0]) * inv_cell
+            fy = (y - origin[1]) * inv_cell
+            fz = (z - origin[2]) * inv_cell
+            cx, cy, cz = np.int64(np.floor(fx)), np.int64(np.floor(fy)), np.int64(np.floor(fz))
+            for a, (f, lo) in enumerate(((fx, cx), (fy, cy), (fz, cz))):
+                below = max(0.0, f - lo - 1e-9)
+                above = max(0.0, lo + 1 - f - 1e-9)
+                gap[a, r] = 0.0
+                for d in range(1, r + 1):
+                    gap[a, r - d] = ((below + d - 1) * cell) ** 2
+                    gap[a, r + d] = ((above + d - 1) * cell) ** 2
+            best = best2[p]
+            for i in range(2 * r + 1):
+                for j in range(2 * r + 1):
+                    for k in range(2 * r + 1):
+                        if max(abs(i - r), abs(j - r), abs(k - r)) != r:
+                            continue  # inside the block already read
+                        if gap[0, i] + gap[1, j] + gap[2, k] >= best:
+                            continue
+                        best = _scan_cell(table, local, x, y, z, cx + i - r, cy + j - r, cz + k - r, best)
+            faces = min(fx - (cx - r), cx + r + 1 - fx, fy - (cy - r), cy + r + 1 - fy, fz - (cz - r),
+                        cz + r + 1 - fz)
+            margin = max(0.0, faces - 1e-9) * cell
+            best2[p] = best
+            exact[p] = best <= margin * margin or margin >= bound
+    return exact
 
 
 class NearCells:
@@ -245,11 +293,24 @@ def bounded_nearest(query: np.ndarray, reference: np.ndarray, bound: float, inde
     if len(candidates) == 0:
         return dist
     grid = HashGrid.build(reference, bound / GRID_CELLS_PER_BOUND) if index is None else index.grid
+    searched = np.ascontiguousarray(query[candidates], dtype=np.float64)
     with compiled_threads() as threads:
         chunks = max(1, min(16 * threads, len(candidates) // _CHUNK_QUERIES))
-        d, exact = _grid_nearest(np.ascontiguousarray(query[candidates], dtype=np.float64), grid.table,
-                                 grid.local, grid.origin, grid.inv_cell, float(bound), chunks)
-    dist[candidates] = d
+        best2, exact = _grid_nearest(searched, grid.table, grid.local, grid.origin, grid.inv_cell,
+                                     float(bound), chunks)
+        for r in range(2, SHELLS + 1):
+            # Ring r settles a query only if its nearest is within about r + 1 cells; one with nothing
+            # that near yet (a hole's middle) goes straight to the tree.
+            ring = np.flatnonzero(~exact & (best2 < ((r + 1) / grid.inv_cell) ** 2))
+            if len(ring) == 0:
+                break
+            part = best2[ring]
+            chunks = max(1, min(16 * threads, len(ring) // _CHUNK_QUERIES))
+            settled = _shell_nearest(np.ascontiguousarray(searched[ring]), part, grid.table, grid.local,
+                                     grid.origin, grid.inv_cell, float(bound), r, chunks)
+            best2[ring] = part
+            exact[ring] = settled
+    dist[candidates] = np.minimum(np.sqrt(best2), bound)
     rest = candidates[~exact]
     if len(rest):  # the grid's block did not settle these (the nearest is beyond a cell or two)
         # A tree of only the reference points that can be within the bound of them: a hole in a cloud
