@@ -1,10 +1,11 @@
 """Random training crops: windows inside the image on the coarse grid, cameras that still project the
-scene onto the same pixels, and BlendedMVS samples cut consistently."""
+scene onto the same pixels, source windows that follow the reference window's content, and BlendedMVS
+samples cut consistently."""
 import numpy as np
 import pytest
 
 from dmvsnet.data.blendedmvs import BlendedMVSDataset
-from dmvsnet.data.crop import crop_views, crop_window
+from dmvsnet.data.crop import crop_views, crop_window, follow_windows
 from dmvsnet.errors import DMVSNetError
 from dmvsnet.training.config import TrainConfig
 
@@ -32,22 +33,50 @@ def test_cropped_cameras_project_points_to_the_cropped_pixels():
     assert k[0, 2] == 47.5  # the caller's matrices are not modified
 
 
-def test_blendedmvs_crops_every_view_at_one_window_reproducibly(tiny_blendedmvs):
+def test_source_windows_are_centred_on_the_reference_windows_content():
+    k = np.array([[100.0, 0, 63.5], [0, 100.0, 47.5], [0, 0, 1]])
+    ref = np.eye(4)
+    right = np.eye(4)
+    right[0, 3] = -0.4  # a camera 0.4 to the right: a point at depth 2 moves 20 px left
+    behind = np.diag([-1.0, 1.0, -1.0, 1.0])  # looks the other way
+    windows = follow_windows((40, 48), (32, 64), 2.0, [k, k, k, k], [ref, right, ref, behind],
+                             (96, 128))
+    assert windows[0] == (40, 48) and windows[2] == (40, 48) and windows[3] == (40, 48)
+    assert windows[1] == (40, 28)  # 48 - 20, on the grid of 4
+    # near the border the window stays inside the image, on the grid
+    edge = follow_windows((0, 0), (32, 64), 2.0, [k, k], [ref, right], (96, 128))
+    assert edge[1] == (0, 0)
+    far = follow_windows((64, 64), (32, 64), 0.5, [k, k], [ref, right], (96, 128))
+    assert far[1] == (64, 0)  # 80 px of disparity at depth 0.5: clamped to the left edge
+    assert all(y % 4 == 0 and x % 4 == 0 for y, x in windows + edge + far)
+    with pytest.raises(ValueError, match="windows for"):
+        crop_views([np.zeros((96, 128, 3))] * 2, [k, k], np.zeros((96, 128)), windows, (32, 64))
+
+
+def test_blendedmvs_crops_each_view_where_the_reference_window_lands(tiny_blendedmvs):
     whole = BlendedMVSDataset(tiny_blendedmvs, "all", nviews=3, num_depth=32)
     ds = BlendedMVSDataset(tiny_blendedmvs, "all", nviews=3, num_depth=32, seed=4, crop=(32, 64))
-    seen = set()
+    seen, moved = set(), 0
     for i in range(len(ds)):
         s, full = ds[i], whole[i]
         assert s["images"].shape == (3, 3, 32, 64) and s["depth"][0].shape == (8, 16)
         shift = full["intrinsics"][:, :2, 2] - s["intrinsics"][:, :2, 2]  # (x0, y0) of every view
-        assert np.allclose(shift, shift[0]) and np.allclose(shift[0] % 4, 0)
-        x0, y0 = (int(round(v)) for v in shift[0])
+        assert np.allclose(shift % 4, 0)
+        corners = [tuple(int(round(v)) for v in c[::-1]) for c in shift]  # (y0, x0) per view
+        y0, x0 = corners[0]
         seen.add((y0, x0))
-        assert np.array_equal(s["images"], full["images"][:, :, y0:y0 + 32, x0:x0 + 64])
-        assert np.array_equal(s["depth"][2], full["depth"][2][y0:y0 + 32, x0:x0 + 64])
+        for view, (vy, vx) in enumerate(corners):
+            assert np.array_equal(s["images"][view], full["images"][view][:, vy:vy + 32, vx:vx + 64])
+        window = full["depth"][2][y0:y0 + 32, x0:x0 + 64]
+        valid = window[full["mask"][2][y0:y0 + 32, x0:x0 + 64] > 0]
+        expected = follow_windows((y0, x0), (32, 64), float(np.median(valid)), full["intrinsics"],
+                                  full["extrinsics"], full["depth"][2].shape)
+        assert corners == expected
+        moved += corners[1:] != [corners[0]] * 2
+        assert np.array_equal(s["depth"][2], window)
         assert np.array_equal(s["mask"][0], s["mask"][2][::4, ::4])
         assert np.array_equal(s["planes"], full["planes"]) and np.array_equal(ds[i]["images"], s["images"])
-    assert len(seen) > 1
+    assert len(seen) > 1 and moved > 0
 
 
 def test_crops_that_cannot_be_cut_are_refused(tiny_blendedmvs):

@@ -9,7 +9,8 @@ Each reference view with at least ``nviews - 1`` source views is one sample; wit
 ``nviews``, references with fewer sources are samples too, and each sample takes a random number of
 views between ``min_views`` and what it has (at most ``nviews``): one network for 2-view pairs and
 larger sets (batches of one sample, as views differ). With ``crop``, each sample is a random window of
-that size of its views (:mod:`dmvsnet.data.crop`).
+that size of its reference view, each source view cut where that window's content lands in it
+(:mod:`dmvsnet.data.crop`).
 """
 from __future__ import annotations
 
@@ -20,7 +21,7 @@ from typing import Dict, List, Optional, Tuple
 import numpy as np
 
 from dmvsnet.data.augment import Augmentation
-from dmvsnet.data.crop import check_crop_size, crop_views, crop_window
+from dmvsnet.data.crop import check_crop_size, crop_views, crop_window, follow_windows
 from dmvsnet.data.train_sample import (ListSpec, TrainDataset, common_image_size, make_sample, read_scan_list,
                                        require_files)
 from dmvsnet.errors import DMVSNetError, PathLike
@@ -128,6 +129,11 @@ class BlendedMVSDataset(TrainDataset):
         depth = read_pfm(self.depth_path(scene, ref))
         if self.crop is not None:
             window = crop_window(depth.shape, self.crop, rng)
+            (y0, x0), (ch, cw) = window, self.crop
+            seen = depth[y0:y0 + ch, x0:x0 + cw]
+            seen = seen[seen >= depth_min]
+            if seen.size:  # sources follow the reference window's content (its median depth)
+                window = follow_windows(window, self.crop, float(np.median(seen)), ks, es, depth.shape)
             images, ks, depth = crop_views(images, ks, depth, window, self.crop)
         mask = (depth >= depth_min).astype(np.float32)
         if self.median_depth is not None and mask.any():
