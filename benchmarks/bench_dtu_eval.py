@@ -15,7 +15,10 @@ Each cloud has ``--points`` points:
 - the given share of outliers, spread over the box and up to 100 mm around it.
 
 Each cloud is evaluated by the ``dmvsnet evaluate dtu`` command in a fresh process (the time includes
-reading the files, the 0.2 mm reduction, both distance queries and the means), and by ``eval.py`` of
+reading the files, the 0.2 mm reduction, both distance queries and the means), once with the STL's
+search structures in a warm cache (``dmvsnet_s``, what every evaluation of a scan after its first
+costs) and once with ``--no-cache`` (``dmvsnet_no_cache_s``, a scan's first evaluation less the
+cache write), and by ``eval.py`` of
 DTUeval-python in ``pcd`` mode, with a plyfile stand-in for its open3d reads. The port needs
 scikit-learn. The two protocols differ on purpose in two ways, so their numbers agree only to about
 1e-3:
@@ -114,10 +117,16 @@ def write_cloud(path: Path, points: int, outliers: float, bb: np.ndarray, seed: 
     write_ply(path, np.concatenate([pts, floaters]).astype(np.float32))
 
 
-def run_dmvsnet(cloud: Path, gt: Path, src: Path = ROOT / "src") -> tuple:
+def run_dmvsnet(cloud: Path, gt: Path, src: Path = ROOT / "src", cache: Path = None) -> tuple:
+    """One ``evaluate dtu`` process: with ``cache``, the STL's structures kept there (a warm cache after
+    the first run); without, the command's own default (``--no-cache`` where the checkout has it)."""
     result = cloud.with_suffix(".json")
     cmd = [sys.executable, "-m", "dmvsnet", "-q", "evaluate", "dtu", "--ply", str(cloud),
            "--gt-root", str(gt), "--scans", str(SCAN), "--json", str(result)]
+    if cache is not None:
+        cmd += ["--cache", str(cache)]
+    elif "--no-cache" in (src / "dmvsnet" / "cli" / "evaluate.py").read_text():
+        cmd += ["--no-cache"]
     start = time.perf_counter()
     subprocess.run(cmd, check=True, capture_output=True, env={**os.environ, "PYTHONPATH": str(src)})
     seconds = time.perf_counter() - start
@@ -159,8 +168,14 @@ def main() -> None:
         for share in args.outliers:
             cloud = tmp / f"cloud_{points}_{share}.ply"
             write_cloud(cloud, points, share, bb, seed=points + int(share * 1000))
-            ours = min((run_dmvsnet(cloud, gt) for _ in range(args.repeats)), key=lambda r: r[0])
+            cache = tmp / "cache"
+            if not cache.exists():
+                run_dmvsnet(cloud, gt, cache=cache)  # fills the cache (and numba's): not timed
+            ours = min((run_dmvsnet(cloud, gt, cache=cache) for _ in range(args.repeats)), key=lambda r: r[0])
+            cold = min((run_dmvsnet(cloud, gt) for _ in range(args.repeats)), key=lambda r: r[0])
             row = {"points": points, "outliers": share, "dmvsnet_s": round(ours[0], 2),
+                   "dmvsnet_no_cache_s": round(cold[0], 2), "no_cache_difference":
+                   max(abs(cold[1] - ours[1]), abs(cold[2] - ours[2])),
                    "dmvsnet_accuracy": ours[1], "dmvsnet_completeness": ours[2]}
             if args.baseline_src:
                 base = min((run_dmvsnet(cloud, gt, Path(args.baseline_src)) for _ in range(args.repeats)),
@@ -172,7 +187,8 @@ def main() -> None:
                             for _ in range(args.repeats)),
                            key=lambda r: r[0])
                 row.update({"port_s": round(port[0], 2), "port_accuracy": port[1],
-                            "port_completeness": port[2], "dmvsnet_vs_port": round(ours[0] / port[0], 3)})
+                            "port_completeness": port[2], "dmvsnet_vs_port": round(ours[0] / port[0], 3),
+                            "no_cache_vs_port": round(cold[0] / port[0], 3)})
             rows.append(row)
             print(json.dumps(row), flush=True)
     if args.json:

@@ -34,9 +34,10 @@ _JIT = dict(cache=True, error_model="numpy")
 # Cells per axis at most: the grid stays under 17 MB of bytes whatever the cloud's extent. Cells wider
 # than the bound keep the test exact (only less selective).
 MAX_CELLS_PER_AXIS = 256
-# Cells of the exact grid search per bound: 0.8 mm at DTU's 20 mm, about 16 points of a surface
-# sampled every 0.2 mm (the protocol's reduction).
-GRID_CELLS_PER_BOUND = 25
+# Cells of the exact grid search per bound: 1 mm at DTU's 20 mm, about 25 points of a surface sampled
+# every 0.2 mm (the protocol's reduction). With the reads pruned by gap, 1 mm searched 6 to 8 % faster
+# than 0.8 mm (and 1.25 mm, 0.625 mm) on the benchmark's 1 M point cloud.
+GRID_CELLS_PER_BOUND = 20
 _CHUNK_QUERIES = 4096
 # Rings of cells read around a query before it goes to the KD-tree: ring 2 settles the noise tails of a
 # surface; farther rings cost more than the tree for floaters.
