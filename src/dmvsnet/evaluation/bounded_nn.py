@@ -120,6 +120,28 @@ def _scan_cell(table, local, x, y, z, i, j, k, best):
     return best
 
 
+@numba.njit(inline="always", **_JIT)
+def _locate(query, p, origin, inv_cell, r, gap):
+    """Query ``p``'s coordinates, in cells from ``origin`` and as its cell, and per axis the squared gap
+    from it to the cells at offsets ``-r .. r`` written into ``gap`` (3, 2r + 1). Returns
+    ``(x, y, z, fx, fy, fz, cx, cy, cz)``."""
+    x, y, z = query[p, 0], query[p, 1], query[p, 2]
+    fx = (x - origin[0]) * inv_cell
+    fy = (y - origin[1]) * inv_cell
+    fz = (z - origin[2]) * inv_cell
+    cx, cy, cz = np.int64(np.floor(fx)), np.int64(np.floor(fy)), np.int64(np.floor(fz))
+    cell = 1.0 / inv_cell
+    for a, (f, lo) in enumerate(((fx, cx), (fy, cy), (fz, cz))):
+        # less 1e-9 cells for the rounding of the cell coordinates, as for the margins
+        below = max(0.0, f - lo - 1e-9)
+        above = max(0.0, lo + 1 - f - 1e-9)
+        gap[a, r] = 0.0
+        for d in range(1, r + 1):
+            gap[a, r - d] = ((below + d - 1) * cell) ** 2
+            gap[a, r + d] = ((above + d - 1) * cell) ** 2
+    return x, y, z, fx, fy, fz, cx, cy, cz
+
+
 @numba.njit(parallel=True, **_JIT)
 def _grid_nearest(query, table, local, origin, inv_cell, bound, chunks):
     """Nearest distances found among the 27 cells around each query point, where they are exact.
@@ -141,18 +163,7 @@ def _grid_nearest(query, table, local, origin, inv_cell, bound, chunks):
     for c in numba.prange(chunks):
         gap = np.empty((3, 3))  # per axis, the squared gap to the cells at offset -1, 0, +1
         for p in range(n * c // chunks, n * (c + 1) // chunks):
-            x, y, z = query[p, 0], query[p, 1], query[p, 2]
-            fx = (x - origin[0]) * inv_cell
-            fy = (y - origin[1]) * inv_cell
-            fz = (z - origin[2]) * inv_cell
-            cx, cy, cz = np.int64(np.floor(fx)), np.int64(np.floor(fy)), np.int64(np.floor(fz))
-            for a, (f, lo) in enumerate(((fx, cx), (fy, cy), (fz, cz))):
-                # less 1e-9 cells for the rounding of the cell coordinates, as for the margin below
-                below = max(0.0, f - lo - 1e-9) * cell
-                above = max(0.0, lo + 1 - f - 1e-9) * cell
-                gap[a, 0] = below * below
-                gap[a, 1] = 0.0
-                gap[a, 2] = above * above
+            x, y, z, fx, fy, fz, cx, cy, cz = _locate(query, p, origin, inv_cell, 1, gap)
             best = _scan_cell(table, local, x, y, z, cx, cy, cz, np.inf)
             for offsets in range(1, 4):  # faces, then edges, then corners
                 for i in range(3):
@@ -185,18 +196,7 @@ def _shell_nearest(query, best2, table, local, origin, inv_cell, bound, r, chunk
     for c in numba.prange(chunks):
         gap = np.empty((3, 2 * r + 1))  # per axis, the squared gap to the cells at offset -r .. r
         for p in range(n * c // chunks, n * (c + 1) // chunks):
-            x, y, z = query[p, 0], query[p, 1], query[p, 2]
-            fx = (x - origin[0]) * inv_cell
-            fy = (y - origin[1]) * inv_cell
-            fz = (z - origin[2]) * inv_cell
-            cx, cy, cz = np.int64(np.floor(fx)), np.int64(np.floor(fy)), np.int64(np.floor(fz))
-            for a, (f, lo) in enumerate(((fx, cx), (fy, cy), (fz, cz))):
-                below = max(0.0, f - lo - 1e-9)
-                above = max(0.0, lo + 1 - f - 1e-9)
-                gap[a, r] = 0.0
-                for d in range(1, r + 1):
-                    gap[a, r - d] = ((below + d - 1) * cell) ** 2
-                    gap[a, r + d] = ((above + d - 1) * cell) ** 2
+            x, y, z, fx, fy, fz, cx, cy, cz = _locate(query, p, origin, inv_cell, r, gap)
             best = best2[p]
             for i in range(2 * r + 1):
                 for j in range(2 * r + 1):
