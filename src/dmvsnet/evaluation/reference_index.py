@@ -16,7 +16,6 @@ import hashlib
 import json
 import logging
 import os
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Optional
@@ -26,6 +25,7 @@ import numpy as np
 from dmvsnet.errors import PathLike
 from dmvsnet.evaluation.bounded_nn import GRID_CELLS_PER_BOUND, MAX_CELLS_PER_AXIS, NearCells
 from dmvsnet.evaluation.hash_grid import HashGrid
+from dmvsnet.io.atomic import atomic_open
 
 logger = logging.getLogger(__name__)
 
@@ -122,16 +122,11 @@ def _read(path: Path, key: str, num_points: int, bound: float) -> Optional[Refer
 
 def _write(path: Path, key: str, index: ReferenceIndex) -> None:
     try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        with tempfile.NamedTemporaryFile(dir=path.parent, prefix=path.stem, suffix=".tmp.npz",
-                                         delete=False) as f:
+        with atomic_open(path) as f:
             np.savez(f, key=np.array(key), **index.arrays())
-        os.replace(f.name, path)
     except OSError as error:  # a read-only or full cache costs speed, never the result
         logger.warning("could not write the reference index %s (%s); evaluating without a cache", path,
                        error)
-        if "f" in locals():
-            Path(f.name).unlink(missing_ok=True)
 
 
 def cached_reference_index(reference: np.ndarray, source: PathLike, bound: float,
