@@ -1,0 +1,59 @@
+"""Settings of the test-time adaptation (:mod:`dmvsnet.adaptation`)."""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from typing import Tuple
+
+from dmvsnet.errors import DMVSNetError
+
+
+@dataclass(frozen=True)
+class AdaptOptions:
+    """steps: Adam steps on the scene's views (0: no adaptation), one reference view and its sources
+    per step, the views in a seeded shuffled order; lr: Adam's learning rate; ssim_weight: the share of
+    the SSIM term in the photometric error (the rest is L1); stage_weights: weight of each cascade
+    stage's loss, coarsest first (as the supervised training weights its stages); seed: the order."""
+
+    steps: int = 0
+    lr: float = 5e-5
+    ssim_weight: float = 0.85
+    stage_weights: Tuple[float, ...] = (0.5, 1.0, 2.0)
+    seed: int = 0
+
+    @classmethod
+    def off(cls) -> "AdaptOptions":
+        return cls()
+
+    @classmethod
+    def photos(cls, **changes) -> "AdaptOptions":
+        """The setting measured on held-out photographic scenes (docs/adaptation.md)."""
+        changes.setdefault("steps", 30)
+        return cls(**changes).check()
+
+    @property
+    def enabled(self) -> bool:
+        return self.steps > 0
+
+    def with_(self, **changes) -> "AdaptOptions":
+        return replace(self, **changes).check()
+
+    def check(self) -> "AdaptOptions":
+        """Raise one :class:`DMVSNetError` naming the first bad setting; return self."""
+        if isinstance(self.steps, bool) or not isinstance(self.steps, int) or self.steps < 0:
+            raise DMVSNetError(f"adapt: steps must be an integer of at least 0, got {self.steps!r}")
+        if not (isinstance(self.lr, (int, float)) and math.isfinite(self.lr) and self.lr > 0):
+            raise DMVSNetError(f"adapt: lr must be a positive number, got {self.lr!r}")
+        if not (isinstance(self.ssim_weight, (int, float)) and 0 <= self.ssim_weight <= 1):
+            raise DMVSNetError(f"adapt: ssim_weight must be within [0, 1], got {self.ssim_weight!r}")
+        weights = tuple(self.stage_weights)
+        numbers = all(isinstance(w, (int, float)) and math.isfinite(w) and w >= 0 for w in weights)
+        if not weights or not numbers or not any(w > 0 for w in weights):
+            raise DMVSNetError(f"adapt: stage_weights must be non-negative numbers, one per cascade stage, "
+                               f"not all 0; got {self.stage_weights!r}")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int):
+            raise DMVSNetError(f"adapt: seed must be an integer, got {self.seed!r}")
+        return self
+
+
+__all__ = ["AdaptOptions"]

@@ -1,0 +1,64 @@
+"""The adaptation loop on a real scene (the parity fixture's scan1, shrunk): it lowers the photometric
+loss, leaves BatchNorm's statistics alone and visits every view."""
+import copy
+
+import pytest
+import torch
+
+from dmvsnet.adaptation import AdaptOptions, adapt_to_views
+from dmvsnet.adaptation.loop import sample_loss, step_order
+from dmvsnet.data.mvs_folder import MVSFolderScene
+from dmvsnet.errors import DMVSNetError
+from dmvsnet.model.checkpoint import load_model
+from dmvsnet.model.fast import prepare_for_inference
+
+
+@pytest.fixture(scope="module")
+def scene_and_model(parity_dir):
+    model, _ = load_model(parity_dir / "checkpoint.ckpt")
+    mo = model.options
+    scene = MVSFolderScene(parity_dir / "data/scan1", 2, 64, 64, mo.num_depth, mo.interval_scale,
+                           mo.inverse_depth)
+    return [scene.load(p) for p in scene.pairs[:3]], model.eval()
+
+
+def _mean_loss(model, samples, options):
+    with torch.no_grad():
+        return sum(float(sample_loss(model, s, options, torch.device("cpu"))) for s in samples) / len(samples)
+
+
+def test_step_order_uses_every_view_before_repeating_one():
+    order = step_order(4, 10, seed=3)
+    assert len(order) == 10 and sorted(order[:4]) == [0, 1, 2, 3] and sorted(order[4:8]) == [0, 1, 2, 3]
+    assert order == step_order(4, 10, seed=3) and order != step_order(4, 10, seed=4)
+
+
+def test_adaptation_lowers_the_photometric_loss_and_keeps_batchnorm_statistics(scene_and_model):
+    samples, base = scene_and_model
+    options = AdaptOptions(steps=5, lr=1e-4)
+    model = copy.deepcopy(base)
+    buffers = {k: v.clone() for k, v in model.named_buffers()}
+    before = _mean_loss(model, samples, options)
+    result = adapt_to_views(model, samples, options, torch.device("cpu"), progress=False)
+    assert len(result.losses) == 5 and result.skipped == 0
+    assert _mean_loss(model, samples, options) < before
+    assert all(torch.equal(v, buffers[k]) for k, v in model.named_buffers())
+    assert not any(p.requires_grad for p in model.parameters())
+    changed = [k for k, v in model.state_dict().items() if not torch.equal(v, base.state_dict()[k])]
+    assert changed  # the weights moved ...
+    again = copy.deepcopy(base)
+    adapt_to_views(again, samples, options, torch.device("cpu"), progress=False)
+    assert all(torch.equal(v, again.state_dict()[k]) for k, v in model.state_dict().items())  # ... alike
+
+
+def test_off_changes_nothing_and_a_prepared_network_is_refused(scene_and_model):
+    samples, base = scene_and_model
+    model = copy.deepcopy(base)
+    assert adapt_to_views(model, samples, AdaptOptions.off(), torch.device("cpu")).losses == []
+    assert all(torch.equal(v, base.state_dict()[k]) for k, v in model.state_dict().items())
+    with pytest.raises(ValueError, match="before dmvsnet.model.fast.prepare_for_inference"):
+        adapt_to_views(prepare_for_inference(base), samples, AdaptOptions(steps=1), torch.device("cpu"))
+    with pytest.raises(DMVSNetError, match="no views"):
+        adapt_to_views(model, [], AdaptOptions(steps=1), torch.device("cpu"))
+    with pytest.raises(DMVSNetError, match="2 stage weights for a network of 3 stages"):
+        adapt_to_views(model, samples, AdaptOptions(steps=1, stage_weights=(1.0, 1.0)), torch.device("cpu"))

@@ -1,0 +1,23 @@
+"""AdaptOptions check themselves."""
+import pytest
+
+from dmvsnet.adaptation import AdaptOptions
+from dmvsnet.errors import DMVSNetError
+
+
+def test_defaults_are_off_and_the_photo_preset_is_on():
+    assert not AdaptOptions.off().enabled
+    assert AdaptOptions.photos().enabled and AdaptOptions.photos(steps=3).steps == 3
+
+
+@pytest.mark.parametrize("changes, field", [
+    (dict(steps=-1), "steps"), (dict(steps=2.5), "steps"), (dict(steps=True), "steps"),
+    (dict(lr=0.0), "lr"), (dict(lr=float("nan")), "lr"), (dict(ssim_weight=1.5), "ssim_weight"),
+    (dict(stage_weights=()), "stage_weights"), (dict(stage_weights=(0.0, 0.0, 0.0)), "stage_weights"),
+    (dict(stage_weights=(1.0, -1.0, 1.0)), "stage_weights"), (dict(seed=None), "seed"),
+])
+def test_bad_settings_are_named(changes, field):
+    with pytest.raises(DMVSNetError, match=f"adapt: {field}"):
+        AdaptOptions(**changes).check()
+    with pytest.raises(DMVSNetError, match=f"adapt: {field}"):
+        AdaptOptions().with_(**changes)
