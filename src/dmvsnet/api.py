@@ -140,13 +140,16 @@ def fuse(scene: PathLike, depths: PathLike, out_ply: Optional[PathLike] = None, 
     return fuse_scene(Path(scene) / "pair.txt", depths, out_ply, options, progress=False)
 
 
-def reconstruct(images: PathLike, out: PathLike, checkpoint: Optional[PathLike] = None):
-    """Photos -> SfM -> depth maps -> fused cloud -> report, as ``dmvsnet reconstruct``. Returns the
-    ReconstructResult (``.ply``, ``.report``, ``.points``)."""
+def reconstruct(images: PathLike, out: PathLike, checkpoint: Optional[PathLike] = None, adapt_steps: int = 0):
+    """Photos -> SfM -> depth maps -> fused cloud -> report, as ``dmvsnet reconstruct``; ``adapt_steps``
+    as its ``--adapt`` (0: off). Returns the ReconstructResult (``.ply``, ``.report``, ``.points``)."""
+    from dmvsnet.adaptation import AdaptOptions
     from dmvsnet.pipeline.reconstruct import ReconstructOptions
     from dmvsnet.pipeline.reconstruct import reconstruct as run
 
-    options = ReconstructOptions(checkpoint=str(checkpoint) if checkpoint else None)
+    defaults = ReconstructOptions()
+    options = ReconstructOptions(checkpoint=str(checkpoint) if checkpoint else None,
+                                 predict=defaults.predict.with_(adapt=AdaptOptions(steps=adapt_steps).check()))
     return run(Path(images), Path(out), options, progress=False)
 
 

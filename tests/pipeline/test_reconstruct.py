@@ -5,6 +5,7 @@ import numpy as np
 from support.photos import write_motorcycle_photos
 
 from dmvsnet.cli.main import main
+from dmvsnet.inference.manifest import read_manifest
 from dmvsnet.io import read_ply
 
 
@@ -37,12 +38,24 @@ def test_photos_to_cloud_and_report(tmp_path, page):
     assert [p.stat().st_mtime_ns for p in kept] == stamps
 
 
-def test_a_stereo_pair_reconstructs(tmp_path):
+def test_a_stereo_pair_reconstructs_with_adaptation(tmp_path):
     photos = write_motorcycle_photos(tmp_path / "photos")
     for extra in ("view1.png", "view2.png", "view3.png"):
         (photos / extra).unlink()  # keep the Middlebury left and right photos only
     out = tmp_path / "out"
     assert main(["-q", "reconstruct", "--images", str(photos), "--out", str(out), "--max-size", "256",
-                 "--threads", "1", "--max-features", "1500"]) == 0  # --min-views 3 lowered to 1
+                 "--threads", "1", "--max-features", "1500", "--adapt", "2"]) == 0  # --min-views 3 -> 1
     assert len(read_ply(out / "report" / "scene.ply")) > 50
     assert "2 of 2 photos registered" in (out / "report" / "index.html").read_text()
+    assert read_manifest(out / "depths" / "scene")["adapt"]["steps"] == 2
+
+
+def test_the_python_api_passes_adaptation_on(tmp_path, monkeypatch):
+    import dmvsnet
+    import dmvsnet.pipeline.reconstruct as pipeline
+
+    seen = []
+    monkeypatch.setattr(pipeline, "reconstruct", lambda images, out, options, progress: seen.append(options))
+    dmvsnet.reconstruct(tmp_path, tmp_path / "out", adapt_steps=7)
+    dmvsnet.reconstruct(tmp_path, tmp_path / "out")
+    assert [o.predict.adapt.steps for o in seen] == [7, 0]

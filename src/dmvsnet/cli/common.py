@@ -29,3 +29,22 @@ def resolve_device(args) -> torch.device:
         raise DMVSNetError(f"--device {args.device}: CUDA is not available in this PyTorch build "
                            "(install a CUDA build of PyTorch, or use --device cpu)")
     return dev
+
+
+def add_adapt_args(parser: argparse.ArgumentParser) -> None:
+    from dmvsnet.adaptation import AdaptOptions
+
+    parser.add_argument("--adapt", type=non_negative_int, default=0, metavar="STEPS",
+                        help="first fine-tune a copy of the network on each scene's own views for this many "
+                             "steps, without ground truth (photometric consistency between the views; "
+                             "default 0: off; "
+                             f"{AdaptOptions.photos().steps} is the measured setting, docs/adaptation.md)")
+    parser.add_argument("--adapt-lr", type=float, default=AdaptOptions.lr,
+                        help=f"Adam learning rate of --adapt (default {AdaptOptions.lr:g})")
+
+
+def adapt_from_args(args):
+    """The :class:`~dmvsnet.adaptation.AdaptOptions` of ``--adapt`` / ``--adapt-lr``, checked."""
+    from dmvsnet.adaptation import AdaptOptions
+
+    return AdaptOptions(steps=args.adapt, lr=args.adapt_lr).check()

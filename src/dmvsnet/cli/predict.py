@@ -4,7 +4,7 @@ from __future__ import annotations
 import argparse
 import logging
 
-from dmvsnet.cli.common import add_device_arg, resolve_device
+from dmvsnet.cli.common import adapt_from_args, add_adapt_args, add_device_arg, resolve_device
 from dmvsnet.errors import DMVSNetError
 from dmvsnet.model.options import SELECTIONS
 from dmvsnet.inference import PREDICT_PRESETS, list_scenes, predict_scene
@@ -49,6 +49,7 @@ def register(sub) -> None:
                    help="the older spelling of reduced precision: --precision fp16 on CUDA, bf16 on the "
                         "CPU (needs AMX)")
     p.add_argument("--no-fast", action="store_true", help="run the plain network (slower, same result)")
+    add_adapt_args(p)
     add_device_arg(p)
     p.set_defaults(func=run)
 
@@ -58,7 +59,8 @@ def options_from_args(args):
     if args.amp and precision == "fp32":
         precision = "fp16" if str(args.device).startswith("cuda") else "bf16"
     opts = PREDICT_PRESETS[args.preset or "dtu"](device=args.device, overwrite=args.overwrite,
-                                                 precision=precision, fast=not args.no_fast)
+                                                 precision=precision, fast=not args.no_fast,
+                                                 adapt=adapt_from_args(args))
     opts = opts.with_(model=opts.model.with_(selection=args.selection))
     changes = {k: v for k, v in (("num_views", args.num_views), ("max_h", args.max_h), ("max_w", args.max_w))
                if v is not None}
@@ -81,9 +83,9 @@ def onnx_model(args: argparse.Namespace, opts):
 
 def run(args: argparse.Namespace) -> int:
     device = resolve_device(args)
-    if args.backend == "onnxruntime" and (args.amp or args.precision != "fp32"):
-        raise DMVSNetError("--precision and --amp apply to the torch backend only (ONNX Runtime runs the "
-                           "exported float32 model)")
+    if args.backend == "onnxruntime" and (args.amp or args.precision != "fp32" or args.adapt):
+        raise DMVSNetError("--precision, --amp and --adapt apply to the torch backend only (ONNX Runtime "
+                           "runs the exported float32 model)")
     opts = options_from_args(args)
     onnx = onnx_model(args, opts) if args.backend == "onnxruntime" else None
     scenes = list_scenes(args.data, args.scenes)

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import argparse
 
-from dmvsnet.cli.common import add_device_arg, resolve_device
+from dmvsnet.cli.common import adapt_from_args, add_adapt_args, add_device_arg, resolve_device
 from dmvsnet.cli.sfm import add_sfm_args
 from dmvsnet.cli.argtypes import output_folder
 
@@ -23,6 +23,7 @@ def register(sub) -> None:
                         "49 views, for which `fuse` defaults to 5)")
     add_sfm_args(p)
     p.add_argument("--overwrite", action="store_true", help="redo the scene's camera poses")
+    add_adapt_args(p)
     add_device_arg(p)
     p.set_defaults(func=run)
 
@@ -38,7 +39,8 @@ def run(args: argparse.Namespace) -> int:
         sfm=options_from_args(args),
         predict=PredictOptions.dtu(num_views=args.num_views, max_h=args.max_h or 864,
                                    max_w=args.max_w or 1152, device=args.device,
-                                   size_from_weights=args.max_h is None and args.max_w is None),
+                                   size_from_weights=args.max_h is None and args.max_w is None,
+                                   adapt=adapt_from_args(args)),
         fusion=FusionOptions.dtu(min_views=args.min_views, device=args.device),
         checkpoint=args.checkpoint)
     res = reconstruct(args.images, args.out, opts)

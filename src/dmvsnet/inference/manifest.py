@@ -46,7 +46,14 @@ def settings_of(options, size) -> Dict:
             "selection": m.selection, "variant": m.variant,
             # (fp32 outputs keep the key of earlier versions, so their folders stay current)
             "amp": options.precision != "fp32",
-            **({"precision": options.precision} if options.precision != "fp32" else {})}
+            **({"precision": options.precision} if options.precision != "fp32" else {}),
+            # (outputs of the network as trained keep the manifest of earlier versions)
+            **({"adapt": _adapt_settings(options.adapt)} if options.adapt.enabled else {})}
+
+
+def _adapt_settings(adapt) -> Dict:
+    return {"steps": adapt.steps, "lr": adapt.lr, "ssim_weight": adapt.ssim_weight,
+            "stage_weights": list(adapt.stage_weights), "seed": adapt.seed}
 
 
 def read_manifest(out_scene: Path) -> Optional[Dict]:

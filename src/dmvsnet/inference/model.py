@@ -24,7 +24,8 @@ def default_checkpoint() -> Optional[str]:
 
 def build_model(checkpoint: Optional[PathLike], options: PredictOptions, device: torch.device,
                 prefer_stored: bool = False) -> Tuple[torch.nn.Module, PredictOptions]:
-    """Network in eval mode on ``device`` with the checkpoint's weights (strict key/shape check).
+    """Network in eval mode on ``device`` with the checkpoint's weights (strict key/shape check); with
+    ``options.adapt`` enabled the plain network, for :func:`~dmvsnet.inference.adapted.adapted_model`.
 
     The architecture variant comes from the weights (and the checkpoint's stored variant name). Depth
     sampling comes from ``options.model``, or, with ``prefer_stored``, from the settings a checkpoint
@@ -41,13 +42,20 @@ def build_model(checkpoint: Optional[PathLike], options: PredictOptions, device:
     options = _size_for_weights(options, ckpt.get("inference_size"), path)
     model_opts = model.options
     model.eval().to(device)
-    if options.fast:
-        # bf16 on the CPU: the convolutions in bfloat16 (on CUDA, reduced precision is autocast at predict
-        # time)
-        cpu_bf16 = options.precision == "bf16" and torch.device(device).type == "cpu"
-        model = prepare_for_inference(model, torch.bfloat16 if cpu_bf16 else torch.float32)
+    if not options.adapt.enabled:  # (an adapted network is prepared after its adaptation, per scene)
+        model = prepared_for(model, options, device)
     logger.info("loaded %s (%s, epoch %s)", path, model_opts.variant, ckpt.get("epoch", "?"))
     return model, options
+
+
+def prepared_for(model: torch.nn.Module, options: PredictOptions, device: torch.device) -> torch.nn.Module:
+    """The plain network ``model`` as ``options`` predicts with it: rewritten for fast inference when
+    ``options.fast`` (bf16 on the CPU: the convolutions in bfloat16; on CUDA, reduced precision is
+    autocast at predict time), else itself."""
+    if not options.fast:
+        return model
+    cpu_bf16 = options.precision == "bf16" and torch.device(device).type == "cpu"
+    return prepare_for_inference(model, torch.bfloat16 if cpu_bf16 else torch.float32)
 
 
 def _size_for_weights(options: PredictOptions, declared, path) -> PredictOptions:
@@ -67,4 +75,4 @@ def _size_for_weights(options: PredictOptions, declared, path) -> PredictOptions
     return capped
 
 
-__all__ = ["build_model", "default_checkpoint"]
+__all__ = ["build_model", "prepared_for", "default_checkpoint"]

@@ -4,6 +4,7 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass, field, replace
 
+from dmvsnet.adaptation.options import AdaptOptions
 from dmvsnet.data.tanks import tanks_scene
 from dmvsnet.errors import DMVSNetError
 from dmvsnet.inference.precision import check_precision
@@ -19,7 +20,10 @@ class PredictOptions:
 
     size_from_weights: where the weights declare the largest size they are meant to predict at
     (``inference_size`` in the file: networks trained on small images lose accuracy on much larger
-    ones), max_h/max_w shrink to it when the model is built; off when the user sets a size."""
+    ones), max_h/max_w shrink to it when the model is built; off when the user sets a size.
+
+    adapt: self-supervised fine-tuning of a copy of the network on each scene's own views before it is
+    predicted (:mod:`dmvsnet.adaptation`; off by default)."""
 
     model: ModelOptions = field(default_factory=ModelOptions.dtu)
     num_views: int = 5
@@ -31,6 +35,7 @@ class PredictOptions:
     overwrite: bool = False
     per_scene_size: bool = False  # look scene names up in the Tanks and Temples table
     size_from_weights: bool = True
+    adapt: AdaptOptions = field(default_factory=AdaptOptions.off)
     weights: str = ""  # SHA-256 of the weights used (set by build_model; recorded with the outputs)
 
     @classmethod
@@ -72,6 +77,9 @@ class PredictOptions:
         if not re.fullmatch(r"cpu|cuda(:\d+)?", str(self.device)):
             raise DMVSNetError(f"predict: device must be cpu, cuda or cuda:N, got {self.device!r}")
         check_precision(self.precision, self.device, self.fast)
+        if not isinstance(self.adapt, AdaptOptions):
+            raise DMVSNetError(f"predict: adapt must be an AdaptOptions, got {type(self.adapt).__name__}")
+        self.adapt.check()
         return self
 
 

@@ -15,6 +15,7 @@ from tqdm import tqdm
 
 from dmvsnet.data.mvs_folder import MVSFolderScene, ViewSample
 from dmvsnet.errors import DMVSNetError, PathLike
+from dmvsnet.inference.adapted import adapted_model
 from dmvsnet.inference.manifest import (check_current, pfm_complete, remove_leftovers, scene_lock,
                                         settings_of, write_manifest)
 from dmvsnet.inference.options import PredictOptions
@@ -108,7 +109,9 @@ def predict_scene(model, scene_dir: PathLike, out_root: PathLike, options: Predi
     """Predict every reference view of one scene.
 
     Views already written with the same settings (see :mod:`~dmvsnet.inference.manifest`) and complete
-    are skipped unless ``options.overwrite``; outputs of other settings are refused, never mixed.
+    are skipped unless ``options.overwrite``; outputs of other settings are refused, never mixed. With
+    ``options.adapt`` enabled, ``model`` is the plain network, and a copy of it adapted to the scene
+    predicts it (:func:`~dmvsnet.inference.adapted.adapted_model`; not when every view is done).
     """
     device = device or torch.device(options.device)
     scene_dir = Path(scene_dir)
@@ -127,6 +130,11 @@ def predict_scene(model, scene_dir: PathLike, out_root: PathLike, options: Predi
         logger.info("%s: %d views at %dx%d (%d already done)", scene.name, len(todo), scene.size[1],
                     scene.size[0], skipped)
         start = time.perf_counter()
+        if opts.adapt.enabled and todo:
+            if not isinstance(model, torch.nn.Module):
+                raise DMVSNetError("adaptation fine-tunes the torch network; it cannot run with an exported "
+                                   "model")
+            model = adapted_model(model, scene, opts, device, progress)
         for pair in tqdm(todo, desc=scene.name, unit="view", disable=not progress):
             sample = scene.load(pair)
             depth, conf = predict_view(model, sample, device, opts.precision)

@@ -1,0 +1,32 @@
+"""A scene's own network: the plain network adapted to the scene's views (:mod:`dmvsnet.adaptation`),
+then prepared for prediction as the options say."""
+from __future__ import annotations
+
+import copy
+import logging
+
+import torch
+
+from dmvsnet.adaptation import adapt_to_views
+from dmvsnet.data.mvs_folder import MVSFolderScene
+from dmvsnet.inference.model import prepared_for
+from dmvsnet.inference.options import PredictOptions
+
+logger = logging.getLogger(__name__)
+
+
+def adapted_model(model: torch.nn.Module, scene: MVSFolderScene, options: PredictOptions,
+                  device: torch.device, progress: bool = True) -> torch.nn.Module:
+    """A copy of the plain ``model`` fine-tuned on every reference view of ``scene`` (each with the
+    sources it is predicted with, at the inference size), ready to predict them. ``model`` is left as
+    it is. The steps visit the views in an order fixed by ``options.adapt.seed``, so a scene's adapted
+    network, and its outputs, are the same in every run."""
+    samples = [scene.load(pair) for pair in scene.pairs]
+    own = copy.deepcopy(model).to(device)
+    result = adapt_to_views(own, samples, options.adapt, device, progress=progress)
+    logger.info("%s: adapted to its %d views in %d steps (%.0f s)", scene.name, len(samples),
+                len(result.losses), result.seconds)
+    return prepared_for(own.eval(), options, device)
+
+
+__all__ = ["adapted_model"]
