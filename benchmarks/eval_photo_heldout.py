@@ -1,7 +1,7 @@
 """Depth accuracy on held-out photographic synthetic scenes (paper Table 3 style), per checkpoint.
 
     python benchmarks/eval_photo_heldout.py --checkpoint A.pt [B.pt ...] [--scenes 20 --seed 999]
-        [--views 5] [--size 128 160] [--threads 2] [--data DIR] [--infer-scale 0.5]
+        [--views 5] [--size 128 160] [--threads 2] [--data DIR] [--infer-scale 0.5] [--adapt STEPS]
 
 Renders ``--scenes`` scenes of ``dmvsnet synth --preset photo`` with a seed no training set uses (or
 reads ``--data``), rescales each sample to a median depth of 600 (as training and the SfM import do),
@@ -19,10 +19,14 @@ non-finite depth (a miss in the shares, left out of the mean error).
 compares the depth, resized back to the data's grid (bilinear), with the truth there: which inference
 size gives a network its best full-size depth. The cell ratios of a resized map describe the
 resizing more than the network.
+
+``--adapt STEPS`` first fine-tunes a copy of the network on each scene's own views, without their
+depth (:mod:`dmvsnet.adaptation`, as ``predict --adapt`` does), then predicts that scene.
 """
 from __future__ import annotations
 
 import argparse
+import copy
 import logging
 import tempfile
 from pathlib import Path
@@ -31,7 +35,9 @@ import cv2
 import numpy as np
 import torch
 
+from dmvsnet.adaptation import AdaptOptions, adapt_to_views
 from dmvsnet.data.blendedmvs import BlendedMVSDataset
+from dmvsnet.data.mvs_folder import ViewSample
 from dmvsnet.data.preprocess import resize_view
 from dmvsnet.synthetic.photo.dataset import write_photo_dataset
 from dmvsnet.synthetic.photo.options import PhotoOptions
@@ -39,6 +45,7 @@ from dmvsnet.evaluation.depth_metrics import cell_geometry
 from dmvsnet.model.dual_depth import branch_interval
 from dmvsnet.inference import PredictOptions
 from dmvsnet.inference.model import build_model
+from dmvsnet.model.fast import prepare_for_inference
 
 
 def pixel_interval(stage) -> "tuple | None":
@@ -74,16 +81,43 @@ def to_grid(depth: np.ndarray, shape) -> np.ndarray:
                      borderMode=cv2.BORDER_REPLICATE)
 
 
-def evaluate(model, data: BlendedMVSDataset, infer_scale: float = 1.0) -> dict:
+def as_view_sample(index: int, inputs: dict) -> ViewSample:
+    """The network inputs of a sample as the adaptation loop takes them."""
+    return ViewSample(index, [], inputs["images"], inputs["intrinsics"], inputs["extrinsics"],
+                      inputs["planes"], None)
+
+
+def scene_models(model, data: BlendedMVSDataset, infer_scale: float, adapt: AdaptOptions):
+    """(model, sample indices): without adaptation ``model`` for all samples; with it, per scene, a copy
+    of the plain ``model`` adapted to the scene's views (at the inference size) and prepared for fast
+    inference."""
+    if not adapt.enabled:
+        yield model, range(len(data))
+        return
+    scenes: dict = {}
+    for i, (scene, _, _) in enumerate(data.metas):
+        scenes.setdefault(scene, []).append(i)
+    for indices in scenes.values():
+        samples = [data[i] for i in indices]
+        views = [as_view_sample(i, s if infer_scale == 1.0 else rescaled_inputs(s, infer_scale))
+                 for i, s in zip(indices, samples)]
+        adapted = copy.deepcopy(model)
+        adapt_to_views(adapted, views, adapt, torch.device("cpu"), progress=False)
+        yield prepare_for_inference(adapted), indices
+
+
+def evaluate(model, data: BlendedMVSDataset, infer_scale: float = 1.0,
+             adapt: AdaptOptions = AdaptOptions.off()) -> dict:
     err, n, w05, w2, cells, saddle, one = 0.0, 0, 0, 0, 0, 0, 0
     covered, ratios, bad = 0, [], 0
-    with torch.no_grad():
-        for i in range(len(data)):
+    for model_i, indices in scene_models(model, data, infer_scale, adapt):
+        for i in indices:
             s = data[i]
             inputs = s if infer_scale == 1.0 else rescaled_inputs(s, infer_scale)
             t = {k: torch.from_numpy(np.ascontiguousarray(inputs[k]))[None]
                  for k in ("images", "intrinsics", "extrinsics", "planes")}
-            out = model(t["images"], t["intrinsics"], t["extrinsics"], t["planes"])
+            with torch.no_grad():
+                out = model_i(t["images"], t["intrinsics"], t["extrinsics"], t["planes"])
             depth = out.depth[0].numpy()
             truth, valid = s["depth"][2], s["mask"][2] > 0
             if depth.shape != truth.shape:
@@ -122,7 +156,12 @@ def main() -> int:
     p.add_argument("--data", help="an existing photo dataset to evaluate on instead")
     p.add_argument("--infer-scale", type=float, default=1.0,
                    help="predict from images resized by this factor, judged at the data's size")
+    p.add_argument("--adapt", type=int, default=0, metavar="STEPS",
+                   help="adapt the network to each scene's views first (self-supervised, see "
+                        "dmvsnet.adaptation) for this many steps")
+    p.add_argument("--adapt-lr", type=float, default=AdaptOptions.lr)
     args = p.parse_args()
+    adapt = AdaptOptions(steps=args.adapt, lr=args.adapt_lr).check()
     logging.basicConfig(level=logging.WARNING)
     torch.set_num_threads(args.threads)
     with tempfile.TemporaryDirectory() as tmp:
@@ -137,11 +176,12 @@ def main() -> int:
         print(f"{'checkpoint':<40} {'variant':<13} {'abs err':>8} {'<0.5%':>7} {'<2%':>7} {'saddle':>7} "
               f"{'one-sided':>9} {'covered':>8} {'int/err':>8} {'no depth':>8}")
         for ckpt in args.checkpoint:
-            model, opts = build_model(ckpt, PredictOptions(), torch.device("cpu"), prefer_stored=True)
+            model, opts = build_model(ckpt, PredictOptions(fast=not adapt.enabled), torch.device("cpu"),
+                                      prefer_stored=True)
             mo = opts.model
             data = BlendedMVSDataset(root, "all", args.views, mo.num_depth, mo.interval_scale, min_views=2,
                                      median_depth=600.0, inverse_depth=mo.inverse_depth)
-            r = evaluate(model, data, args.infer_scale)
+            r = evaluate(model, data, args.infer_scale, adapt)
             print(f"{Path(ckpt).name:<40} {mo.variant:<13} {r['abs_error']:>8.3f} {r['within_0.5%']:>7.3f} "
                   f"{r['within_2%']:>7.3f} {r['saddle']:>7.3f} {r['one_sided']:>9.3f} {r['covered']:>8.3f} "
                   f"{r['interval_over_error']:>8.3f} {r['non_finite']:>8.4f}")

@@ -1,12 +1,18 @@
 """Depth on a real stereo pair: DMVSNet weights against OpenCV's StereoSGBM, same pair, same grid.
 
     python benchmarks/eval_real_pair.py [--checkpoint W.pt ...] [--max-h 512 --max-w 768] [--threads 2]
+        [--adapt STEPS [--adapt-lr LR]]
 
 Builds Middlebury 2014's motorcycle pair (scikit-image's copy, true disparity) as a 2-view scene,
 predicts the left view's depth with each checkpoint (default: the shipped weights) at the inference
 size, runs SGBM (block 5, HH mode) on the pair resized to that grid, and prints for each: the share of
 pixels with true depth within 2 % (a hole is a miss), the median relative error, coverage, and the
 saddle-cell and one-sided ratios of the error against the truth.
+
+``--adapt STEPS`` first fine-tunes each network on the pair itself, without its disparity, as
+``predict --adapt`` does (:func:`~dmvsnet.inference.adapted.adapted_model`); its time is in the row's.
+This pair is a check of the setting chosen on synthetic scenes (docs/adaptation.md), not where to tune
+it.
 """
 from __future__ import annotations
 
@@ -19,11 +25,13 @@ from pathlib import Path
 import cv2
 import torch
 
+from dmvsnet.adaptation import AdaptOptions
 from dmvsnet.data.mvs_folder import MVSFolderScene
 from dmvsnet.evaluation.stereo_pair import (MOTORCYCLE, motorcycle, pair_metrics, scaled, sgbm_depth,
                                             write_pair_scene)
 from dmvsnet.inference import PredictOptions
 from dmvsnet.inference.model import build_model, default_checkpoint
+from dmvsnet.inference.adapted import adapted_model
 from dmvsnet.inference.runner import predict_view
 
 
@@ -33,7 +41,11 @@ def main() -> int:
     p.add_argument("--max-h", type=int, default=512)
     p.add_argument("--max-w", type=int, default=768)
     p.add_argument("--threads", type=int, default=2)
+    p.add_argument("--adapt", type=int, default=0, metavar="STEPS",
+                   help="adapt each network to the pair first (self-supervised, as predict --adapt)")
+    p.add_argument("--adapt-lr", type=float, default=AdaptOptions.lr)
     args = p.parse_args()
+    adapt = AdaptOptions(steps=args.adapt, lr=args.adapt_lr).check()
     logging.basicConfig(level=logging.WARNING)
     torch.set_num_threads(args.threads)
     left, right, truth = motorcycle()
@@ -43,15 +55,19 @@ def main() -> int:
     with tempfile.TemporaryDirectory() as tmp:
         folder = write_pair_scene(Path(tmp) / "motorcycle", left, right, MOTORCYCLE, depth_range)
         for ckpt in args.checkpoint or [default_checkpoint()]:
-            model, opts = build_model(ckpt, PredictOptions(num_views=2, max_h=args.max_h, max_w=args.max_w),
+            model, opts = build_model(ckpt, PredictOptions(num_views=2, max_h=args.max_h, max_w=args.max_w,
+                                                           adapt=adapt),
                                       torch.device("cpu"), prefer_stored=True)
             mo = opts.model
             scene = MVSFolderScene(folder, 2, args.max_h, args.max_w, mo.num_depth, mo.interval_scale,
                                    mo.inverse_depth)
             start = time.perf_counter()
+            if adapt.enabled:
+                model = adapted_model(model, scene, opts, torch.device("cpu"))
             with torch.no_grad():
                 depth, _ = predict_view(model, scene.load(scene.pairs[0]), torch.device("cpu"))
-            rows.append((f"DMVSNet {Path(ckpt).name}", depth, time.perf_counter() - start))
+            name = f"DMVSNet {Path(ckpt).name}" + (f", adapted {adapt.steps} steps" if adapt.enabled else "")
+            rows.append((name, depth, time.perf_counter() - start))
         h, w = scene.size
         sx, sy = w / left.shape[1], h / left.shape[0]
         grey = [cv2.cvtColor(cv2.resize(im, (w, h)), cv2.COLOR_RGB2GRAY) for im in (left, right)]
