@@ -15,6 +15,7 @@ def test_defaults_are_off_and_the_photo_preset_is_on():
     (dict(lr=0.0), "lr"), (dict(lr=float("nan")), "lr"), (dict(ssim_weight=1.5), "ssim_weight"),
     (dict(stage_weights=()), "stage_weights"), (dict(stage_weights=(0.0, 0.0, 0.0)), "stage_weights"),
     (dict(stage_weights=(1.0, -1.0, 1.0)), "stage_weights"), (dict(seed=None), "seed"),
+    (dict(smooth_weight=-0.1), "smooth_weight"), (dict(smooth_weight=float("inf")), "smooth_weight"),
 ])
 def test_bad_settings_are_named(changes, field):
     with pytest.raises(DMVSNetError, match=f"adapt: {field}"):

@@ -2,8 +2,8 @@
 import pytest
 import torch
 
-from dmvsnet.adaptation.photometric import (photometric_error, photometric_loss, reprojection_error,
-                                            resized_views, ssim_dissimilarity)
+from dmvsnet.adaptation.photometric import (edge_aware_smoothness, photometric_error, photometric_loss,
+                                            reprojection_error, resized_views, ssim_dissimilarity)
 from dmvsnet.geometry.homography import projection_matrix, source_from_reference
 
 H, W, F, DEPTH = 32, 48, 40.0, 20.0
@@ -81,3 +81,22 @@ def test_stages_are_judged_at_their_own_size_and_weights_must_match():
     assert float(wrong) > float(loss)
     with pytest.raises(ValueError, match="2 stage weights for 1 stages"):
         photometric_loss([coarse], images, [[_matrix(1.0, 2)]], [1.0, 1.0], 0.85)
+
+
+def test_smoothness_is_scale_free_and_forgives_jumps_at_image_edges():
+    flat = torch.full((1, H, W), 5.0)
+    step = flat.clone()
+    step[:, :, W // 2:] = 10.0  # a depth edge ...
+    plain = torch.full((1, 3, H, W), 0.5)
+    edged = plain.clone()
+    edged[..., W // 2:] = 1.0  # ... where the image has one too
+    assert float(edge_aware_smoothness(flat, plain)) == 0.0
+    assert float(edge_aware_smoothness(step, edged)) < float(edge_aware_smoothness(step, plain))
+    assert float(edge_aware_smoothness(step * 7, plain)) == pytest.approx(
+        float(edge_aware_smoothness(step, plain)), rel=1e-5)
+    noisy = DEPTH + torch.rand((1, H, W), generator=torch.Generator().manual_seed(0))
+    images = torch.stack([_texture(), _texture(shift=F / DEPTH)], 1)
+    args = ([noisy], images, [[_matrix(1.0)]], [2.0], 0.85)
+    added = float(photometric_loss(*args, smooth_weight=0.1)) - float(photometric_loss(*args))
+    assert added == pytest.approx(2.0 * 0.1 * float(edge_aware_smoothness(noisy, images[:, 0])), rel=1e-4)
+    assert added > 0

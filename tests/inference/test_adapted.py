@@ -45,7 +45,7 @@ def test_adapted_outputs_differ_from_the_plain_ones_and_the_manifest_records_the
     assert changed > 0.5
     settings = read_manifest(tmp_path / "adapted/scan1")
     assert settings["adapt"] == {"steps": 3, "lr": 1e-4, "ssim_weight": 0.85,
-                                 "stage_weights": [0.5, 1.0, 2.0], "seed": 0}
+                                 "stage_weights": [0.5, 1.0, 2.0], "smooth_weight": 0.0, "seed": 0}
     assert "adapt" not in read_manifest(tmp_path / "plain/scan1")
     with pytest.raises(DMVSNetError, match="other settings"):
         _run(plain, parity_dir, tmp_path / "plain")  # never adapted views beside plain ones

@@ -56,7 +56,7 @@ def sample_loss(model: torch.nn.Module, sample: ViewSample, options: AdaptOption
         raise DMVSNetError(f"adapt: {len(options.stage_weights)} stage weights for a network of {n} stages")
     matrices = [model.source_from_reference(intrinsics, extrinsics, 2 ** (n - 1 - s)) for s in range(n)]
     return photometric_loss([st.depth for st in out.stages], images, matrices, options.stage_weights,
-                            options.ssim_weight)
+                            options.ssim_weight, options.smooth_weight)
 
 
 def adapt_to_views(model: torch.nn.Module, samples: Sequence[ViewSample], options: AdaptOptions,

@@ -13,12 +13,14 @@ class AdaptOptions:
     """steps: Adam steps on the scene's views (0: no adaptation), one reference view and its sources
     per step, the views in a seeded shuffled order; lr: Adam's learning rate; ssim_weight: the share of
     the SSIM term in the photometric error (the rest is L1); stage_weights: weight of each cascade
-    stage's loss, coarsest first (as the supervised training weights its stages); seed: the order."""
+    stage's loss, coarsest first (as the supervised training weights its stages); smooth_weight: weight
+    of the edge-aware smoothness of each stage's depth (0: none); seed: the order."""
 
     steps: int = 0
     lr: float = 5e-5
     ssim_weight: float = 0.85
     stage_weights: Tuple[float, ...] = (0.5, 1.0, 2.0)
+    smooth_weight: float = 0.0
     seed: int = 0
 
     @classmethod
@@ -51,6 +53,10 @@ class AdaptOptions:
         if not weights or not numbers or not any(w > 0 for w in weights):
             raise DMVSNetError(f"adapt: stage_weights must be non-negative numbers, one per cascade stage, "
                                f"not all 0; got {self.stage_weights!r}")
+        if not (isinstance(self.smooth_weight, (int, float)) and math.isfinite(self.smooth_weight)
+                and self.smooth_weight >= 0):
+            raise DMVSNetError(f"adapt: smooth_weight must be a number of at least 0, got "
+                               f"{self.smooth_weight!r}")
         if isinstance(self.seed, bool) or not isinstance(self.seed, int):
             raise DMVSNetError(f"adapt: seed must be an integer, got {self.seed!r}")
         return self

@@ -76,10 +76,29 @@ def resized_views(images: torch.Tensor, height: int, width: int) -> torch.Tensor
     return flat.view(b, v, images.shape[2], height, width)
 
 
+def edge_aware_smoothness(depth: torch.Tensor, image: torch.Tensor) -> torch.Tensor:
+    """Mean first-order gradient of the depth divided by its mean, each difference down-weighted by
+    ``exp(-|image difference|)`` (depth may jump where the image has an edge). Dividing by the mean
+    makes it independent of the scene's scale and keeps it from rewarding a shrinking depth.
+
+    Args:
+        depth: ``(B, H, W)``; image: ``(B, 3, H, W)`` at the depth's size.
+    Returns:
+        0-dim tensor.
+    """
+    d = depth / depth.flatten(1).mean(1).clamp_min(1e-6).view(-1, 1, 1)
+    gx = (image[..., :, 1:] - image[..., :, :-1]).abs().mean(1)
+    gy = (image[..., 1:, :] - image[..., :-1, :]).abs().mean(1)
+    dx = (d[..., :, 1:] - d[..., :, :-1]).abs() * torch.exp(-gx)
+    dy = (d[..., 1:, :] - d[..., :-1, :]).abs() * torch.exp(-gy)
+    return dx.mean() + dy.mean()
+
+
 def photometric_loss(stage_depths: Sequence[torch.Tensor], images: torch.Tensor,
                      stage_src_from_ref: Sequence[Sequence[torch.Tensor]], stage_weights: Sequence[float],
-                     ssim_weight: float) -> torch.Tensor:
-    """Weighted sum over cascade stages of the mean :func:`reprojection_error` of each stage's depth.
+                     ssim_weight: float, smooth_weight: float = 0.0) -> torch.Tensor:
+    """Weighted sum over cascade stages of the mean :func:`reprojection_error` of each stage's depth,
+    plus ``smooth_weight`` times its :func:`edge_aware_smoothness`.
 
     Args:
         stage_depths: per stage (coarsest first) ``(B, h, w)`` selected depth; images ``(B, V, 3, H, W)``
@@ -94,12 +113,14 @@ def photometric_loss(stage_depths: Sequence[torch.Tensor], images: torch.Tensor,
     for depth, matrices, weight in zip(stage_depths, stage_src_from_ref, stage_weights):
         if weight == 0:
             continue
-        error, seen = reprojection_error(resized_views(images, *depth.shape[-2:]), depth, matrices,
-                                         ssim_weight)
+        views = resized_views(images, *depth.shape[-2:])
+        error, seen = reprojection_error(views, depth, matrices, ssim_weight)
         if bool(seen.any()):
             total = total + weight * error[seen].mean()
+        if smooth_weight:
+            total = total + weight * smooth_weight * edge_aware_smoothness(depth, views[:, 0])
     return total
 
 
 __all__ = ["ssim_dissimilarity", "photometric_error", "reprojection_error", "resized_views",
-           "photometric_loss"]
+           "edge_aware_smoothness", "photometric_loss"]

@@ -53,7 +53,8 @@ def settings_of(options, size) -> Dict:
 
 def _adapt_settings(adapt) -> Dict:
     return {"steps": adapt.steps, "lr": adapt.lr, "ssim_weight": adapt.ssim_weight,
-            "stage_weights": list(adapt.stage_weights), "seed": adapt.seed}
+            "stage_weights": list(adapt.stage_weights), "smooth_weight": adapt.smooth_weight,
+            "seed": adapt.seed}
 
 
 def read_manifest(out_scene: Path) -> Optional[Dict]:
