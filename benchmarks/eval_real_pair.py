@@ -77,11 +77,11 @@ def main() -> int:
     truth_grid = cv2.resize(truth, (w, h), interpolation=cv2.INTER_NEAREST)
     print(f"motorcycle pair at {w}x{h}, depth range {depth_range[0]:.0f}-{depth_range[1]:.0f} mm, "
           f"{int((truth_grid > 0).sum())} pixels with true depth")
-    print(f"{'method':<44} {'within 2%':>9} {'median rel':>10} {'coverage':>8} {'saddle':>7} "
+    print(f"{'method':<48} {'within 2%':>9} {'median rel':>10} {'coverage':>8} {'saddle':>7} "
           f"{'one-sided':>9} {'time s':>7}")
     for name, depth, seconds in rows:
         m = pair_metrics(depth, truth_grid)
-        print(f"{name:<44} {m['within']:>9.3f} {m['median_rel']:>10.4f} {m['coverage']:>8.3f} "
+        print(f"{name:<48} {m['within']:>9.3f} {m['median_rel']:>10.4f} {m['coverage']:>8.3f} "
               f"{m['saddle_ratio']:>7.3f} {m['one_sided_ratio']:>9.3f} {seconds:>7.2f}")
     return 0
 
