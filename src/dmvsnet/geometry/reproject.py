@@ -7,6 +7,8 @@ from typing import Tuple
 import torch
 import torch.nn.functional as F
 
+from dmvsnet.geometry.homography import relative_projection, warping_grid
+
 
 def warp_by_depth(source: torch.Tensor, depth: torch.Tensor, src_from_ref: torch.Tensor
                   ) -> Tuple[torch.Tensor, torch.Tensor]:
@@ -23,23 +25,15 @@ def warp_by_depth(source: torch.Tensor, depth: torch.Tensor, src_from_ref: torch
         source camera and projects inside its image.
     """
     b, h, w = depth.shape
+    rot, trans = relative_projection(src_from_ref.to(depth.dtype))
+    grid = warping_grid(rot, trans, depth.unsqueeze(1), h, w).view(b, h, w, 2)
+    # the grid does not say which points lie behind the source camera; their depth there does
     y, x = torch.meshgrid(torch.arange(h, dtype=depth.dtype, device=depth.device),
                           torch.arange(w, dtype=depth.dtype, device=depth.device), indexing="ij")
-    d = depth.reshape(b, 1, h * w)
-    pixels = torch.stack((x.reshape(-1), y.reshape(-1), torch.ones_like(x).reshape(-1)))  # (3, HW)
-    rot, trans = src_from_ref[:, :3, :3].to(depth.dtype), src_from_ref[:, :3, 3:4].to(depth.dtype)
-    cam = torch.matmul(rot, pixels.unsqueeze(0).expand(b, 3, -1)) * d + trans  # (B, 3, HW)
-    z = cam[:, 2]
-    in_front = z > 1e-6
-    z = torch.where(in_front, z, torch.ones_like(z))  # (a point behind the camera is masked anyway)
-    gx = cam[:, 0] / z / ((w - 1) / 2) - 1
-    gy = cam[:, 1] / z / ((h - 1) / 2) - 1
-    grid = torch.stack((gx, gy), -1).view(b, h, w, 2)
+    z = (rot[:, 2, 0, None, None] * x + rot[:, 2, 1, None, None] * y + rot[:, 2, 2, None, None]) * depth \
+        + trans[:, 2, 0, None, None]
     warped = F.grid_sample(source, grid.to(source.dtype), mode="bilinear", padding_mode="border",
                            align_corners=True)
     # (a hair of slack: the border pixels themselves land on +-1 up to rounding)
-    valid = in_front & (gx.abs() <= 1 + 1e-5) & (gy.abs() <= 1 + 1e-5)
-    return warped, valid.view(b, 1, h, w)
-
-
-__all__ = ["warp_by_depth"]
+    inside = (grid.abs() <= 1 + 1e-5).all(-1)
+    return warped, (inside & (z > 1e-6)).view(b, 1, h, w)
