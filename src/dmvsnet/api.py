@@ -140,16 +140,19 @@ def fuse(scene: PathLike, depths: PathLike, out_ply: Optional[PathLike] = None, 
     return fuse_scene(Path(scene) / "pair.txt", depths, out_ply, options, progress=False)
 
 
-def reconstruct(images: PathLike, out: PathLike, checkpoint: Optional[PathLike] = None, adapt_steps: int = 0):
+def reconstruct(images: PathLike, out: PathLike, checkpoint: Optional[PathLike] = None,
+                adapt_steps: Optional[int] = None):
     """Photos -> SfM -> depth maps -> fused cloud -> report, as ``dmvsnet reconstruct``; ``adapt_steps``
-    as its ``--adapt`` (0: off). Returns the ReconstructResult (``.ply``, ``.report``, ``.points``)."""
+    as its ``--adapt`` (None: its default, ``AdaptOptions.photos()``; 0: off). Returns the
+    ReconstructResult (``.ply``, ``.report``, ``.points``)."""
     from dmvsnet.adaptation import AdaptOptions
     from dmvsnet.pipeline.reconstruct import ReconstructOptions
     from dmvsnet.pipeline.reconstruct import reconstruct as run
 
     defaults = ReconstructOptions()
+    adapt = defaults.predict.adapt if adapt_steps is None else AdaptOptions.photos(steps=adapt_steps)
     options = ReconstructOptions(checkpoint=str(checkpoint) if checkpoint else None,
-                                 predict=defaults.predict.with_(adapt=AdaptOptions(steps=adapt_steps).check()))
+                                 predict=defaults.predict.with_(adapt=adapt))
     return run(Path(images), Path(out), options, progress=False)
 
 

@@ -1,9 +1,12 @@
 """`dmvsnet reconstruct` end to end on real photos: SfM, depth maps, fusion, and a report a person can
 read (the user's file names, units, the interactive cloud drawing in a real browser); a rerun reuses
 the poses."""
+from types import SimpleNamespace
+
 import numpy as np
 from support.photos import write_motorcycle_photos
 
+from dmvsnet.adaptation import AdaptOptions
 from dmvsnet.cli.main import main
 from dmvsnet.inference.manifest import read_manifest
 from dmvsnet.io import read_ply
@@ -13,7 +16,7 @@ def test_photos_to_cloud_and_report(tmp_path, page):
     photos = write_motorcycle_photos(tmp_path / "photos")
     out = tmp_path / "out"
     args = ["reconstruct", "--images", str(photos), "--out", str(out), "--max-size", "256", "--threads", "1",
-            "--max-features", "1500"]
+            "--max-features", "1500", "--adapt", "0"]  # the adapted path: the stereo-pair test below
     assert main(args) == 0
     cloud = read_ply(out / "report" / "scene.ply")
     assert len(cloud) > 50 and np.isfinite(cloud.points).all()
@@ -23,6 +26,7 @@ def test_photos_to_cloud_and_report(tmp_path, page):
         assert f"<h3>{name}</h3>" in html
     assert "SfM units (median depth 600)" in html and "sfm (s)" in html
     assert "kept in the cloud (share)" in html
+    assert "as trained, on synthetic scenes only (--adapt 0)" in html
     page.goto((out / "report" / "index.html").as_uri())
     page.wait_for_selector(".dmvsnet-viewer[data-state]", timeout=30_000)
     assert page.get_attribute(".dmvsnet-viewer", "data-state") == "ready"
@@ -46,7 +50,9 @@ def test_a_stereo_pair_reconstructs_with_adaptation(tmp_path):
     assert main(["-q", "reconstruct", "--images", str(photos), "--out", str(out), "--max-size", "256",
                  "--threads", "1", "--max-features", "1500", "--adapt", "2"]) == 0  # --min-views 3 -> 1
     assert len(read_ply(out / "report" / "scene.ply")) > 50
-    assert "2 of 2 photos registered" in (out / "report" / "index.html").read_text()
+    html = (out / "report" / "index.html").read_text()
+    assert "2 of 2 photos registered" in html
+    assert "fine-tuned on these photos for 2 steps" in html
     assert read_manifest(out / "depths" / "scene")["adapt"]["steps"] == 2
 
 
@@ -58,4 +64,18 @@ def test_the_python_api_passes_adaptation_on(tmp_path, monkeypatch):
     monkeypatch.setattr(pipeline, "reconstruct", lambda images, out, options, progress: seen.append(options))
     dmvsnet.reconstruct(tmp_path, tmp_path / "out", adapt_steps=7)
     dmvsnet.reconstruct(tmp_path, tmp_path / "out")
-    assert [o.predict.adapt.steps for o in seen] == [7, 0]
+    dmvsnet.reconstruct(tmp_path, tmp_path / "out", adapt_steps=0)
+    assert [o.predict.adapt.steps for o in seen] == [7, AdaptOptions.photos().steps, 0]
+
+
+def test_reconstruct_adapts_to_the_photos_by_default(tmp_path, monkeypatch):
+    import dmvsnet.pipeline.reconstruct as pipeline
+
+    seen = []
+    monkeypatch.setattr(pipeline, "reconstruct", lambda images, out, options: seen.append(options) or
+                        SimpleNamespace(registered=2, photos=2, points=0, ply="p", report="r"))
+    base = ["reconstruct", "--images", str(tmp_path), "--out", str(tmp_path / "out")]
+    assert main(base) == 0 and main(base + ["--adapt", "0"]) == 0
+    assert seen[0].predict.adapt == AdaptOptions.photos() and seen[0].predict.adapt.steps > 0
+    assert not seen[1].predict.adapt.enabled
+    assert pipeline.ReconstructOptions().predict.adapt == AdaptOptions.photos()

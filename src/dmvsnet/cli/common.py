@@ -31,13 +31,15 @@ def resolve_device(args) -> torch.device:
     return dev
 
 
-def add_adapt_args(parser: argparse.ArgumentParser) -> None:
+def add_adapt_args(parser: argparse.ArgumentParser, default_steps: int = 0) -> None:
+    """``--adapt STEPS`` (default ``default_steps``; 0: off) and ``--adapt-lr``."""
     from dmvsnet.adaptation import AdaptOptions
 
-    parser.add_argument("--adapt", type=non_negative_int, default=0, metavar="STEPS",
+    default = "0: off" if default_steps == 0 else f"{default_steps}; 0 turns it off"
+    parser.add_argument("--adapt", type=non_negative_int, default=default_steps, metavar="STEPS",
                         help="first fine-tune a copy of the network on each scene's own views for this many "
                              "steps, without ground truth (photometric consistency between the views; "
-                             "default 0: off; "
+                             f"default {default}; "
                              f"{AdaptOptions.photos().steps} is the measured setting, docs/adaptation.md)")
     parser.add_argument("--adapt-lr", type=float, default=AdaptOptions.lr,
                         help=f"Adam learning rate of --adapt (default {AdaptOptions.lr:g})")

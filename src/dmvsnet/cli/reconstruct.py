@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import argparse
 
+from dmvsnet.adaptation import AdaptOptions
 from dmvsnet.cli.common import adapt_from_args, add_adapt_args, add_device_arg, resolve_device
 from dmvsnet.cli.sfm import add_sfm_args
 from dmvsnet.cli.argtypes import output_folder
@@ -23,7 +24,9 @@ def register(sub) -> None:
                         "49 views, for which `fuse` defaults to 5)")
     add_sfm_args(p)
     p.add_argument("--overwrite", action="store_true", help="redo the scene's camera poses")
-    add_adapt_args(p)
+    # photos are what the shipped weights were not trained on: adapting to them is the default here
+    # (docs/adaptation.md), while `predict` on benchmark scenes keeps it opt-in
+    add_adapt_args(p, default_steps=AdaptOptions.photos().steps)
     add_device_arg(p)
     p.set_defaults(func=run)
 

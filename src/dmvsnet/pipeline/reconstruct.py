@@ -10,6 +10,7 @@ from typing import Dict, List, Optional
 
 import torch
 
+from dmvsnet.adaptation import AdaptOptions
 from dmvsnet.sfm.mapping import SfmOptions, run_sfm
 from dmvsnet.errors import DMVSNetError
 from dmvsnet.fusion import FusionOptions, fuse_scene
@@ -26,10 +27,14 @@ logger = logging.getLogger(__name__)
 @dataclass(frozen=True)
 class ReconstructOptions:
     """The settings of each step; ``checkpoint``: weights (None: the shipped ones). Fusion needs only 3
-    consistent views by default where ``fuse`` asks DTU's 5: photo sets have fewer views than DTU's 49."""
+    consistent views by default where ``fuse`` asks DTU's 5: photo sets have fewer views than DTU's 49.
+    The prediction adapts the network to the photos first by default (``AdaptOptions.photos()``): the
+    shipped weights saw synthetic scenes only, and on real photos adapted maps are the accurate ones
+    (docs/adaptation.md)."""
 
     sfm: SfmOptions = field(default_factory=SfmOptions.photos)
-    predict: PredictOptions = field(default_factory=lambda: PredictOptions.dtu(num_views=5))
+    predict: PredictOptions = field(default_factory=lambda: PredictOptions.dtu(num_views=5,
+                                                                                adapt=AdaptOptions.photos()))
     fusion: FusionOptions = field(default_factory=lambda: FusionOptions.dtu(min_views=3))
     checkpoint: Optional[str] = None
 
@@ -111,6 +116,14 @@ def reconstruct(images: Path, out: Path, options: ReconstructOptions,
                "them: too few feature matches with the others, or too little parallax (photos taken from "
                "the same spot); see the README on taking photos.", note=True)
     r.heading("Depth maps")
+    adapt = options.predict.adapt
+    if adapt.enabled:
+        r.text(f"Predicted by a copy of the network first fine-tuned on these photos for {adapt.steps} "
+               "steps, without ground truth (each photo warped through the predicted depth should look "
+               "like its neighbours; --adapt 0 turns this off).")
+    else:
+        r.text("Predicted by the network as trained, on synthetic scenes only (--adapt 0); adapting it to "
+               "the photos (the default) is more accurate on real photos.", note=True)
     n = len(list((out / "depths" / "scene" / "depth_est").glob("*.pfm")))
     names = view_names(scene)
     view_section(r, out / "depths" / "scene", sorted({0, n // 2, n - 1}), names=names,
