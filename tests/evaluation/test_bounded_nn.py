@@ -1,6 +1,6 @@
-"""Bounded nearest-neighbour distances equal the exact ones below the bound (through the grid search
-and the KD-tree alike), and the grid test never rejects a point that has a reference point within the
-bound."""
+"""Bounded nearest-neighbour distances equal the exact ones below the bound (through the fine grid, its
+rings and the coarse search alike), and the grid test never rejects a point that has a reference point
+within the bound."""
 import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -41,11 +41,6 @@ def test_grid_rejects_only_points_beyond_the_bound(seed):
     maybe = cells.may_be_near(query)
     assert maybe[exact < 4.0].all()
     assert not maybe[exact > 4.0 * np.sqrt(3) * 2].any()  # far points are rejected (27 cells of 4)
-    # the reference points that may be within the bound of a few queries: all that are, not all
-    few = query[maybe][:5]
-    subset = cells.near_points(ref, few)
-    within = (np.linalg.norm(ref[:, None] - few[None], axis=2) < 4.0).any(1)
-    assert subset[within].all() and not subset.all()
 
 
 def test_edge_cases():

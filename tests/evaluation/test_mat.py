@@ -64,3 +64,19 @@ def test_obs_mask_shape_checks(tmp_path):
     write_mat(path, {"ObsMask": np.ones((2, 2, 2), bool), "BB": np.zeros((3, 2)), "Res": np.array([[1.0]])})
     with pytest.raises(FormatError, match="2x3"):
         read_obs_mask(path)
+
+
+def test_the_format_is_told_by_the_hdf5_signature_as_h5py_tells_it(tmp_path, arrays):
+    import h5py
+
+    from dmvsnet.evaluation.mat import _is_hdf5
+    write_mat(tmp_path / "a.mat", arrays, version="5")
+    write_mat(tmp_path / "b.mat", arrays, version="7.3")
+    with h5py.File(tmp_path / "plain.h5", "w") as f:  # superblock at 0
+        f["x"] = np.arange(3)
+    (tmp_path / "short.mat").write_bytes(b"\x89HDF")
+    (tmp_path / "late.mat").write_bytes(b"\0" * 1024 + (tmp_path / "plain.h5").read_bytes())
+    for name in ("a.mat", "b.mat", "plain.h5", "short.mat", "late.mat"):
+        assert _is_hdf5(tmp_path / name) == h5py.is_hdf5(str(tmp_path / name)), name
+    assert [_is_hdf5(tmp_path / n) for n in ("a.mat", "b.mat", "late.mat")] == [False, True, True]
+    assert not _is_hdf5(tmp_path / "missing.mat")

@@ -33,7 +33,10 @@ def test_index_built_or_cached_gives_the_same_distances(tmp_path):
     assert read.grid.local.dtype == np.float64 and read.num_points == len(ref)
     for index in (built, read):
         np.testing.assert_array_equal(bounded_nearest(query, ref, 5.0, index), plain)
-    np.testing.assert_array_equal(read.grid.local, built.grid.local)  # float32 storage was exact
+    for a, b in ((read.grid, built.grid), (read.coarse, built.coarse)):  # float32 storage was exact
+        np.testing.assert_array_equal(a.local, b.local)
+        np.testing.assert_array_equal(a.table, b.table)
+    assert read.coarse.inv_cell == built.coarse.inv_cell < read.grid.inv_cell
     assert (plain < 5.0).any() and (plain == 5.0).any()
 
 

@@ -10,9 +10,9 @@ those 27 cells. Only the remaining points are searched, with the bound as the se
 distances below the bound are exactly the KD-tree's.
 
 Each searched point reads the 27 fine cells around it (cells whose gap exceeds the best distance so far
-are skipped); where that does not settle it, the next ring of cells, and only then a KD-tree: the ring
-settles the noise tails of a cloud near its surface, which otherwise sent thousands of queries to a tree
-of the whole reference.
+are skipped); where that does not settle it, the next ring of cells, and only then a search of coarse
+cells in order of distance (:mod:`~dmvsnet.evaluation.ball_search`): the ring settles the noise tails of
+a cloud near its surface, the coarse search the floaters and the rims of holes.
 
 The searched points are visited cell by cell (a counting sort over quarter cells): neighbouring
 queries then read the same memory, which halves the search time against the cloud's own (file or
@@ -27,7 +27,8 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from dmvsnet.evaluation.hash_grid import HashGrid, column_hash, find
+from dmvsnet.evaluation.ball_search import ball_nearest, coarse_grid
+from dmvsnet.evaluation.hash_grid import HashGrid, nearest_in_cell
 from dmvsnet.parallel import compiled_threads
 
 _JIT = dict(cache=True, error_model="numpy")
@@ -106,21 +107,6 @@ def _cell_order(index, num_cells):
 
 
 @numba.njit(inline="always", **_JIT)
-def _scan_cell(table, local, x, y, z, i, j, k, best):
-    """The smaller of ``best`` and the squared distances from (x, y, z) to the points of cell (i, j, k)."""
-    slot, _ = find(table, column_hash(i, j), i, j, k)
-    if table[slot, 0] != -1:
-        for q in range(table[slot, 1], table[slot, 1] + table[slot, 2]):
-            ex = local[q, 0] - x
-            ey = local[q, 1] - y
-            ez = local[q, 2] - z
-            d2 = ex * ex + ey * ey + ez * ez
-            if d2 < best:
-                best = d2
-    return best
-
-
-@numba.njit(inline="always", **_JIT)
 def _locate(query, p, origin, inv_cell, r, gap):
     """Query ``p``'s coordinates, in cells from ``origin`` and as its cell, and per axis the squared gap
     from it to the cells at offsets ``-r .. r`` written into ``gap`` (3, 2r + 1). Returns
@@ -164,7 +150,7 @@ def _grid_nearest(query, table, local, origin, inv_cell, bound, chunks):
         gap = np.empty((3, 3))  # per axis, the squared gap to the cells at offset -1, 0, +1
         for p in range(n * c // chunks, n * (c + 1) // chunks):
             x, y, z, fx, fy, fz, cx, cy, cz = _locate(query, p, origin, inv_cell, 1, gap)
-            best = _scan_cell(table, local, x, y, z, cx, cy, cz, np.inf)
+            best = nearest_in_cell(table, local, x, y, z, cx, cy, cz, np.inf)
             for offsets in range(1, 4):  # faces, then edges, then corners
                 for i in range(3):
                     for j in range(3):
@@ -173,7 +159,7 @@ def _grid_nearest(query, table, local, origin, inv_cell, bound, chunks):
                                 continue
                             if gap[0, i] + gap[1, j] + gap[2, k] >= best:
                                 continue  # every point of that cell is at least this far
-                            best = _scan_cell(table, local, x, y, z, cx + i - 1, cy + j - 1, cz + k - 1,
+                            best = nearest_in_cell(table, local, x, y, z, cx + i - 1, cy + j - 1, cz + k - 1,
                                               best)
             # in cells; less 1e-9 for the rounding of the cell coordinates (below 2^21 cells)
             faces = min(fx - (cx - 1), cx + 2 - fx, fy - (cy - 1), cy + 2 - fy, fz - (cz - 1), cz + 2 - fz)
@@ -205,7 +191,8 @@ def _shell_nearest(query, best2, table, local, origin, inv_cell, bound, r, chunk
                             continue  # inside the block already read
                         if gap[0, i] + gap[1, j] + gap[2, k] >= best:
                             continue
-                        best = _scan_cell(table, local, x, y, z, cx + i - r, cy + j - r, cz + k - r, best)
+                        best = nearest_in_cell(table, local, x, y, z, cx + i - r, cy + j - r, cz + k - r,
+                                               best)
             faces = min(fx - (cx - r), cx + r + 1 - fx, fy - (cy - r), cy + r + 1 - fy, fz - (cz - r),
                         cz + r + 1 - fz)
             margin = max(0.0, faces - 1e-9) * cell
@@ -263,15 +250,6 @@ class NearCells:
         where one may be."""
         return self._cells_of(points) >= 0
 
-    def near_points(self, reference: np.ndarray, points: np.ndarray) -> np.ndarray:
-        """(M,) bool: the ``reference`` points (those of the constructor) within one cell of a cell of
-        ``points`` (points that :meth:`may_be_near`): all that can be within ``bound`` of them."""
-        points = np.ascontiguousarray(points, dtype=np.float64)
-        marked = _dilated_occupancy(points, self.origin, 1.0 / self.cell, np.asarray(self.near.shape))
-        with compiled_threads():
-            return _lookup(np.ascontiguousarray(reference, dtype=np.float64), marked, self.origin,
-                           1.0 / self.cell, 1) >= 0
-
     def search_order(self, points: np.ndarray) -> np.ndarray:
         """Indices of the points that :meth:`may_be_near`, grouped by (sub-)cell: (K,) int64."""
         return _cell_order(self._cells_of(points), self.near.size * self._sub ** 3)
@@ -301,7 +279,7 @@ def bounded_nearest(query: np.ndarray, reference: np.ndarray, bound: float, inde
                                      float(bound), chunks)
         for r in range(2, SHELLS + 1):
             # Ring r settles a query only if its nearest is within about r + 1 cells; one with nothing
-            # that near yet (a hole's middle) goes straight to the tree.
+            # that near yet (a hole's middle) goes straight to the coarse search.
             ring = np.flatnonzero(~exact & (best2 < ((r + 1) / grid.inv_cell) ** 2))
             if len(ring) == 0:
                 break
@@ -313,16 +291,9 @@ def bounded_nearest(query: np.ndarray, reference: np.ndarray, bound: float, inde
             exact[ring] = settled
     dist[candidates] = np.minimum(np.sqrt(best2), bound)
     rest = candidates[~exact]
-    if len(rest):  # the grid's block did not settle these (the nearest is beyond a cell or two)
-        # A tree of only the reference points that can be within the bound of them: a hole in a cloud
-        # or a patch of floaters needs a fraction of the reference. Unbalanced and uncompacted, it
-        # builds in half the time and searches as fast (on fused-cloud-like data).
-        unsettled = query[rest]
-        subset = reference[cells.near_points(reference, unsettled)]
-        from scipy.spatial import cKDTree  # only some evaluations need it; its import is slow
-        tree = cKDTree(subset, balanced_tree=False, compact_nodes=False)
-        d, _ = tree.query(unsettled, k=1, distance_upper_bound=bound, workers=-1)
-        dist[rest] = np.minimum(d, bound)
+    if len(rest):  # the fine grid did not settle these (the nearest is beyond a cell or two)
+        coarse = coarse_grid(reference, bound) if index is None else index.coarse
+        dist[rest] = ball_nearest(query[rest], coarse, bound, best2[~exact])
     return dist
 
 

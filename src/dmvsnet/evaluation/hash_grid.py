@@ -46,6 +46,21 @@ def find(table, column, cx, cy, cz):
 
 
 @numba.njit(inline="always", **_JIT)
+def nearest_in_cell(table, local, x, y, z, i, j, k, best):
+    """The smaller of ``best`` and the squared distances from (x, y, z) to the points of cell (i, j, k)."""
+    slot, _ = find(table, column_hash(i, j), i, j, k)
+    if table[slot, 0] != -1:
+        for q in range(table[slot, 1], table[slot, 1] + table[slot, 2]):
+            ex = local[q, 0] - x
+            ey = local[q, 1] - y
+            ez = local[q, 2] - z
+            d2 = ex * ex + ey * ey + ez * ez
+            if d2 < best:
+                best = d2
+    return best
+
+
+@numba.njit(inline="always", **_JIT)
 def _spread(v):
     """The low 21 bits of ``v`` spread to every third bit (for Morton codes)."""
     v &= 0x1FFFFF
@@ -151,4 +166,4 @@ class HashGrid:
         return cls(table, local, position, origin, inv_cell)
 
 
-__all__ = ["HashGrid", "column_hash", "find"]
+__all__ = ["HashGrid", "column_hash", "find", "nearest_in_cell"]

@@ -23,12 +23,25 @@ _MATLAB_CLASS = {
 }
 
 
+_HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
+
+
 def _is_hdf5(path: PathLike) -> bool:
-    import h5py
+    """The HDF5 signature at offset 0, 512, 1024, 2048, ... (where the format places its superblock; v7.3
+    MAT-files put it at 512, after MATLAB's header). Read here rather than with h5py, whose import costs
+    a v5 file's whole read."""
     try:
-        return bool(h5py.is_hdf5(str(path)))
+        with open(path, "rb") as f:
+            size = f.seek(0, io.SEEK_END)
+            offset = 0
+            while offset + len(_HDF5_SIGNATURE) <= size:
+                f.seek(offset)
+                if f.read(len(_HDF5_SIGNATURE)) == _HDF5_SIGNATURE:
+                    return True
+                offset = 512 if offset == 0 else 2 * offset
     except OSError:
         return False
+    return False
 
 
 def _read_v73(path: PathLike, fields: Sequence[str]) -> Dict[str, np.ndarray]:

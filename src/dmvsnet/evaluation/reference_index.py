@@ -23,14 +23,15 @@ from typing import Optional
 import numpy as np
 
 from dmvsnet.errors import PathLike
+from dmvsnet.evaluation.ball_search import COARSE_CELLS_PER_BOUND, coarse_grid
 from dmvsnet.evaluation.bounded_nn import GRID_CELLS_PER_BOUND, MAX_CELLS_PER_AXIS, NearCells
 from dmvsnet.evaluation.hash_grid import HashGrid
 from dmvsnet.io.atomic import atomic_open
 
 logger = logging.getLogger(__name__)
 
-# Bump when NearCells or HashGrid change what they store or how they lay it out.
-INDEX_VERSION = 1
+# Bump when NearCells or HashGrid change what they store or how they lay it out, or the index its parts.
+INDEX_VERSION = 2
 
 
 @dataclass
@@ -39,12 +40,14 @@ class ReferenceIndex:
     cloud and one bound.
 
     cells: the coarse test "may a reference point lie within the bound?"; grid: the reference points
-    hashed into cells of ``bound / GRID_CELLS_PER_BOUND``; num_points: the reference's size (a check
-    that an index is used with its own cloud).
+    hashed into cells of ``bound / GRID_CELLS_PER_BOUND``; coarse: the same in the cells of
+    :func:`~dmvsnet.evaluation.ball_search.coarse_grid`, for the queries the fine grid leaves;
+    num_points: the reference's size (a check that an index is used with its own cloud).
     """
 
     cells: NearCells
     grid: HashGrid
+    coarse: HashGrid
     num_points: int
 
     @classmethod
@@ -54,7 +57,7 @@ class ReferenceIndex:
         if len(reference) == 0:
             raise ValueError("cannot index an empty reference cloud")
         return cls(NearCells(reference, bound), HashGrid.build(reference, bound / GRID_CELLS_PER_BOUND),
-                   len(reference))
+                   coarse_grid(reference, bound), len(reference))
 
     @property
     def bound(self) -> float:
@@ -63,26 +66,28 @@ class ReferenceIndex:
     def arrays(self) -> dict:
         """Every array and number of the index, by name (what :meth:`from_arrays` takes). The points are
         stored in float32 where that is exact (DTU's STL files are float32), the positions in int32
-        where they fit: the entry then takes about 1.3 times the STL file's bytes."""
-        c, g = self.cells, self.grid
-        local = g.local.astype(np.float32)
-        if not np.array_equal(local, g.local):
-            local = g.local
-        position = g.position.astype(np.int32) if self.num_points < 2 ** 31 else g.position
-        return {"near": c.near, "near_cell": np.float64(c.cell), "near_origin": c.origin,
-                "bound": np.float64(c.bound), "table": g.table, "local": local, "position": position,
-                "grid_origin": g.origin, "inv_cell": np.float64(g.inv_cell),
-                "num_points": np.int64(self.num_points)}
+        where they fit: the entry then takes about 2.6 times the STL file's bytes (two grids)."""
+        c = self.cells
+        arrays = {"near": c.near, "near_cell": np.float64(c.cell), "near_origin": c.origin,
+                  "bound": np.float64(c.bound), "num_points": np.int64(self.num_points)}
+        for prefix, g in (("", self.grid), ("coarse_", self.coarse)):
+            local = g.local.astype(np.float32)
+            if not np.array_equal(local, g.local):
+                local = g.local
+            position = g.position.astype(np.int32) if self.num_points < 2 ** 31 else g.position
+            arrays.update({f"{prefix}table": g.table, f"{prefix}local": local, f"{prefix}position": position,
+                           f"{prefix}grid_origin": g.origin, f"{prefix}inv_cell": np.float64(g.inv_cell)})
+        return arrays
 
     @classmethod
     def from_arrays(cls, a) -> "ReferenceIndex":
         cells = NearCells.from_arrays(a["near"], float(a["near_cell"]), a["near_origin"], float(a["bound"]))
-        grid = HashGrid(np.ascontiguousarray(a["table"], np.int64),
-                        np.ascontiguousarray(a["local"], np.float64),
-                        np.ascontiguousarray(a["position"], np.int64),
-                        np.asarray(a["grid_origin"], np.float64),
-                        float(a["inv_cell"]))
-        return cls(cells, grid, int(a["num_points"]))
+        grid, coarse = (HashGrid(np.ascontiguousarray(a[f"{p}table"], np.int64),
+                                 np.ascontiguousarray(a[f"{p}local"], np.float64),
+                                 np.ascontiguousarray(a[f"{p}position"], np.int64),
+                                 np.asarray(a[f"{p}grid_origin"], np.float64),
+                                 float(a[f"{p}inv_cell"])) for p in ("", "coarse_"))
+        return cls(cells, grid, coarse, int(a["num_points"]))
 
 
 def index_key(source: PathLike, bound: float) -> str:
@@ -92,7 +97,7 @@ def index_key(source: PathLike, bound: float) -> str:
     stat = path.stat()
     fields = {"path": str(path), "size": stat.st_size, "mtime_ns": stat.st_mtime_ns, "bound": float(bound),
               "version": INDEX_VERSION, "grid_cells_per_bound": GRID_CELLS_PER_BOUND,
-              "max_cells_per_axis": MAX_CELLS_PER_AXIS}
+              "max_cells_per_axis": MAX_CELLS_PER_AXIS, "coarse_cells_per_bound": COARSE_CELLS_PER_BOUND}
     return hashlib.sha256(json.dumps(fields, sort_keys=True).encode()).hexdigest()[:24]
 
 

@@ -1,13 +1,14 @@
-"""Readers and writers for the field's file formats (one module per format)."""
-from dmvsnet.io.atomic import atomic_dir, atomic_open, atomic_path
-from dmvsnet.io.cams import CamFile, format_cam, read_cam, write_cam
-from dmvsnet.io.images import image_size, read_image, write_image
-from dmvsnet.io.pair import ViewPair, read_pair, write_pair
-from dmvsnet.io.pfm import read_pfm, read_pfm_with_scale, write_pfm
-from dmvsnet.io.ply import PointCloud, read_ply, write_ply
+"""Readers and writers for the field's file formats (one module per format); each name loads its module
+on first use (:mod:`dmvsnet.lazy`)."""
+from dmvsnet.lazy import lazy_exports
 
-__all__ = [
-    "atomic_dir", "atomic_open", "atomic_path", "CamFile", "format_cam", "read_cam", "write_cam",
-    "image_size", "read_image", "write_image", "ViewPair", "read_pair", "write_pair", "read_pfm",
-    "read_pfm_with_scale", "write_pfm", "PointCloud", "read_ply", "write_ply",
-]
+_EXPORTS = {
+    "atomic_dir": "atomic", "atomic_open": "atomic", "atomic_path": "atomic",
+    "CamFile": "cams", "format_cam": "cams", "read_cam": "cams", "write_cam": "cams",
+    "image_size": "images", "read_image": "images", "write_image": "images",
+    "ViewPair": "pair", "read_pair": "pair", "write_pair": "pair",
+    "read_pfm": "pfm", "read_pfm_with_scale": "pfm", "write_pfm": "pfm",
+    "PointCloud": "ply", "read_ply": "ply", "write_ply": "ply",
+}
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)
+__all__ = list(_EXPORTS)
