@@ -78,24 +78,34 @@ def adapt_to_views(model: torch.nn.Module, samples: Sequence[ViewSample], option
     params = [p for p in model.parameters()]
     for p in params:
         p.requires_grad_(True)
+    # On the CPU the cost volumes are warped and correlated in the compiled loop with its own backward
+    # (grid_sample's backward runs on one thread): steps about 30 % faster. Its sums run in another
+    # order, so a run resumed in another process may adapt differently in the last bits.
+    compiled = getattr(model, "compiled_training", None)
+    if compiled is not None:
+        model.compiled_training = True
     optimizer = torch.optim.Adam(params, lr=options.lr)
     start = time.perf_counter()
     bar = tqdm(step_order(len(samples), options.steps, options.seed), desc="adapt", unit="step",
                disable=not progress)
-    for index in bar:
-        loss = sample_loss(model, samples[index], options, device)
-        value = float(loss.detach())
-        if not math.isfinite(value):
-            result.skipped += 1
-            logger.warning("adapt: step on view %d has a non-finite loss; skipped", samples[index].ref)
-            continue
-        optimizer.zero_grad(set_to_none=True)
-        loss.backward()
-        optimizer.step()
-        result.losses.append(value)
-        bar.set_postfix(loss=f"{value:.4f}")
-    for p in params:
-        p.requires_grad_(False)
+    try:
+        for index in bar:
+            loss = sample_loss(model, samples[index], options, device)
+            value = float(loss.detach())
+            if not math.isfinite(value):
+                result.skipped += 1
+                logger.warning("adapt: step on view %d has a non-finite loss; skipped", samples[index].ref)
+                continue
+            optimizer.zero_grad(set_to_none=True)
+            loss.backward()
+            optimizer.step()
+            result.losses.append(value)
+            bar.set_postfix(loss=f"{value:.4f}")
+    finally:
+        if compiled is not None:
+            model.compiled_training = compiled
+        for p in params:
+            p.requires_grad_(False)
     result.seconds = time.perf_counter() - start
     if result.losses:
         k = max(1, len(result.losses) // 5)
