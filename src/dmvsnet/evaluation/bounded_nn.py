@@ -28,7 +28,7 @@ import numba
 import numpy as np
 
 from dmvsnet.evaluation.ball_search import ball_nearest, coarse_grid
-from dmvsnet.evaluation.hash_grid import HashGrid, nearest_in_cell
+from dmvsnet.evaluation.hash_grid import HashGrid, column_bounds, nearest_in_cell
 from dmvsnet.parallel import compiled_threads
 
 _JIT = dict(cache=True, error_model="numpy")
@@ -218,7 +218,7 @@ class NearCells:
             self.cell, self.origin = 1.0, np.zeros(3)
             self.near = np.zeros((1, 1, 1), np.uint8)
             return
-        low, high = reference.min(0), reference.max(0)
+        low, high = column_bounds(reference)
         # The margin keeps rounding in (p - origin) / cell from splitting a pair closer than the bound
         # across two cells; the cap bounds the grid's memory.
         self.cell = max(self.bound * (1 + 1e-6), float((high - low).max()) / (MAX_CELLS_PER_AXIS - 3))
