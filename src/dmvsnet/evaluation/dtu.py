@@ -349,14 +349,15 @@ def evaluate_dtu(clouds: Dict[int, Path], gt_root: PathLike, options: Optional[D
 
     All evaluation files are checked to exist before the first scan is evaluated. ``cache_dir``: where
     the STL's search structures are kept between evaluations
-    (:func:`~dmvsnet.evaluation.reference_index.cached_reference_index`); None builds them each time.
+    (:func:`~dmvsnet.evaluation.reference_index.cached_reference_index`), and the scan's mask and plane
+    as read from their MAT-files; None reads and builds them each time.
     """
     options = options or DTUEvalOptions.dtu()
     for scan in clouds:
         dtu_asset_files(gt_root, scan, options.margin)
     results = []
     for scan, path in clouds.items():
-        assets = load_dtu_assets(gt_root, scan, options.margin)
+        assets = load_dtu_assets(gt_root, scan, options.margin, cache_dir)
         keep = error_cloud_dir is not None
         index = cached_reference_index(assets.stl, assets.files["stl"], search_bound(options), cache_dir)
         result = evaluate_dtu_points(read_ply(path).points, assets, options, source=path, keep_details=keep,

@@ -10,10 +10,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Optional
 
 import numpy as np
 
 from dmvsnet.errors import FormatError, PathLike
+from dmvsnet.evaluation.file_cache import file_key, read_entry, write_entry
 from dmvsnet.evaluation.mat import read_mat, write_mat
 from dmvsnet.io.ply import read_ply, write_ply
 
@@ -88,11 +90,32 @@ def dtu_asset_files(gt_root: PathLike, scan: int, margin: int = 10) -> dict:
     return files
 
 
-def load_dtu_assets(gt_root: PathLike, scan: int, margin: int = 10) -> DTUAssets:
-    """Load the STL points, observation mask and plane of ``scan`` from the DTU evaluation root."""
-    files = dtu_asset_files(gt_root, scan, margin)
-    mask, bb, res = read_obs_mask(files["obs_mask"])
+# Bump when the cached mask entry changes what it stores.
+_MASK_ENTRY_VERSION = 1
+
+
+def _mask_and_plane(files: dict, cache_dir: Optional[PathLike]):
+    """``(obs_mask, bb, res, plane)`` from the MAT-files, or from ``cache_dir`` where an entry of these
+    two files is (reading it costs no SciPy import, which takes longer than the files themselves)."""
+    if cache_dir is None:
+        return (*read_obs_mask(files["obs_mask"]), read_plane(files["plane"]))
+    key = file_key([files["obs_mask"], files["plane"]], version=_MASK_ENTRY_VERSION)
+    path = Path(cache_dir) / f"{files['obs_mask'].stem}_{key}.npz"
+    entry = read_entry(path, key, "mask entry")
+    if entry is not None:
+        return entry["obs_mask"].astype(bool), entry["bb"], float(entry["res"]), entry["plane"]
+    mask, bb, res = read_obs_mask(files["obs_mask"])  # checked here, before the entry is written
     plane = read_plane(files["plane"])
+    write_entry(path, key, {"obs_mask": mask, "bb": bb, "res": np.float64(res), "plane": plane}, "mask entry")
+    return mask, bb, res, plane
+
+
+def load_dtu_assets(gt_root: PathLike, scan: int, margin: int = 10,
+                    cache_dir: Optional[PathLike] = None) -> DTUAssets:
+    """Load the STL points, observation mask and plane of ``scan`` from the DTU evaluation root
+    (``cache_dir``: keep the mask and plane there, :mod:`~dmvsnet.evaluation.file_cache`)."""
+    files = dtu_asset_files(gt_root, scan, margin)
+    mask, bb, res, plane = _mask_and_plane(files, cache_dir)
     stl = read_ply(files["stl"]).points
     if len(stl) == 0:
         raise FormatError(files["stl"], "reference point cloud has no points")

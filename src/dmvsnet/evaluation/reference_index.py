@@ -12,8 +12,6 @@ mismatched entry is rebuilt and replaced, with a warning.
 """
 from __future__ import annotations
 
-import hashlib
-import json
 import logging
 import os
 from dataclasses import dataclass
@@ -26,7 +24,7 @@ from dmvsnet.errors import PathLike
 from dmvsnet.evaluation.ball_search import COARSE_CELLS_PER_BOUND, coarse_grid
 from dmvsnet.evaluation.bounded_nn import GRID_CELLS_PER_BOUND, MAX_CELLS_PER_AXIS, NearCells
 from dmvsnet.evaluation.hash_grid import HashGrid
-from dmvsnet.io.atomic import atomic_open
+from dmvsnet.evaluation.file_cache import file_key, read_entry, write_entry
 
 logger = logging.getLogger(__name__)
 
@@ -93,12 +91,9 @@ class ReferenceIndex:
 def index_key(source: PathLike, bound: float) -> str:
     """A key that changes with the reference file (resolved path, size, modification time), the bound
     and the index's layout."""
-    path = Path(source).resolve()
-    stat = path.stat()
-    fields = {"path": str(path), "size": stat.st_size, "mtime_ns": stat.st_mtime_ns, "bound": float(bound),
-              "version": INDEX_VERSION, "grid_cells_per_bound": GRID_CELLS_PER_BOUND,
-              "max_cells_per_axis": MAX_CELLS_PER_AXIS, "coarse_cells_per_bound": COARSE_CELLS_PER_BOUND}
-    return hashlib.sha256(json.dumps(fields, sort_keys=True).encode()).hexdigest()[:24]
+    return file_key([source], bound=float(bound), version=INDEX_VERSION,
+                    grid_cells_per_bound=GRID_CELLS_PER_BOUND, max_cells_per_axis=MAX_CELLS_PER_AXIS,
+                    coarse_cells_per_bound=COARSE_CELLS_PER_BOUND)
 
 
 def default_cache_dir() -> Path:
@@ -109,29 +104,18 @@ def default_cache_dir() -> Path:
 
 
 def _read(path: Path, key: str, num_points: int, bound: float) -> Optional[ReferenceIndex]:
-    try:
-        with np.load(path, allow_pickle=False) as data:
-            if str(data["key"]) != key:
-                raise ValueError("its key does not match the reference file")
-            index = ReferenceIndex.from_arrays(data)
-    except FileNotFoundError:
+    arrays = read_entry(path, key, "reference index")
+    if arrays is None:
         return None
-    except Exception as error:  # a truncated, foreign or stale file: rebuild it
+    try:
+        index = ReferenceIndex.from_arrays(arrays)
+    except Exception as error:  # an entry of another layout: rebuild it
         logger.warning("reference index %s is unreadable (%s); rebuilding it", path, error)
         return None
     if index.num_points != num_points or index.bound != float(bound):
         logger.warning("reference index %s is of another cloud or bound; rebuilding it", path)
         return None
     return index
-
-
-def _write(path: Path, key: str, index: ReferenceIndex) -> None:
-    try:
-        with atomic_open(path) as f:
-            np.savez(f, key=np.array(key), **index.arrays())
-    except OSError as error:  # a read-only or full cache costs speed, never the result
-        logger.warning("could not write the reference index %s (%s); evaluating without a cache", path,
-                       error)
 
 
 def cached_reference_index(reference: np.ndarray, source: PathLike, bound: float,
@@ -148,7 +132,7 @@ def cached_reference_index(reference: np.ndarray, source: PathLike, bound: float
         logger.debug("reference index read from %s", path)
         return index
     index = ReferenceIndex.build(reference, bound)
-    _write(path, key, index)
+    write_entry(path, key, index.arrays(), "reference index")
     logger.info("reference index of %s stored in %s", source, path)
     return index
 
