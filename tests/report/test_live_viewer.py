@@ -54,13 +54,20 @@ def test_viewer_serves_the_cloud_from_the_first_camera_to_a_real_browser(run_fol
         page.wait_for_selector("canvas", timeout=30_000)
         blue = 0.0
         # the scene arrives over the websocket after the page loads; software rendering beside a busy
-        # test worker took over 20 s once, so wait up to 60 s (the loop ends as soon as it is drawn)
-        for _ in range(120):
-            time.sleep(0.5)
-            shot = np.asarray(Image.open(io.BytesIO(page.screenshot())).convert("RGB")).astype(int)
-            band = shot[:, 340:660]  # where the F falls; the panels lie outside it
-            is_blue = (band[..., 2] > band[..., 0] + 60) & (band[..., 2] > band[..., 1] + 40)
-            blue = is_blue.mean()
+        # test worker took over 20 s once, and once (a full suite on a slow day) never came in 60 s:
+        # wait up to 60 s, then load the page once more and wait again (each loop ends once drawn)
+        for attempt in range(2):
+            if attempt:
+                page.reload()
+                page.wait_for_selector("canvas", timeout=30_000)
+            for _ in range(120):
+                time.sleep(0.5)
+                shot = np.asarray(Image.open(io.BytesIO(page.screenshot())).convert("RGB")).astype(int)
+                band = shot[:, 340:660]  # where the F falls; the panels lie outside it
+                is_blue = (band[..., 2] > band[..., 0] + 60) & (band[..., 2] > band[..., 1] + 40)
+                blue = is_blue.mean()
+                if blue > 0.1:
+                    break
             if blue > 0.1:
                 break
         assert blue > 0.1, "the cloud was not drawn"
