@@ -66,9 +66,9 @@ def _ordered_search(query, start2, table, local, origin, inv_cell, offsets, lowe
                     break  # this cell and every later one are at least as far
                 ox, oy, oz = offsets[k, 0], offsets[k, 1], offsets[k, 2]
                 # the query's own gap to that cell, per axis (in cells, less the slack)
-                gx = max(0.0, (ox - rx if ox > 0 else (rx - 1 - ox if ox < 0 else 0.0)) - 1e-8)
-                gy = max(0.0, (oy - ry if oy > 0 else (ry - 1 - oy if oy < 0 else 0.0)) - 1e-8)
-                gz = max(0.0, (oz - rz if oz > 0 else (rz - 1 - oz if oz < 0 else 0.0)) - 1e-8)
+                gx = max(0.0, (ox - rx if ox > 0 else (rx - 1 - ox if ox < 0 else 0.0)) - _SLACK)
+                gy = max(0.0, (oy - ry if oy > 0 else (ry - 1 - oy if oy < 0 else 0.0)) - _SLACK)
+                gz = max(0.0, (oz - rz if oz > 0 else (rz - 1 - oz if oz < 0 else 0.0)) - _SLACK)
                 if (gx * gx + gy * gy + gz * gz) * cell * cell >= best:
                     continue
                 best = nearest_in_cell(table, local, x, y, z, cx + ox, cy + oy, cz + oz, best)

@@ -1,8 +1,9 @@
 """The search structures of a reference cloud for bounded nearest-neighbour queries, and their cache.
 
-:func:`~dmvsnet.evaluation.bounded_nn.bounded_nearest` builds two structures of its reference points
-for each call: the coarse :class:`~dmvsnet.evaluation.bounded_nn.NearCells` that rejects far queries
-and the fine :class:`~dmvsnet.evaluation.hash_grid.HashGrid` it searches. In the DTU protocol one of
+:func:`~dmvsnet.evaluation.bounded_nn.bounded_nearest` builds three structures of its reference points
+for each call: the coarse :class:`~dmvsnet.evaluation.bounded_nn.NearCells` that rejects far queries,
+the fine :class:`~dmvsnet.evaluation.hash_grid.HashGrid` it searches, and the coarser one of
+:mod:`~dmvsnet.evaluation.ball_search` for the queries the fine one leaves. In the DTU protocol one of
 the two references is the scan's STL, the same for every cloud evaluated against that scan; building
 its structures took about a fifth of a whole evaluation. :class:`ReferenceIndex` holds them, and
 :func:`cached_reference_index` keeps them in a cache folder, keyed by the reference file (path, size,
