@@ -171,3 +171,25 @@ def test_too_few_samples_for_a_step(small_dtu, tmp_path):
 def test_amp_on_cpu_trains_in_bfloat16(small_dtu, tmp_path):
     result = Trainer(config(small_dtu, tmp_path, amp=True, max_steps=2)).run()
     assert len(result.losses) == 2 and all(np.isfinite(result.losses))
+
+
+def test_compiled_correlation_trains_like_grid_sample(small_dtu, tmp_path, uninterrupted, monkeypatch):
+    """The compiled warp-and-correlate (with its own backward) gives the default path's loss before
+    any update, and after one update the loss of a gradient equal to rounding (the checkerboard min/max
+    makes later steps drift apart by a few per cent, as any rounding change does); the run takes it."""
+    import dmvsnet.model.network as network
+
+    calls = []
+    compiled = network.trainable_correlation_volume
+    monkeypatch.setattr(network, "trainable_correlation_volume",
+                        lambda *a: calls.append(1) or compiled(*a))
+    torch.set_num_threads(1)
+    result = Trainer(config(small_dtu, tmp_path, compiled_correlation=True, max_steps=2)).run()
+    assert calls, "the compiled correlation was not used"
+    assert result.losses[0] == pytest.approx(uninterrupted.losses[0], rel=1e-5)
+    assert result.losses[1] == pytest.approx(uninterrupted.losses[1], rel=5e-3)
+
+
+def test_compiled_correlation_may_change_on_resume():
+    stored = TrainConfig.photo()
+    assert resumed_config(stored, {"compiled_correlation": True}, {}).compiled_correlation

@@ -19,7 +19,8 @@ log = logging.getLogger(__name__)
 _TRAIN_FLAGS = ("data", "output", "train_list", "val_list", "views", "val_views", "min_views", "crop",
                 "lights", "batch_size", "accumulate", "epochs", "lr", "weight_decay", "warmup", "milestones",
                 "lr_decay", "seed", "workers", "augment", "sync_bn", "amp", "init", "checkpoint_every",
-                "summary_every", "val_every", "max_steps", "max_bad_steps", "interval_target", "device")
+                "summary_every", "val_every", "max_steps", "max_bad_steps", "interval_target",
+                "compiled_correlation", "device")
 _MODEL_FLAGS = ("variant", "ndepths", "num_depth", "interval_scale", "inverse_depth")
 
 
@@ -81,6 +82,9 @@ def register(subparsers) -> None:
     p.add_argument("--interval-target", choices=INTERVAL_TARGETS,
                    help="L_int's target: released (not detached, as the authors train; default) or "
                         "detached (an interval that misses the truth is pushed wider)")
+    p.add_argument("--compiled-correlation", action=argparse.BooleanOptionalAction, default=None,
+                   help="CPU: warp and correlate with the compiled kernel and its own backward instead of "
+                        "grid_sample (~30%% faster steps; resume is then exact only to rounding)")
     p.add_argument("--device", choices=("cpu", "cuda"), help="default: CUDA when available")
     p.add_argument("--threads", type=positive_int, help="CPU threads per process (torch.set_num_threads)")
     p.set_defaults(func=run)

@@ -41,6 +41,9 @@ class TrainConfig:
     after this many optimizer steps in total. device: None picks CUDA when available.
     max_bad_steps: a step whose loss is not finite is skipped (no update; BatchNorm statistics
     restored), up to this many in a run; 0 stops at the first, naming the samples.
+    compiled_correlation: on CPU, warp and correlate with the compiled kernel and its own backward
+    instead of ``grid_sample`` (the same values to rounding, steps ~30 % faster; a resumed run is then
+    not bit-identical to an uninterrupted one, so it may change on resume).
     """
 
     dataset: str = "dtu"
@@ -76,6 +79,7 @@ class TrainConfig:
     val_every: int = 1
     max_steps: Optional[int] = None
     max_bad_steps: int = 0
+    compiled_correlation: bool = False
     device: Optional[str] = None
 
     def __post_init__(self):
@@ -186,7 +190,7 @@ PRESETS = {"dtu": TrainConfig.dtu, "blendedmvs": TrainConfig.blendedmvs, "synthe
 
 # settings a resumed run may change: where things are and how often it reports, not what it computes
 RUNTIME_FIELDS = frozenset({"data", "output", "workers", "checkpoint_every", "summary_every", "val_every",
-                            "epochs", "max_steps", "device", "max_bad_steps"})
+                            "epochs", "max_steps", "device", "max_bad_steps", "compiled_correlation"})
 
 
 def apply_overrides(config: TrainConfig, changes: Dict[str, Any],

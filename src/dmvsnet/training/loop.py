@@ -66,6 +66,7 @@ class Trainer:
             raise DMVSNetError(f"the training set has {len(self.train_set)} samples, fewer than one step "
                                f"needs ({c.batch_size} x {c.accumulate} x {world} processes)")
         model = DMVSNet(c.model)
+        model.compiled_training = c.compiled_correlation
         if c.init and resume is None:
             load_weights(model, c.init)
             logger.info("initial weights from %s", c.init)
