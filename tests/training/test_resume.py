@@ -190,6 +190,20 @@ def test_compiled_correlation_trains_like_grid_sample(small_dtu, tmp_path, unint
     assert result.losses[1] == pytest.approx(uninterrupted.losses[1], rel=5e-3)
 
 
-def test_compiled_correlation_may_change_on_resume():
+def test_compiled_correlation_and_kept_checkpoints_may_change_on_resume():
     stored = TrainConfig.photo()
-    assert resumed_config(stored, {"compiled_correlation": True}, {}).compiled_correlation
+    changed = resumed_config(stored, {"compiled_correlation": True, "keep_step_checkpoints": True}, {})
+    assert changed.compiled_correlation and changed.keep_step_checkpoints
+
+
+def test_step_checkpoints_are_kept_as_they_were(small_dtu, tmp_path):
+    """Each periodic checkpoint stays as step_NNNNNNN.ckpt holding that step's weights, though
+    last.ckpt is rewritten after it."""
+    torch.set_num_threads(1)
+    Trainer(config(small_dtu, tmp_path, max_steps=3, checkpoint_every=2, keep_step_checkpoints=True)).run()
+    assert sorted(p.name for p in tmp_path.glob("step_*.ckpt")) == ["step_0000002.ckpt"]
+    kept = read_checkpoint(tmp_path / "step_0000002.ckpt")
+    assert kept["progress"]["global_step"] == 2
+    assert read_checkpoint(tmp_path / "last.ckpt")["progress"]["global_step"] == 3
+    moved = [k for k, v in weights(tmp_path / "last.ckpt").items() if not torch.equal(v, kept["model"][k])]
+    assert moved, "the kept checkpoint follows last.ckpt"

@@ -20,7 +20,7 @@ _TRAIN_FLAGS = ("data", "output", "train_list", "val_list", "views", "val_views"
                 "lights", "batch_size", "accumulate", "epochs", "lr", "weight_decay", "warmup", "milestones",
                 "lr_decay", "seed", "workers", "augment", "sync_bn", "amp", "init", "checkpoint_every",
                 "summary_every", "val_every", "max_steps", "max_bad_steps", "interval_target",
-                "compiled_correlation", "device")
+                "compiled_correlation", "keep_step_checkpoints", "device")
 _MODEL_FLAGS = ("variant", "ndepths", "num_depth", "interval_scale", "inverse_depth")
 
 
@@ -73,6 +73,9 @@ def register(subparsers) -> None:
     p.add_argument("--seed", type=non_negative_int, help="seed of sampling and augmentation (default 0)")
     p.add_argument("--workers", type=int, help="data loader processes")
     p.add_argument("--checkpoint-every", type=int, help="also checkpoint every N steps (0: epoch ends only)")
+    p.add_argument("--keep-step-checkpoints", action=argparse.BooleanOptionalAction, default=None,
+                   help="keep each --checkpoint-every checkpoint as step_NNNNNNN.ckpt (for averaging the "
+                        "last ones, or a learning curve)")
     p.add_argument("--summary-every", type=int, help="TensorBoard scalars every N steps")
     p.add_argument("--val-every", type=int, help="validate every N epochs")
     p.add_argument("--max-steps", type=int, help="stop after this many optimizer steps in total")

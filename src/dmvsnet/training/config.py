@@ -43,7 +43,8 @@ class TrainConfig:
     restored), up to this many in a run; 0 stops at the first, naming the samples.
     compiled_correlation: on CPU, warp and correlate with the compiled kernel and its own backward
     instead of ``grid_sample`` (the same values to rounding, steps ~30 % faster; a resumed run is then
-    not bit-identical to an uninterrupted one, so it may change on resume).
+    not bit-identical to an uninterrupted one, so it may change on resume). keep_step_checkpoints:
+    keep each ``checkpoint_every`` checkpoint as ``step_{global_step:07d}.ckpt`` beside ``last.ckpt``.
     """
 
     dataset: str = "dtu"
@@ -80,6 +81,7 @@ class TrainConfig:
     max_steps: Optional[int] = None
     max_bad_steps: int = 0
     compiled_correlation: bool = False
+    keep_step_checkpoints: bool = False
     device: Optional[str] = None
 
     def __post_init__(self):
@@ -190,7 +192,8 @@ PRESETS = {"dtu": TrainConfig.dtu, "blendedmvs": TrainConfig.blendedmvs, "synthe
 
 # settings a resumed run may change: where things are and how often it reports, not what it computes
 RUNTIME_FIELDS = frozenset({"data", "output", "workers", "checkpoint_every", "summary_every", "val_every",
-                            "epochs", "max_steps", "device", "max_bad_steps", "compiled_correlation"})
+                            "epochs", "max_steps", "device", "max_bad_steps", "compiled_correlation",
+                            "keep_step_checkpoints"})
 
 
 def apply_overrides(config: TrainConfig, changes: Dict[str, Any],

@@ -25,8 +25,9 @@ from dmvsnet.training.distributed import (DistEnv, all_gather_objects, all_reduc
 from dmvsnet.training.metrics import MetricSum, depth_metric_sums
 from dmvsnet.training.sampler import ShardedSampler
 from dmvsnet.training.schedule import make_scheduler
-from dmvsnet.training.state import (LAST, Progress, epoch_checkpoint_name, load_resume, resume_progress,
-                                    save_training_state, set_rng_state)
+from dmvsnet.training.state import (LAST, Progress, epoch_checkpoint_name, keep_copy, load_resume,
+                                    resume_progress, save_training_state, set_rng_state,
+                                    step_checkpoint_name)
 from dmvsnet.training.summary import Summary
 
 logger = logging.getLogger(__name__)
@@ -112,7 +113,7 @@ class Trainer:
         self.progress = progress
         logger.info("resuming %s at epoch %d, step %d", path, progress.epoch, progress.step)
 
-    def _save(self, progress: Progress, epoch_end: bool) -> Optional[Path]:
+    def _save(self, progress: Progress, epoch_end: bool, keep: bool = False) -> Optional[Path]:
         if not self.env.is_main:
             return None
         args = (self.bare, self.optimizer, self.scheduler, self.config, progress, self.env.world_size,
@@ -120,6 +121,8 @@ class Trainer:
         if epoch_end:
             save_training_state(self.output / epoch_checkpoint_name(progress.epoch - 1), *args)
         save_training_state(self.output / LAST, *args)
+        if keep:
+            keep_copy(self.output / LAST, self.output / step_checkpoint_name(progress.global_step))
         return self.output / LAST
 
     # --- steps ----------------------------------------------------------------------------------
@@ -250,7 +253,7 @@ class Trainer:
                     self._save(self.progress, epoch_end=False)
                     return False
                 if c.checkpoint_every and g % c.checkpoint_every == 0:
-                    self._save(self.progress, epoch_end=False)
+                    self._save(self.progress, epoch_end=False, keep=c.keep_step_checkpoints)
         self.summary.scalars("train_avg", running.means(), epoch)
         self.progress = Progress(epoch + 1, 0, self.progress.global_step)
         return True

@@ -3,12 +3,16 @@ completed epoch) plus what an exact resume needs: the position to continue from,
 the variant, and the random generators' states. Written atomically.
 
 Files in the output folder: ``model_{epoch:06d}.ckpt`` after each epoch (the release's names) and
-``last.ckpt``, rewritten at each epoch end and every ``checkpoint_every`` steps within an epoch.
+``last.ckpt``, rewritten at each epoch end and every ``checkpoint_every`` steps within an epoch;
+with ``keep_step_checkpoints`` each of those step checkpoints also stays as ``step_{global_step:07d}.ckpt``
+(for averaging the last ones of a run, or judging its learning curve).
 """
 from __future__ import annotations
 
 import logging
+import os
 import random
+import shutil
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Dict, Optional
@@ -17,6 +21,7 @@ import numpy as np
 import torch
 
 from dmvsnet.errors import DMVSNetError, FormatError, PathLike
+from dmvsnet.io.atomic import atomic_path
 from dmvsnet.model.checkpoint import extract_state_dict, infer_options, read_checkpoint, save_checkpoint
 from dmvsnet.training.config import TrainConfig
 
@@ -27,6 +32,10 @@ LAST = "last.ckpt"
 
 def epoch_checkpoint_name(epoch: int) -> str:
     return f"model_{epoch:06d}.ckpt"
+
+
+def step_checkpoint_name(global_step: int) -> str:
+    return f"step_{global_step:07d}.ckpt"
 
 
 @dataclass(frozen=True)
@@ -68,6 +77,17 @@ def save_training_state(path: Path, model: torch.nn.Module, optimizer, scheduler
     if scaler is not None:
         extra["grad_scaler"] = scaler.state_dict()
     save_checkpoint(path, model, completed, optimizer, scheduler, extra)
+
+
+def keep_copy(path: Path, copy: Path) -> None:
+    """``copy`` of the checkpoint ``path`` as it is now: a hard link (``path`` is only ever replaced,
+    never rewritten in place, so the link keeps this version), or a copy where links are not possible."""
+    copy.unlink(missing_ok=True)
+    try:
+        os.link(path, copy)
+    except OSError:
+        with atomic_path(copy) as tmp:
+            shutil.copyfile(path, tmp)
 
 
 def resolve_resume_path(path: PathLike) -> Path:
