@@ -41,32 +41,36 @@ def bilinear_tap(rot, trans, x, y, dd, w, h):
 
 
 @numba.njit(parallel=True, **_JIT)
-def _correlate(ref, src, rot, trans, depth, acc, out):
+def _correlate(ref, src, rot, trans, depth, acc, out, y0):
     """``out`` = ``acc`` plus one source view's group correlation, with the G channels tiled R times
-    in ``out`` (``out[..., r * G + g]``). ``out`` may be ``acc`` itself (R = 1: added in place). The
-    last view of a volume writes straight into the tiled layout the fast 3-D CNN's grouped first
-    layer reads, so no separate pass copies the volume.
+    in ``out`` (``out[..., r * G + g]``), for the reference rows ``y0 .. y0 + R' - 1`` (``R'`` the
+    rows of ``acc``). ``out`` may be ``acc`` itself (R = 1: added in place). The last view of a volume
+    writes straight into the tiled layout the fast 3-D CNN's grouped first layer reads, so no
+    separate pass copies the volume.
 
     Args:
-        ref: ``(H, W, C)`` reference features; src: ``(H + 2, W + 2, C)`` source features with a zero
-        border (bilinear taps outside the image read 0, like grid_sample's zero padding);
+        ref: ``(H, W, C)`` reference features; src: ``(H_s + 2, W_s + 2, C)`` source features with a
+        zero border (bilinear taps outside the image read 0, like grid_sample's zero padding);
         rot ``(3, 3)``, trans ``(3,)``: reference pixel * depth -> source homogeneous pixel;
-        depth: ``(D, H, W)``; acc: ``(D, H, W, G)`` (channels last), channel c in group ``c % G``;
-        out: ``(D, H, W, R * G)``.
+        depth: ``(D, H, W)``; acc: ``(D, R', W, G)`` (channels last), channel c in group ``c % G``;
+        out: ``(D, R', W, R * G)``; y0: the first reference row.
     """
-    h, w, c = ref.shape
+    w, c = ref.shape[1], ref.shape[2]
+    src_h, src_w = src.shape[0] - 2, src.shape[1] - 2
     groups = acc.shape[3]
     tiles = out.shape[3] // groups
     scale = np.float32(1.0 / (c // groups))
-    for y in numba.prange(h):
+    for row in numba.prange(acc.shape[1]):
+        y = y0 + row
         tap = np.empty(c, np.float32)
         sums = np.empty(groups, np.float32)
         # hypotheses outermost within a row: depth and out are read and written along x
         for d in range(depth.shape[0]):
             for x in range(w):
                 for g in range(groups):
-                    sums[g] = acc[d, y, x, g]
-                inside, ix, iy, w00, w01, w10, w11 = bilinear_tap(rot, trans, x, y, depth[d, y, x], w, h)
+                    sums[g] = acc[d, row, x, g]
+                inside, ix, iy, w00, w01, w10, w11 = bilinear_tap(rot, trans, x, y, depth[d, y, x], src_w,
+                                                                  src_h)
                 if inside:
                     top, bottom = src[iy], src[iy + 1]
                     for ch in range(c):  # contiguous channels: vectorised
@@ -79,7 +83,7 @@ def _correlate(ref, src, rot, trans, depth, acc, out):
                         sums[g] += part * scale
                 for r in range(tiles):
                     for g in range(groups):
-                        out[d, y, x, r * groups + g] = sums[g]
+                        out[d, row, x, r * groups + g] = sums[g]
 
 
 def _channels_last(feature: torch.Tensor, border: int) -> np.ndarray:
@@ -88,6 +92,61 @@ def _channels_last(feature: torch.Tensor, border: int) -> np.ndarray:
     out = np.zeros((h + 2 * border, w + 2 * border, c), np.float32)
     out[border:border + h, border:border + w] = feature.permute(1, 2, 0).numpy()
     return out
+
+
+class PreparedCorrelation:
+    """The cost volume of one pass, computed on demand for bands of reference rows.
+
+    The features are converted once (channels last, sources zero-bordered); :meth:`band` then gives
+    any rows of :func:`fused_correlation_volume`'s volume with the same arithmetic, so a consumer that
+    works band by band (:func:`~dmvsnet.model.banded.conv_from_bands`) never holds the whole volume.
+    :meth:`release` drops the converted features once no band is needed any more.
+
+    Args: as :func:`fused_correlation_volume`.
+    """
+
+    def __init__(self, ref_feature: torch.Tensor, src_features: Sequence[torch.Tensor],
+                 src_from_ref: Sequence[torch.Tensor], depth: torch.Tensor, groups: int = 2, tile: int = 1):
+        if tile < 1:
+            raise ValueError(f"tile must be at least 1, got {tile}")
+        self.batch, _, self.rows, self.width = ref_feature.shape
+        self.hypotheses, self.groups, self.tile = depth.shape[1], groups, tile
+        self._depth = depth.detach().float().contiguous().numpy()
+        self._refs = [_channels_last(ref_feature[i].detach().float(), 0) for i in range(self.batch)]
+        self._srcs = [[_channels_last(src[i].detach().float(), 1) for i in range(self.batch)]
+                      for src in src_features]
+        self._geometry = []
+        for rel in src_from_ref:
+            rot, trans = relative_projection(rel.float())
+            self._geometry.append([(rot[i].numpy(), trans[i, :, 0].numpy().copy())
+                                   for i in range(self.batch)])
+
+    def band(self, start: int, stop: int) -> torch.Tensor:
+        """Rows ``start .. stop - 1``: ``(B, tile * groups, D, stop - start, W)``, ``channels_last_3d``."""
+        if self._refs is None:
+            raise RuntimeError("the correlation was released")
+        rows = stop - start
+        acc = np.zeros((self.batch, self.hypotheses, rows, self.width, self.groups), np.float32)
+        tiled = self.tile > 1 and bool(self._srcs)
+        # torch's allocator (64-byte aligned): oneDNN then sees the same alignment in every process
+        out_t = (torch.empty((self.batch, self.hypotheses, rows, self.width, self.tile * self.groups),
+                             dtype=torch.float32) if tiled else None)
+        with compiled_threads():
+            for i in range(self.batch):
+                for k, (srcs, geometry) in enumerate(zip(self._srcs, self._geometry)):
+                    rot, trans = geometry[i]
+                    last = k == len(self._srcs) - 1
+                    _correlate(self._refs[i], srcs[i], rot, trans, self._depth[i], acc[i],
+                               out_t[i].numpy() if last and tiled else acc[i], start)
+        if out_t is None:
+            out_t = torch.from_numpy(acc)
+            if self.tile > 1:
+                return tile_channels(out_t.permute(0, 4, 1, 2, 3), self.tile)
+        return out_t.permute(0, 4, 1, 2, 3)
+
+    def release(self) -> None:
+        """Free the converted features (:meth:`band` fails afterwards)."""
+        self._refs = self._srcs = self._depth = None
 
 
 def fused_correlation_volume(ref_feature: torch.Tensor, src_features: Sequence[torch.Tensor],
@@ -103,27 +162,8 @@ def fused_correlation_volume(ref_feature: torch.Tensor, src_features: Sequence[t
     Returns:
         ``(B, tile * groups, D, H, W)`` in ``channels_last_3d`` memory format.
     """
-    if tile < 1:
-        raise ValueError(f"tile must be at least 1, got {tile}")
-    b, c, h, w = ref_feature.shape
-    acc = np.zeros((b, depth.shape[1], h, w, groups), np.float32)
-    # torch's allocator (64-byte aligned): oneDNN then sees the same alignment in every process
-    out_t = torch.empty((b, depth.shape[1], h, w, tile * groups), dtype=torch.float32) if tile > 1 else None
-    depth_np = depth.detach().float().contiguous().numpy()
-    with compiled_threads():
-        for i in range(b):
-            ref = _channels_last(ref_feature[i].detach().float(), 0)
-            for k, (src, rel) in enumerate(zip(src_features, src_from_ref)):
-                rot, trans = relative_projection(rel[i:i + 1].float())
-                last = k == len(src_features) - 1
-                _correlate(ref, _channels_last(src[i].detach().float(), 1), rot[0].numpy(),
-                           trans[0, :, 0].numpy().copy(), depth_np[i], acc[i],
-                           out_t[i].numpy() if last and out_t is not None else acc[i])
-    if out_t is None or not src_features:
-        out_t = torch.from_numpy(acc)
-        if tile > 1:
-            return tile_channels(out_t.permute(0, 4, 1, 2, 3), tile)
-    return out_t.permute(0, 4, 1, 2, 3)
+    prepared = PreparedCorrelation(ref_feature, src_features, src_from_ref, depth, groups, tile)
+    return prepared.band(0, prepared.rows)
 
 
 def tile_channels(volume: torch.Tensor, tile: int) -> torch.Tensor:

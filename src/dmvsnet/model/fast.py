@@ -26,7 +26,8 @@ import torch
 import torch.nn as nn
 import torch.nn.functional as F
 
-from dmvsnet.model.compiled_correlation import tile_channels
+from dmvsnet.model.banded import conv_from_bands, is_row_upsampler, upsample_add_
+from dmvsnet.model.compiled_correlation import PreparedCorrelation, tile_channels
 from dmvsnet.model.layers import _ConvBNReLU
 from dmvsnet.model.regularization import CostRegNet3d, DualBranch, RefineRegNet, unet_forward
 
@@ -109,14 +110,33 @@ class FastDualRegNet(nn.Module):
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """``(B, G, D, H, W)`` volume, or the same already tiled to ``(B, tile * G, D, H, W)`` (as
         ``fused_correlation_volume(..., tile=self.tile)`` gives) -> ``(B, 2K, D, H, W)`` float32 logits."""
+        if isinstance(x, PreparedCorrelation):
+            if x.groups * x.tile != self.tile * self.groups:
+                raise ValueError(f"the prepared volume has {x.groups * x.tile} channels; expected "
+                                 f"{self.tile * self.groups}")
+            conv0 = conv_from_bands(self.conv0, x, self.dtype)
+            del x
+            y = unet_forward(lambda name, t: conv0 if name == "conv0" else getattr(self, name)(t), None,
+                             self.refine, inplace=True, up_add=self._up_add)
+            return y.to(torch.float32, memory_format=torch.contiguous_format)
         if x.shape[1] == self.groups:
             x = tile_channels(x, self.tile)
         elif x.shape[1] != self.tile * self.groups:
             raise ValueError(f"volume has {x.shape[1]} channels; expected {self.groups} or, tiled, "
                              f"{self.tile * self.groups}")
         x = x.to(self.dtype)  # (no copy in float32)
-        y = unet_forward(lambda name, t: getattr(self, name)(t), x, self.refine, inplace=True)
+        y = unet_forward(lambda name, t: getattr(self, name)(t), x, self.refine, inplace=True,
+                         up_add=self._up_add)
         return y.to(torch.float32, memory_format=torch.contiguous_format)
+
+
+    def _up_add(self, name: str, x: torch.Tensor, skip: torch.Tensor) -> torch.Tensor:
+        """The upsampling layer ``name`` of ``x`` added into ``skip`` band by band (the layer's whole
+        output never exists beside the skip: :mod:`dmvsnet.model.banded`)."""
+        layer = getattr(self, name)
+        if is_row_upsampler(layer):
+            return upsample_add_(layer, x, skip)
+        return layer(x).add_(skip)
 
 
 class CastFeatures(nn.Module):
@@ -166,6 +186,7 @@ def prepare_for_inference(model: nn.Module, cnn_dtype: torch.dtype = torch.float
     nets = list(model.cost_regularization) + list(model.cost_regularization_refine)
     if nets and all(isinstance(n, FastDualRegNet) for n in nets):  # then the volume comes tiled for them
         model.volume_tile = nets[0].tile
+        model.banded_volume = True
     model.fast_inference = True
     return model
 

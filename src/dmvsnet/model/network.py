@@ -9,7 +9,7 @@ import torch.nn as nn
 import torch.nn.functional as F
 
 from dmvsnet.geometry.homography import projection_matrix, source_from_reference
-from dmvsnet.model.compiled_correlation import fused_correlation_volume
+from dmvsnet.model.compiled_correlation import PreparedCorrelation, fused_correlation_volume
 from dmvsnet.model.cost_volume import correlation_volume
 from dmvsnet.model.dual_depth import depth_regression, interval_confidence
 from dmvsnet.model.features import FeaturePyramid
@@ -76,6 +76,8 @@ class DMVSNet(nn.Module):
         self.fast_inference = False
         # copies of the volume's channels the fast 3-D CNNs read (set with fast_inference)
         self.volume_tile = 1
+        # the fast 3-D CNNs read the volume band by band from a PreparedCorrelation (set with them)
+        self.banded_volume = False
         # True: training on the CPU warps and correlates in the compiled loop with its own backward
         # (15 % faster steps). Off by default: a run resumed in another process then differed from an
         # uninterrupted one at 1e-6 (tests/training/test_resume.py, under pytest -n 2), so exact resume
@@ -114,7 +116,7 @@ class DMVSNet(nn.Module):
         if height % 32 or width % 32:
             raise ValueError(f"image size must be a multiple of 32, got {height}x{width}")
         plane_interval = (planes[0, -1] - planes[0, 0]) / planes.shape[1]
-        features = [self.feature(images[:, i]) for i in range(v)]
+        features = [list(self.feature(images[:, i])) for i in range(v)]
         stages: List[StageOutput] = []
         floor = depth_floor(planes)
         prev_depth = None
@@ -147,6 +149,8 @@ class DMVSNet(nn.Module):
             depth = select_depth(dual if dual_refined is None else dual_refined, o.selection)
             stages.append(StageOutput(dual, dual_refined, depth, confidence, interval))
             prev_depth = depth
+            for f in features:  # this stage's maps are done with (in inference, their memory is freed)
+                f[s] = None
         return DMVSNetOutput(stages)
 
     @staticmethod
@@ -169,6 +173,8 @@ class DMVSNet(nn.Module):
         ref, srcs, groups = features[0], features[1:], self.options.groups
         if (self.fast_inference and not torch.is_grad_enabled()
                 and hyp.device.type == "cpu" and hyp.dtype == torch.float32 and ref.dtype == torch.float32):
+            if self.banded_volume:
+                return PreparedCorrelation(ref, srcs, projs, hyp, groups, self.volume_tile)
             return fused_correlation_volume(ref, srcs, projs, hyp, groups, self.volume_tile)
         # (not under CPU autocast: bf16 gradients are left to grid_sample's own backward)
         if (torch.is_grad_enabled() and hyp.device.type == "cpu" and self.compiled_training

@@ -8,7 +8,7 @@ branch of the single-branch variants.
 """
 from __future__ import annotations
 
-from typing import Callable
+from typing import Callable, Optional
 
 import torch
 import torch.nn as nn
@@ -17,18 +17,27 @@ from dmvsnet.model.layers import ConvBNReLU2d, ConvBNReLU3d, DeconvBNReLU2d, Dec
 
 
 LayerFn = Callable[[str, torch.Tensor], torch.Tensor]
+UpAddFn = Callable[[str, torch.Tensor, torch.Tensor], torch.Tensor]
 
 
-def unet_forward(layer: LayerFn, x: torch.Tensor, refine: bool, inplace: bool = False) -> torch.Tensor:
+def unet_forward(layer: LayerFn, x: torch.Tensor, refine: bool, inplace: bool = False,
+                 up_add: Optional[UpAddFn] = None) -> torch.Tensor:
     """The U-Net's topology, written once for the trained network and the fast inference rewrite.
 
     Args:
         layer: runs the named layer (``conv0`` ... ``conv11``, ``prob``) on a tensor.
         x: ``(B, C, D, H, W)`` volume; refine: the bottom level is 2-D (depth axis 1 there).
         inplace: add the skip connections in place (inference only: autograd needs the ReLU outputs).
+        up_add: ``up_add(name, t, skip)`` returns the upsampling layer ``name`` (``conv7``, ``conv9``,
+            ``conv11``) of ``t`` plus ``skip``, and may reuse ``skip``'s memory (inference only);
+            default: the layer's output plus the skip.
     """
     def add(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
         return a.add_(b) if inplace else a + b
+
+    if up_add is None:
+        def up_add(name: str, t: torch.Tensor, skip: torch.Tensor) -> torch.Tensor:
+            return add(layer(name, t), skip)
 
     conv0 = layer("conv0", x)
     del x
@@ -36,13 +45,13 @@ def unet_forward(layer: LayerFn, x: torch.Tensor, refine: bool, inplace: bool = 
     conv4 = layer("conv4", layer("conv3", conv2))
     if refine:
         conv4 = conv4.squeeze(2)
-    y = add(layer("conv7", layer("conv6", layer("conv5", conv4))), conv4)
+    y = up_add("conv7", layer("conv6", layer("conv5", conv4)), conv4)
     del conv4
     if refine:
         y = y.unsqueeze(2)
-    y = add(layer("conv9", y), conv2)
+    y = up_add("conv9", y, conv2)
     del conv2
-    y = add(layer("conv11", y), conv0)
+    y = up_add("conv11", y, conv0)
     del conv0
     return layer("prob", y)
 
