@@ -10,6 +10,9 @@
   8x512x640 against 146 ms for 8 per group, 2 threads), and the compiled warp-and-correlate writes
   the volume tiled (``tile``), so no pass copies it.
 * 3-D activations in channels-last layout; skip connections added in place.
+* Memory: the volume is computed a band of rows at a time for the first 3-D layer, the upsampling
+  layers add into their skip connections band by band (:mod:`dmvsnet.model.banded`), the finest
+  feature maps are computed when their stage begins and every stage's maps are freed after it.
 
 Results equal the plain network up to float32 summation order (~1e-6 relative). Opt-in, not exact:
 ``prepare_for_inference(model, torch.bfloat16)`` runs the feature pyramid and the 3-D CNNs in bfloat16
@@ -26,6 +29,7 @@ import torch
 import torch.nn as nn
 import torch.nn.functional as F
 
+from dmvsnet.allocator import return_large_blocks
 from dmvsnet.model.banded import conv_from_bands, is_row_upsampler, upsample_add_
 from dmvsnet.model.compiled_correlation import PreparedCorrelation, tile_channels
 from dmvsnet.model.layers import _ConvBNReLU
@@ -151,6 +155,13 @@ class CastFeatures(nn.Module):
     def forward(self, image: torch.Tensor) -> List[Tuple[torch.Tensor, ...]]:
         return [tuple(t.float() for t in level) for level in self.pyramid(image.to(self.dtype))]
 
+    def coarse_levels(self, image: torch.Tensor):
+        levels, inner = self.pyramid.coarse_levels(image.to(self.dtype))
+        return [tuple(t.float() for t in level) for level in levels], inner
+
+    def fine_level(self, image: torch.Tensor, inner: torch.Tensor) -> Tuple[torch.Tensor, ...]:
+        return tuple(t.float() for t in self.pyramid.fine_level(image.to(self.dtype), inner))
+
 
 def _fold_module(module: nn.Module) -> nn.Module:
     """Replace every conv+BN(+ReLU) block below ``module`` by its folded convolution."""
@@ -166,11 +177,14 @@ def _fold_module(module: nn.Module) -> nn.Module:
 @torch.no_grad()
 def prepare_for_inference(model: nn.Module, cnn_dtype: torch.dtype = torch.float32) -> nn.Module:
     """A copy of a :class:`~dmvsnet.model.network.DMVSNet` rewritten for fast inference (eval only):
-    BatchNorm folded, the two 3-D CNN branches as one grouped network, the compiled warp-and-correlate.
-    ``model`` itself is left as it is (its ``state_dict`` keeps the trained layout, for saving).
+    BatchNorm folded, the two 3-D CNN branches as one grouped network, the compiled warp-and-correlate
+    read band by band by the first 3-D layer (:mod:`dmvsnet.model.banded`); it also fixes the C
+    allocator's mmap threshold for the process (:mod:`dmvsnet.allocator`). ``model`` itself is left
+    as it is (its ``state_dict`` keeps the trained layout, for saving).
     ``cnn_dtype`` torch.bfloat16: the feature pyramid and the merged 3-D CNNs compute in bfloat16 (not
     exact; fast on CPUs with AMX). The single-branch variants' 3-D CNNs, which are not merged, stay
     float32."""
+    return_large_blocks()  # the resident peak is then the tensors alive (dmvsnet.allocator)
     model = copy.deepcopy(model).eval()
     _fold_module(model.feature)
     if cnn_dtype != torch.float32:

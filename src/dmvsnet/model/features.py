@@ -46,14 +46,34 @@ class FeaturePyramid(nn.Module):
 
     def forward(self, image: torch.Tensor) -> List[Tuple[torch.Tensor, torch.Tensor]]:
         conv0 = self.conv0(image)
+        outs, inner = self._coarse(conv0)
+        outs.append(self._fine(conv0, inner))
+        return outs
+
+    def _coarse(self, conv0: torch.Tensor):
         conv1 = self.conv1(conv0)
         conv2 = self.conv2(conv1)
         outs = [self._split(self.out1(conv2))]
         inner = F.interpolate(conv2, scale_factor=2.0, mode="nearest") + self.inner1(conv1)
         outs.append(self._split(self.out2(inner)))
+        return outs, inner
+
+    def _fine(self, conv0: torch.Tensor, inner: torch.Tensor) -> Tuple[torch.Tensor, torch.Tensor]:
         inner = F.interpolate(inner, scale_factor=2.0, mode="nearest") + self.inner2(conv0)
-        outs.append(self._split(self.out3(inner)))
-        return outs
+        return self._split(self.out3(inner))
+
+    # --- the finest level later (inference memory) -----------------------------------------------
+    def coarse_levels(self, image: torch.Tensor) -> Tuple[List[Tuple[torch.Tensor, torch.Tensor]],
+                                                          torch.Tensor]:
+        """The two coarse levels of :meth:`forward`, and what :meth:`fine_level` needs besides the
+        image: the ``(B, 4c, H/2, W/2)`` top-down map, a quarter of the finest level's size. A
+        prediction then holds the finest maps of its views only from the stage that reads them."""
+        return self._coarse(self.conv0(image))
+
+    def fine_level(self, image: torch.Tensor, inner: torch.Tensor) -> Tuple[torch.Tensor, torch.Tensor]:
+        """The finest level of :meth:`forward` from the image and :meth:`coarse_levels`' map (the
+        two full-resolution layers of ``conv0`` are computed again: ~3 % of the pyramid's work)."""
+        return self._fine(self.conv0(image), inner)
 
 
 __all__ = ["FeaturePyramid"]

@@ -116,7 +116,7 @@ class DMVSNet(nn.Module):
         if height % 32 or width % 32:
             raise ValueError(f"image size must be a multiple of 32, got {height}x{width}")
         plane_interval = (planes[0, -1] - planes[0, 0]) / planes.shape[1]
-        features = [list(self.feature(images[:, i])) for i in range(v)]
+        features, fine_inputs = self._features(images)
         stages: List[StageOutput] = []
         floor = depth_floor(planes)
         prev_depth = None
@@ -131,6 +131,10 @@ class DMVSNet(nn.Module):
                 cascade = cascade_hypotheses if spec.dual_depth else centred_cascade_hypotheses
                 hyp, interval = cascade(prev_depth.detach(), num_depth, o.interval_ratios[s] * plane_interval,
                                         o.inverse_depth, (h, w), floor)
+            if features[0][s] is None:  # the finest level, computed when its stage begins
+                for i, f in enumerate(features):
+                    f[s] = self.feature.fine_level(images[:, i], fine_inputs[i])
+                    fine_inputs[i] = None
             match = [f[s][0] for f in features]
             volume = self._volume(match, projs, hyp)
             logits = self.cost_regularization[s](volume)
@@ -152,6 +156,16 @@ class DMVSNet(nn.Module):
             for f in features:  # this stage's maps are done with (in inference, their memory is freed)
                 f[s] = None
         return DMVSNetOutput(stages)
+
+    def _features(self, images: torch.Tensor):
+        """Per view, the pyramid's levels (coarsest first). In fast inference the finest level is left
+        None, to be computed when its stage begins from the second list's maps: until then a
+        prediction holds a quarter of its size per view."""
+        v = images.shape[1]
+        if self.fast_inference and not torch.is_grad_enabled() and hasattr(self.feature, "coarse_levels"):
+            parts = [self.feature.coarse_levels(images[:, i]) for i in range(v)]
+            return [list(levels) + [None] for levels, _ in parts], [inner for _, inner in parts]
+        return [list(self.feature(images[:, i])) for i in range(v)], []
 
     @staticmethod
     def source_from_reference(intrinsics: torch.Tensor, extrinsics: torch.Tensor, scale: int
