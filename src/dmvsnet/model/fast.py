@@ -29,7 +29,6 @@ import torch
 import torch.nn as nn
 import torch.nn.functional as F
 
-from dmvsnet.allocator import return_large_blocks
 from dmvsnet.model.banded import conv_from_bands, is_row_upsampler, upsample_add_
 from dmvsnet.model.compiled_correlation import PreparedCorrelation, tile_channels
 from dmvsnet.model.layers import _ConvBNReLU
@@ -178,13 +177,11 @@ def _fold_module(module: nn.Module) -> nn.Module:
 def prepare_for_inference(model: nn.Module, cnn_dtype: torch.dtype = torch.float32) -> nn.Module:
     """A copy of a :class:`~dmvsnet.model.network.DMVSNet` rewritten for fast inference (eval only):
     BatchNorm folded, the two 3-D CNN branches as one grouped network, the compiled warp-and-correlate
-    read band by band by the first 3-D layer (:mod:`dmvsnet.model.banded`); it also fixes the C
-    allocator's mmap threshold for the process (:mod:`dmvsnet.allocator`). ``model`` itself is left
+    read band by band by the first 3-D layer (:mod:`dmvsnet.model.banded`). ``model`` itself is left
     as it is (its ``state_dict`` keeps the trained layout, for saving).
     ``cnn_dtype`` torch.bfloat16: the feature pyramid and the merged 3-D CNNs compute in bfloat16 (not
     exact; fast on CPUs with AMX). The single-branch variants' 3-D CNNs, which are not merged, stay
     float32."""
-    return_large_blocks()  # the resident peak is then the tensors alive (dmvsnet.allocator)
     model = copy.deepcopy(model).eval()
     _fold_module(model.feature)
     if cnn_dtype != torch.float32:
