@@ -87,7 +87,7 @@ def register(subparsers) -> None:
                         "detached (an interval that misses the truth is pushed wider)")
     p.add_argument("--compiled-correlation", action=argparse.BooleanOptionalAction, default=None,
                    help="CPU: warp and correlate with the compiled kernel and its own backward instead of "
-                        "grid_sample (~30%% faster steps; resume is then exact only to rounding)")
+                        "grid_sample (15-30%% faster steps; resume is then exact only to rounding)")
     p.add_argument("--device", choices=("cpu", "cuda"), help="default: CUDA when available")
     p.add_argument("--threads", type=positive_int, help="CPU threads per process (torch.set_num_threads)")
     p.set_defaults(func=run)
