@@ -96,8 +96,8 @@ def conv_from_bands(layer: nn.Module, volume, dtype: torch.dtype = torch.float32
         lo, hi = max(a - 1, 0), min(b + 1, rows)
         band = layer(volume.band(lo, hi).to(dtype))
         if out is None:
-            out = torch.empty(band.shape[:-2] + (rows, band.shape[-1]), dtype=band.dtype).contiguous(
-                memory_format=torch.channels_last_3d)
+            out = torch.empty(band.shape[:-2] + (rows, band.shape[-1]), dtype=band.dtype,
+                              memory_format=torch.channels_last_3d)
         out[..., a:b, :].copy_(band[..., a - lo: a - lo + b - a, :])
         del band
     volume.release()

@@ -112,26 +112,26 @@ class FastDualRegNet(nn.Module):
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """``(B, G, D, H, W)`` volume, or the same already tiled to ``(B, tile * G, D, H, W)`` (as
-        ``fused_correlation_volume(..., tile=self.tile)`` gives) -> ``(B, 2K, D, H, W)`` float32 logits."""
+        ``fused_correlation_volume(..., tile=self.tile)`` gives), or a :class:`PreparedCorrelation` of
+        that tiled volume (read band by band) -> ``(B, 2K, D, H, W)`` float32 logits."""
         if isinstance(x, PreparedCorrelation):
             if x.groups * x.tile != self.tile * self.groups:
                 raise ValueError(f"the prepared volume has {x.groups * x.tile} channels; expected "
                                  f"{self.tile * self.groups}")
-            conv0 = conv_from_bands(self.conv0, x, self.dtype)
-            del x
-            y = unet_forward(lambda name, t: conv0 if name == "conv0" else getattr(self, name)(t), None,
-                             self.refine, inplace=True, up_add=self._up_add)
-            return y.to(torch.float32, memory_format=torch.contiguous_format)
-        if x.shape[1] == self.groups:
-            x = tile_channels(x, self.tile)
-        elif x.shape[1] != self.tile * self.groups:
-            raise ValueError(f"volume has {x.shape[1]} channels; expected {self.groups} or, tiled, "
-                             f"{self.tile * self.groups}")
-        x = x.to(self.dtype)  # (no copy in float32)
-        y = unet_forward(lambda name, t: getattr(self, name)(t), x, self.refine, inplace=True,
-                         up_add=self._up_add)
+        else:
+            if x.shape[1] == self.groups:
+                x = tile_channels(x, self.tile)
+            elif x.shape[1] != self.tile * self.groups:
+                raise ValueError(f"volume has {x.shape[1]} channels; expected {self.groups} or, tiled, "
+                                 f"{self.tile * self.groups}")
+            x = x.to(self.dtype)  # (no copy in float32)
+        y = unet_forward(self._layer, x, self.refine, inplace=True, up_add=self._up_add)
         return y.to(torch.float32, memory_format=torch.contiguous_format)
 
+    def _layer(self, name: str, x) -> torch.Tensor:
+        if name == "conv0" and isinstance(x, PreparedCorrelation):
+            return conv_from_bands(self.conv0, x, self.dtype)
+        return getattr(self, name)(x)
 
     def _up_add(self, name: str, x: torch.Tensor, skip: torch.Tensor) -> torch.Tensor:
         """The upsampling layer ``name`` of ``x`` added into ``skip`` band by band (the layer's whole
