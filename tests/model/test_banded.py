@@ -2,10 +2,16 @@
 import pytest
 import torch
 import torch.nn as nn
+from support.tiny_model import TINY, tiny_inputs
 
-from dmvsnet.model.banded import band_rows, conv_from_bands, is_row_upsampler, upsample_add_
-from dmvsnet.model.compiled_correlation import PreparedCorrelation, fused_correlation_volume
-from dmvsnet.model.fast import FusedConv
+from dmvsnet.model import DMVSNet
+from dmvsnet.model.banded import (ConvRows, TiledRows, UpAddRows, band_rows, is_row_upsampler, materialize,
+                                  upsample_add_)
+from dmvsnet.model.compiled_correlation import tile_channels
+from dmvsnet.model.fast import FastDualRegNet, FusedConv, prepare_for_inference
+from dmvsnet.model.features import FeaturePyramid
+
+CL = torch.channels_last_3d
 
 
 def _fused(module: nn.Module, relu: bool = True, groups: int = 1) -> FusedConv:
@@ -15,11 +21,15 @@ def _fused(module: nn.Module, relu: bool = True, groups: int = 1) -> FusedConv:
     return FusedConv(module, weight, bias, groups, relu)
 
 
+def _up(dims: int, cin: int = 8, cout: int = 4) -> FusedConv:
+    conv = (nn.ConvTranspose3d if dims == 3 else nn.ConvTranspose2d)(
+        cin, cout, 3, stride=2, padding=1, output_padding=1, bias=False, groups=2)
+    return _fused(conv, groups=2)
+
+
 @pytest.mark.parametrize("dims,band_bytes", [(3, 1), (3, 2000), (3, 10 ** 9), (2, 1), (2, 3000)])
 def test_upsample_added_into_the_skip_band_by_band_equals_the_whole_layer(dims, band_bytes):
-    conv = (nn.ConvTranspose3d if dims == 3 else nn.ConvTranspose2d)(
-        8, 4, 3, stride=2, padding=1, output_padding=1, bias=False, groups=2)
-    layer = _fused(conv, groups=2)
+    layer = _up(dims)
     gen = torch.Generator().manual_seed(dims)
     spatial = (3, 7, 5) if dims == 3 else (7, 5)
     x = torch.randn((1, 8) + spatial, generator=gen)
@@ -36,40 +46,83 @@ def test_only_row_doubling_transposed_convolutions_are_banded():
     assert not is_row_upsampler(plain) and not is_row_upsampler(other)
     with pytest.raises(ValueError, match="kernel 3, stride 2"):
         upsample_add_(other, torch.zeros(1, 4, 2, 3, 3), torch.zeros(1, 4, 4, 6, 6))
+    with pytest.raises(ValueError, match="kernel 3, padding 1 and stride 1 or 2"):
+        ConvRows(_fused(nn.Conv3d(4, 4, 5, padding=2, bias=False)), TiledRows(torch.zeros(1, 2, 2, 4, 4), 2))
 
 
-def _scene(cameras, features, h=20, w=24, depths=5, seed=7):
+def _volume(rows: int, seed: int = 3) -> torch.Tensor:
     gen = torch.Generator().manual_seed(seed)
-    projs = cameras(4, h, w)
-    feats = [features(8, h, w, gen) for _ in range(4)]
-    depth = 60 + 10 * torch.rand(1, 1, h, w, generator=gen) + 3.0 * torch.arange(depths).view(1, -1, 1, 1)
-    return feats, projs, depth
+    return torch.randn(1, 2, 4, rows, 6, generator=gen).contiguous(memory_format=CL)
 
 
-@pytest.mark.parametrize("tile", [1, 2])
-def test_prepared_correlation_bands_are_rows_of_the_volume(cameras, features, tile):
-    feats, projs, depth = _scene(cameras, features)
+@pytest.mark.parametrize("rows", [9, 10])  # odd and even row counts (a stride-2 layer rounds up)
+@pytest.mark.parametrize("band_bytes", [1, 5000, 10 ** 9])
+def test_strided_layer_of_a_streamed_first_layer_equals_the_whole_layers(rows, band_bytes):
+    volume = _volume(rows)
+    first = _fused(nn.Conv3d(4, 8, 3, padding=1, bias=False, groups=2), groups=2)
+    second = _fused(nn.Conv3d(8, 6, 3, stride=2, padding=1, bias=False))
+    want_first = first(tile_channels(volume, 2))
+    want = second(want_first)
+    streamed = ConvRows(first, TiledRows(volume, 2))
+    assert streamed.shape == tuple(want_first.shape)
+    got_first = materialize(streamed, band_bytes)
+    assert got_first.is_contiguous(memory_format=CL)
+    torch.testing.assert_close(got_first, want_first, rtol=1e-6, atol=1e-6)
+    strided = ConvRows(second, streamed)
+    assert strided.shape == tuple(want.shape)
+    torch.testing.assert_close(materialize(strided, band_bytes), want, rtol=1e-6, atol=1e-5)
+
+
+@pytest.mark.parametrize("band_bytes", [1, 7000, 10 ** 9])
+def test_last_layer_of_an_upsampled_sum_with_a_streamed_skip_equals_the_whole_layers(band_bytes):
+    volume = _volume(10, seed=band_bytes % 89)
+    first = _fused(nn.Conv3d(4, 4, 3, padding=1, bias=False, groups=2), groups=2)
+    up = _up(3, 8, 4)
+    head = _fused(nn.Conv3d(4, 2, 3, padding=1, bias=False), relu=False)
+    y = torch.randn(1, 8, 2, 5, 3, generator=torch.Generator().manual_seed(1)).contiguous(memory_format=CL)
+    want = head(up(y) + first(tile_channels(volume, 2)))
+    source = UpAddRows(up, y, ConvRows(first, TiledRows(volume, 2)))
+    got = materialize(ConvRows(head, source), band_bytes)
+    torch.testing.assert_close(got, want, rtol=1e-6, atol=1e-5)
+    source.release()
+    assert source.skip.source.volume is None  # the volume is dropped with the chain
+
+
+@pytest.mark.parametrize("band_bytes", [1, 20000, 10 ** 9])
+def test_finest_features_in_bands_equal_the_whole_pyramid(band_bytes):
+    torch.manual_seed(5)
+    pyramid = FeaturePyramid(8).eval()
+    image = torch.rand(1, 3, 40, 24)
     with torch.no_grad():
-        whole = fused_correlation_volume(feats[0], feats[1:], projs, depth, 2, tile)
-        prepared = PreparedCorrelation(feats[0], feats[1:], projs, depth, 2, tile)
-        for a, b in ((0, 3), (3, 11), (11, 20), (19, 20)):
-            band = prepared.band(a, b)
-            assert band.is_contiguous(memory_format=torch.channels_last_3d)
-            torch.testing.assert_close(band, whole[..., a:b, :], rtol=0, atol=0)
-    prepared.release()
-    with pytest.raises(RuntimeError, match="released"):
-        prepared.band(0, 1)
+        want = pyramid(image)[-1]
+        _, inner = pyramid.coarse_levels(image)
+        got = pyramid.fine_level(image, inner, band_bytes)
+    for g, w in zip(got, want):
+        torch.testing.assert_close(g, w, rtol=1e-6, atol=1e-6)
 
 
-@pytest.mark.parametrize("band_bytes", [1, 4000, 10 ** 9])
-def test_first_layer_from_bands_equals_the_layer_on_the_whole_volume(cameras, features, band_bytes):
-    feats, projs, depth = _scene(cameras, features, seed=band_bytes % 97)
-    layer = _fused(nn.Conv3d(4, 8, 3, padding=1, bias=False, groups=2), groups=2)
-    with torch.no_grad():
-        want = layer(fused_correlation_volume(feats[0], feats[1:], projs, depth, 2, tile=2))
-        prepared = PreparedCorrelation(feats[0], feats[1:], projs, depth, 2, tile=2)
-        got = conv_from_bands(layer, prepared, band_bytes=band_bytes)
-    assert got.is_contiguous(memory_format=torch.channels_last_3d)
-    torch.testing.assert_close(got, want, rtol=1e-6, atol=1e-6)
-    with pytest.raises(RuntimeError, match="released"):  # the volume's features are freed after it
-        prepared.band(0, 1)
+def test_streaming_every_first_layer_keeps_the_fast_path_equal_to_the_plain_network():
+    """``stream_bytes`` 0 recomputes every first layer where it is read (as the last stage of a large
+    image does): the depth maps stay the plain network's."""
+    torch.manual_seed(11)
+    model = DMVSNet(TINY).eval()
+    fast = prepare_for_inference(model)
+    nets = [n for n in fast.modules() if isinstance(n, FastDualRegNet)]
+    assert nets
+    for n in nets:
+        n.stream_bytes = 0
+    calls = []
+    original = ConvRows.take
+
+    def counted(self, a, b):
+        calls.append(self.layer)
+        return original(self, a, b)
+
+    ConvRows.take = counted
+    try:
+        with torch.no_grad():
+            plain, streamed = model(*tiny_inputs()).depth, fast(*tiny_inputs()).depth
+    finally:
+        ConvRows.take = original
+    assert sum(1 for layer in calls if layer is nets[0].conv0) >= 2  # conv0 read by conv1 and by prob
+    assert ((plain - streamed).abs() / plain).max().item() < 1e-4

@@ -100,7 +100,7 @@ def test_fast_path_with_other_group_counts_matches_plain(groups):
     plain = DMVSNet(TINY.with_(groups=groups)).eval()
     fast = prepare_for_inference(plain)
     assert all(isinstance(n, FastDualRegNet) for n in fast.cost_regularization)
-    assert fast.volume_tile == 2
+    assert all(n.tile * n.groups == 2 * groups for n in fast.cost_regularization)
     with torch.no_grad():
         a, b = plain(*tiny_inputs()), fast(*tiny_inputs())
     assert ((a.depth - b.depth).abs() / a.depth).max().item() < 1e-4

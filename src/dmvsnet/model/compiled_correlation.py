@@ -94,61 +94,6 @@ def _channels_last(feature: torch.Tensor, border: int) -> np.ndarray:
     return out
 
 
-class PreparedCorrelation:
-    """The cost volume of one pass, computed on demand for bands of reference rows.
-
-    The features are converted once (channels last, sources zero-bordered); :meth:`band` then gives
-    any rows of :func:`fused_correlation_volume`'s volume with the same arithmetic, so a consumer that
-    works band by band (:func:`~dmvsnet.model.banded.conv_from_bands`) never holds the whole volume.
-    :meth:`release` drops the converted features once no band is needed any more.
-
-    Args: as :func:`fused_correlation_volume`.
-    """
-
-    def __init__(self, ref_feature: torch.Tensor, src_features: Sequence[torch.Tensor],
-                 src_from_ref: Sequence[torch.Tensor], depth: torch.Tensor, groups: int = 2, tile: int = 1):
-        if tile < 1:
-            raise ValueError(f"tile must be at least 1, got {tile}")
-        self.batch, _, self.rows, self.width = ref_feature.shape
-        self.hypotheses, self.groups, self.tile = depth.shape[1], groups, tile
-        self._depth = depth.detach().float().contiguous().numpy()
-        self._refs = [_channels_last(ref_feature[i].detach().float(), 0) for i in range(self.batch)]
-        self._srcs = [[_channels_last(src[i].detach().float(), 1) for i in range(self.batch)]
-                      for src in src_features]
-        self._geometry = []
-        for rel in src_from_ref:
-            rot, trans = relative_projection(rel.float())
-            self._geometry.append([(rot[i].numpy(), trans[i, :, 0].numpy().copy())
-                                   for i in range(self.batch)])
-
-    def band(self, start: int, stop: int) -> torch.Tensor:
-        """Rows ``start .. stop - 1``: ``(B, tile * groups, D, stop - start, W)``, ``channels_last_3d``."""
-        if self._refs is None:
-            raise RuntimeError("the correlation was released")
-        rows = stop - start
-        acc = np.zeros((self.batch, self.hypotheses, rows, self.width, self.groups), np.float32)
-        tiled = self.tile > 1 and bool(self._srcs)
-        # torch's allocator (64-byte aligned): oneDNN then sees the same alignment in every process
-        out_t = (torch.empty((self.batch, self.hypotheses, rows, self.width, self.tile * self.groups),
-                             dtype=torch.float32) if tiled else None)
-        with compiled_threads():
-            for i in range(self.batch):
-                for k, (srcs, geometry) in enumerate(zip(self._srcs, self._geometry)):
-                    rot, trans = geometry[i]
-                    last = k == len(self._srcs) - 1
-                    _correlate(self._refs[i], srcs[i], rot, trans, self._depth[i], acc[i],
-                               out_t[i].numpy() if last and tiled else acc[i], start)
-        if out_t is None:
-            out_t = torch.from_numpy(acc)
-            if self.tile > 1:
-                return tile_channels(out_t.permute(0, 4, 1, 2, 3), self.tile)
-        return out_t.permute(0, 4, 1, 2, 3)
-
-    def release(self) -> None:
-        """Free the converted features (:meth:`band` fails afterwards)."""
-        self._refs = self._srcs = self._depth = None
-
-
 def fused_correlation_volume(ref_feature: torch.Tensor, src_features: Sequence[torch.Tensor],
                              src_from_ref: Sequence[torch.Tensor], depth: torch.Tensor, groups: int = 2,
                              tile: int = 1) -> torch.Tensor:
@@ -162,8 +107,29 @@ def fused_correlation_volume(ref_feature: torch.Tensor, src_features: Sequence[t
     Returns:
         ``(B, tile * groups, D, H, W)`` in ``channels_last_3d`` memory format.
     """
-    prepared = PreparedCorrelation(ref_feature, src_features, src_from_ref, depth, groups, tile)
-    return prepared.band(0, prepared.rows)
+    if tile < 1:
+        raise ValueError(f"tile must be at least 1, got {tile}")
+    batch, _, rows, width = ref_feature.shape
+    depth_np = depth.detach().float().contiguous().numpy()
+    acc = np.zeros((batch, depth.shape[1], rows, width, groups), np.float32)
+    tiled = tile > 1 and bool(src_features)
+    # torch's allocator (64-byte aligned): oneDNN then sees the same alignment in every process
+    out_t = (torch.empty((batch, depth.shape[1], rows, width, tile * groups), dtype=torch.float32)
+             if tiled else None)
+    with compiled_threads():
+        for i in range(batch):
+            ref = _channels_last(ref_feature[i].detach().float(), 0)
+            for k, (src, rel) in enumerate(zip(src_features, src_from_ref)):
+                rot, trans = relative_projection(rel[i:i + 1].float())
+                last = k == len(src_features) - 1
+                _correlate(ref, _channels_last(src[i].detach().float(), 1), rot[0].numpy(),
+                           trans[0, :, 0].numpy().copy(), depth_np[i], acc[i],
+                           out_t[i].numpy() if last and tiled else acc[i], 0)
+    if out_t is None:
+        out_t = torch.from_numpy(acc)
+        if tile > 1:
+            return tile_channels(out_t.permute(0, 4, 1, 2, 3), tile)
+    return out_t.permute(0, 4, 1, 2, 3)
 
 
 def tile_channels(volume: torch.Tensor, tile: int) -> torch.Tensor:

@@ -7,12 +7,13 @@
   refinement volumes) to a slow reference kernel; the first layer, shared by both branches, reads
   its G input channels tiled to 2 groups of max(2, G) (zero weights on the copies where G is 1) so it
   is grouped too. Two channels per group is the fastest layout measured for that layer (86 ms at
-  8x512x640 against 146 ms for 8 per group, 2 threads), and the compiled warp-and-correlate writes
-  the volume tiled (``tile``), so no pass copies it.
+  8x512x640 against 146 ms for 8 per group, 2 threads); the tiling is done a band at a time.
 * 3-D activations in channels-last layout; skip connections added in place.
-* Memory: the volume is computed a band of rows at a time for the first 3-D layer, the upsampling
-  layers add into their skip connections band by band (:mod:`dmvsnet.model.banded`), the finest
-  feature maps are computed when their stage begins and every stage's maps are freed after it.
+* Memory: the full-resolution ends of the 3-D CNN are computed in bands of rows, a large first layer
+  is recomputed where read instead of held, the upsampling layers add into their skip connections
+  band by band (:mod:`dmvsnet.model.banded`); the finest feature maps are computed in bands when
+  their stage begins and every stage's maps are freed after it; freed heap pages go back to the
+  system before each 3-D CNN (:mod:`dmvsnet.heap`).
 
 Results equal the plain network up to float32 summation order (~1e-6 relative). Opt-in, not exact:
 ``prepare_for_inference(model, torch.bfloat16)`` runs the feature pyramid and the 3-D CNNs in bfloat16
@@ -29,8 +30,9 @@ import torch
 import torch.nn as nn
 import torch.nn.functional as F
 
-from dmvsnet.model.banded import conv_from_bands, is_row_upsampler, upsample_add_
-from dmvsnet.model.compiled_correlation import PreparedCorrelation, tile_channels
+from dmvsnet.heap import release_free_memory
+from dmvsnet.model.banded import (STREAM_BYTES, ConvRows, TiledRows, UpAddRows, is_row_upsampler, materialize,
+                                  upsample_add_)
 from dmvsnet.model.layers import _ConvBNReLU
 from dmvsnet.model.regularization import CostRegNet3d, DualBranch, RefineRegNet, unet_forward
 
@@ -109,34 +111,51 @@ class FastDualRegNet(nn.Module):
             setattr(self, name, _merged(getattr(s, name), getattr(h, name), per_group))
         self.to(dtype)
         self.dtype = dtype
+        self.stream_bytes = STREAM_BYTES  # (tests set it to stream small volumes too)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        """``(B, G, D, H, W)`` volume, or the same already tiled to ``(B, tile * G, D, H, W)`` (as
-        ``fused_correlation_volume(..., tile=self.tile)`` gives), or a :class:`PreparedCorrelation` of
-        that tiled volume (read band by band) -> ``(B, 2K, D, H, W)`` float32 logits."""
-        if isinstance(x, PreparedCorrelation):
-            if x.groups * x.tile != self.tile * self.groups:
-                raise ValueError(f"the prepared volume has {x.groups * x.tile} channels; expected "
-                                 f"{self.tile * self.groups}")
+        """``(B, G, D, H, W)`` volume, or the same with its channels already tiled to
+        ``(B, tile * G, D, H, W)`` -> ``(B, 2K, D, H, W)`` float32 logits. The full-resolution ends
+        are computed in row bands (:mod:`dmvsnet.model.banded`)."""
+        if x.shape[1] == self.groups:
+            rows = TiledRows(x.to(self.dtype), self.tile)
+        elif x.shape[1] == self.tile * self.groups:
+            rows = TiledRows(x.to(self.dtype), 1)
         else:
-            if x.shape[1] == self.groups:
-                x = tile_channels(x, self.tile)
-            elif x.shape[1] != self.tile * self.groups:
-                raise ValueError(f"volume has {x.shape[1]} channels; expected {self.groups} or, tiled, "
-                                 f"{self.tile * self.groups}")
-            x = x.to(self.dtype)  # (no copy in float32)
-        y = unet_forward(self._layer, x, self.refine, inplace=True, up_add=self._up_add)
+            raise ValueError(f"volume has {x.shape[1]} channels; expected {self.groups} or, tiled, "
+                             f"{self.tile * self.groups}")
+        del x
+        # what building the volume and the finest features freed stays resident otherwise (measured: the
+        # peak at 1152x864 is 0.3 GB lower; a second call after the U-Net lowered it no further)
+        release_free_memory()
+        y = unet_forward(self._layer, rows, self.refine, inplace=True, up_add=self._up_add)
         return y.to(torch.float32, memory_format=torch.contiguous_format)
 
     def _layer(self, name: str, x) -> torch.Tensor:
-        if name == "conv0" and isinstance(x, PreparedCorrelation):
-            return conv_from_bands(self.conv0, x, self.dtype)
+        if isinstance(x, TiledRows):  # conv0: kept whole only if small (the module docstring of banded)
+            first = ConvRows(self.conv0, x)
+            size = first.element_size
+            for n in first.shape:
+                size *= n
+            if size > self.stream_bytes:
+                return first
+            out = materialize(first)
+            x.release()
+            return out
+        if isinstance(x, (ConvRows, UpAddRows)):  # conv1 of the streamed conv0, prob of the streamed sum
+            out = materialize(ConvRows(getattr(self, name), x))
+            if name == "prob":
+                x.release()
+            return out
         return getattr(self, name)(x)
 
-    def _up_add(self, name: str, x: torch.Tensor, skip: torch.Tensor) -> torch.Tensor:
+    def _up_add(self, name: str, x: torch.Tensor, skip) -> torch.Tensor:
         """The upsampling layer ``name`` of ``x`` added into ``skip`` band by band (the layer's whole
-        output never exists beside the skip: :mod:`dmvsnet.model.banded`)."""
+        output never exists beside the skip: :mod:`dmvsnet.model.banded`); with a streamed ``skip``
+        (conv0 as rows), the sum as rows, for the last layer to read."""
         layer = getattr(self, name)
+        if isinstance(skip, ConvRows):
+            return UpAddRows(layer, x, skip)
         if is_row_upsampler(layer):
             return upsample_add_(layer, x, skip)
         return layer(x).add_(skip)
@@ -158,8 +177,9 @@ class CastFeatures(nn.Module):
         levels, inner = self.pyramid.coarse_levels(image.to(self.dtype))
         return [tuple(t.float() for t in level) for level in levels], inner
 
-    def fine_level(self, image: torch.Tensor, inner: torch.Tensor) -> Tuple[torch.Tensor, ...]:
-        return tuple(t.float() for t in self.pyramid.fine_level(image.to(self.dtype), inner))
+    def fine_level(self, image: torch.Tensor, inner: torch.Tensor, band_bytes: int = 0
+                   ) -> Tuple[torch.Tensor, ...]:
+        return tuple(t.float() for t in self.pyramid.fine_level(image.to(self.dtype), inner, band_bytes))
 
 
 def _fold_module(module: nn.Module) -> nn.Module:
@@ -176,9 +196,9 @@ def _fold_module(module: nn.Module) -> nn.Module:
 @torch.no_grad()
 def prepare_for_inference(model: nn.Module, cnn_dtype: torch.dtype = torch.float32) -> nn.Module:
     """A copy of a :class:`~dmvsnet.model.network.DMVSNet` rewritten for fast inference (eval only):
-    BatchNorm folded, the two 3-D CNN branches as one grouped network, the compiled warp-and-correlate
-    read band by band by the first 3-D layer (:mod:`dmvsnet.model.banded`). ``model`` itself is left
-    as it is (its ``state_dict`` keeps the trained layout, for saving).
+    BatchNorm folded, the two 3-D CNN branches as one grouped network, the compiled warp-and-correlate,
+    the full-resolution ends of the 3-D CNNs in row bands (:mod:`dmvsnet.model.banded`). ``model``
+    itself is left as it is (its ``state_dict`` keeps the trained layout, for saving).
     ``cnn_dtype`` torch.bfloat16: the feature pyramid and the merged 3-D CNNs compute in bfloat16 (not
     exact; fast on CPUs with AMX). The single-branch variants' 3-D CNNs, which are not merged, stay
     float32."""
@@ -195,9 +215,6 @@ def prepare_for_inference(model: nn.Module, cnn_dtype: torch.dtype = torch.float
     for p in model.parameters():
         p.requires_grad_(False)
     nets = list(model.cost_regularization) + list(model.cost_regularization_refine)
-    if nets and all(isinstance(n, FastDualRegNet) for n in nets):  # then the volume comes tiled for them
-        model.volume_tile = nets[0].tile
-        model.banded_volume = True
     model.fast_inference = True
     return model
 

@@ -59,8 +59,11 @@ class FeaturePyramid(nn.Module):
         return outs, inner
 
     def _fine(self, conv0: torch.Tensor, inner: torch.Tensor) -> Tuple[torch.Tensor, torch.Tensor]:
+        return self._split(self._fine_map(conv0, inner))
+
+    def _fine_map(self, conv0: torch.Tensor, inner: torch.Tensor) -> torch.Tensor:
         inner = F.interpolate(inner, scale_factor=2.0, mode="nearest") + self.inner2(conv0)
-        return self._split(self.out3(inner))
+        return self.out3(inner)
 
     # --- the finest level later (inference memory) -----------------------------------------------
     def coarse_levels(self, image: torch.Tensor) -> Tuple[List[Tuple[torch.Tensor, torch.Tensor]],
@@ -70,10 +73,31 @@ class FeaturePyramid(nn.Module):
         prediction then holds the finest maps of its views only from the stage that reads them."""
         return self._coarse(self.conv0(image))
 
-    def fine_level(self, image: torch.Tensor, inner: torch.Tensor) -> Tuple[torch.Tensor, torch.Tensor]:
+    def fine_level(self, image: torch.Tensor, inner: torch.Tensor, band_bytes: int = 0
+                   ) -> Tuple[torch.Tensor, torch.Tensor]:
         """The finest level of :meth:`forward` from the image and :meth:`coarse_levels`' map (the
-        two full-resolution layers of ``conv0`` are computed again: ~3 % of the pyramid's work)."""
-        return self._fine(self.conv0(image), inner)
+        two full-resolution layers of ``conv0`` are computed again: ~3 % of the pyramid's work).
+
+        ``band_bytes`` > 0: computed in bands of rows whose widest map (the ``4c``-channel top-down
+        sum) holds about that many bytes, so the full-resolution intermediates never exist whole;
+        each band reads 3 more rows on either side (the three 3x3 layers between image and output)
+        and keeps only its own."""
+        if band_bytes <= 0:
+            return self._fine(self.conv0(image), inner)
+        b, _, h, w = image.shape
+        per_row = 2 * b * inner.shape[1] * w * inner.element_size()
+        step = max(2, band_bytes // max(1, per_row))
+        step -= step % 2
+        out = None
+        for a in range(0, h, step):
+            stop = min(a + step, h)
+            lo, hi = max(a - 4, 0), min(stop + 4, h)  # 3 rows of halo, widened to even rows for inner
+            band = self._fine_map(self.conv0(image[..., lo:hi, :]), inner[..., lo // 2: (hi + 1) // 2, :])
+            if out is None:
+                out = torch.empty(band.shape[:2] + (h, w), dtype=band.dtype)
+            out[..., a:stop, :].copy_(band[..., a - lo: stop - lo, :])
+            del band
+        return self._split(out)
 
 
 __all__ = ["FeaturePyramid"]

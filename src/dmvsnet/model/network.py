@@ -9,7 +9,8 @@ import torch.nn as nn
 import torch.nn.functional as F
 
 from dmvsnet.geometry.homography import projection_matrix, source_from_reference
-from dmvsnet.model.compiled_correlation import PreparedCorrelation, fused_correlation_volume
+from dmvsnet.model.banded import BAND_BYTES
+from dmvsnet.model.compiled_correlation import fused_correlation_volume
 from dmvsnet.model.cost_volume import correlation_volume
 from dmvsnet.model.dual_depth import depth_regression, interval_confidence
 from dmvsnet.model.features import FeaturePyramid
@@ -74,10 +75,6 @@ class DMVSNet(nn.Module):
         # set by dmvsnet.model.fast.prepare_for_inference: the compiled warp-and-correlate for float32
         # CPU inference (the module's weights are then folded and it is for inference only)
         self.fast_inference = False
-        # copies of the volume's channels the fast 3-D CNNs read (set with fast_inference)
-        self.volume_tile = 1
-        # the fast 3-D CNNs read the volume band by band from a PreparedCorrelation (set with them)
-        self.banded_volume = False
         # True: training on the CPU warps and correlates in the compiled loop with its own backward
         # (15 % faster steps). Off by default: a run resumed in another process then differed from an
         # uninterrupted one at 1e-6 (tests/training/test_resume.py, under pytest -n 2), so exact resume
@@ -133,7 +130,7 @@ class DMVSNet(nn.Module):
                                         o.inverse_depth, (h, w), floor)
             if features[0][s] is None:  # the finest level, computed when its stage begins
                 for i, f in enumerate(features):
-                    f[s] = self.feature.fine_level(images[:, i], fine_inputs[i])
+                    f[s] = self.feature.fine_level(images[:, i], fine_inputs[i], BAND_BYTES)
                     fine_inputs[i] = None
             match = [f[s][0] for f in features]
             volume = self._volume(match, projs, hyp)
@@ -187,9 +184,7 @@ class DMVSNet(nn.Module):
         ref, srcs, groups = features[0], features[1:], self.options.groups
         if (self.fast_inference and not torch.is_grad_enabled()
                 and hyp.device.type == "cpu" and hyp.dtype == torch.float32 and ref.dtype == torch.float32):
-            if self.banded_volume:
-                return PreparedCorrelation(ref, srcs, projs, hyp, groups, self.volume_tile)
-            return fused_correlation_volume(ref, srcs, projs, hyp, groups, self.volume_tile)
+            return fused_correlation_volume(ref, srcs, projs, hyp, groups)
         # (not under CPU autocast: bf16 gradients are left to grid_sample's own backward)
         if (torch.is_grad_enabled() and hyp.device.type == "cpu" and self.compiled_training
                 and not torch.is_autocast_enabled("cpu")):
