@@ -62,6 +62,21 @@ def band_rows(layer: nn.Module, x: torch.Tensor, band_bytes: int = BAND_BYTES) -
     return min(rows_out, rows - rows % 2)
 
 
+def _check_upsampler(layer: nn.Module, x: torch.Tensor, skip_rows: int) -> None:
+    if not is_row_upsampler(layer):
+        raise ValueError("banded upsampling needs a transposed convolution of kernel 3, stride 2, "
+                         "padding 1 and output padding 1 along the rows")
+    if skip_rows != 2 * x.shape[-2]:
+        raise ValueError(f"skip has {skip_rows} rows; the layer makes {2 * x.shape[-2]}")
+
+
+def _upsampled_rows(layer: nn.Module, x: torch.Tensor, c: int, d: int) -> torch.Tensor:
+    """Rows ``[c, d)`` of ``layer(x)``, a row-doubling transposed convolution: output row ``o`` reads
+    input row ``o / 2`` (``o`` even) or rows ``(o - 1) / 2`` and ``(o + 1) / 2`` (``o`` odd)."""
+    i0, i1 = c // 2, min(d // 2 + 1, x.shape[-2])
+    return layer(_dense(x[..., i0:i1, :]))[..., c - 2 * i0: d - 2 * i0, :]
+
+
 def upsample_add_(layer: nn.Module, x: torch.Tensor, skip: torch.Tensor,
                   band_bytes: int = BAND_BYTES) -> torch.Tensor:
     """``skip += layer(x)`` in place, band by band along the rows; returns ``skip``.
@@ -70,19 +85,11 @@ def upsample_add_(layer: nn.Module, x: torch.Tensor, skip: torch.Tensor,
         layer: a row-doubling transposed convolution (:func:`is_row_upsampler`) with its bias and ReLU.
         x: ``(B, C, [D,] H, W)`` input; skip: ``(B, C', [D',] 2H, W')``, the shape of ``layer(x)``.
     """
-    if not is_row_upsampler(layer):
-        raise ValueError("banded upsampling needs a transposed convolution of kernel 3, stride 2, "
-                         "padding 1 and output padding 1 along the rows")
-    rows_in = x.shape[-2]
-    if skip.shape[-2] != 2 * rows_in:
-        raise ValueError(f"skip has {skip.shape[-2]} rows; the layer makes {2 * rows_in}")
+    _check_upsampler(layer, x, skip.shape[-2])
     step = band_rows(layer, x, band_bytes)
-    for a in range(0, 2 * rows_in, step):
-        b = min(a + step, 2 * rows_in)
-        i0, i1 = a // 2, min(b // 2 + 1, rows_in)
-        band = layer(x[..., i0:i1, :])
-        skip[..., a:b, :].add_(band[..., : b - a, :])
-        del band
+    for a in range(0, skip.shape[-2], step):
+        b = min(a + step, skip.shape[-2])
+        skip[..., a:b, :].add_(_upsampled_rows(layer, x, a, b))
     return skip
 
 
@@ -90,9 +97,9 @@ class ConvRows:
     """``layer(source)`` as rows computed on demand: a convolution of kernel 3 and padding 1 along the
     rows, stride 1 or 2 there (output row ``o`` reads input rows ``s o - 1 .. s o + 1``).
 
-    ``source`` is any row source (this class, :class:`UpAddRows`, a :class:`~dmvsnet.model.
-    compiled_correlation.PreparedCorrelation`): ``shape``, ``take(a, b)`` (its rows ``[a, b)``),
-    ``band_cost()`` (bytes held per output row while taking) and ``release()``.
+    ``source`` is any row source (this class, :class:`TiledRows`, :class:`UpAddRows`): ``shape``,
+    ``take(a, b)`` (its rows ``[a, b)``), ``band_cost()`` (bytes held per output row while taking)
+    and ``release()``.
     """
 
     def __init__(self, layer: nn.Module, source, dtype: Optional[torch.dtype] = None):
@@ -147,21 +154,14 @@ class UpAddRows:
     (:func:`is_row_upsampler`) and ``skip`` a row source of that shape (see :class:`ConvRows`)."""
 
     def __init__(self, layer: nn.Module, x: torch.Tensor, skip):
-        if not is_row_upsampler(layer):
-            raise ValueError("banded upsampling needs a transposed convolution of kernel 3, stride 2, "
-                             "padding 1 and output padding 1 along the rows")
-        if skip.shape[-2] != 2 * x.shape[-2]:
-            raise ValueError(f"skip has {skip.shape[-2]} rows; the layer makes {2 * x.shape[-2]}")
+        _check_upsampler(layer, x, skip.shape[-2])
         self.layer, self.x, self.skip, self.shape = layer, x, skip, tuple(skip.shape)
 
     def band_cost(self) -> int:
         return _row_bytes(self.shape, self.x.element_size()) + self.skip.band_cost()
 
     def take(self, c: int, d: int) -> torch.Tensor:
-        # output row o reads input row o / 2 (o even) or (o - 1) / 2 and (o + 1) / 2 (o odd)
-        i0, i1 = c // 2, min(d // 2 + 1, self.x.shape[-2])
-        band = self.layer(_dense(self.x[..., i0:i1, :]))
-        return band[..., c - 2 * i0: d - 2 * i0, :].add_(self.skip.take(c, d))
+        return _upsampled_rows(self.layer, self.x, c, d).add_(self.skip.take(c, d))
 
     def release(self) -> None:
         self.skip.release()
