@@ -214,7 +214,6 @@ def prepare_for_inference(model: nn.Module, cnn_dtype: torch.dtype = torch.float
              else _fold_module(n) for n in nets]))
     for p in model.parameters():
         p.requires_grad_(False)
-    nets = list(model.cost_regularization) + list(model.cost_regularization_refine)
     model.fast_inference = True
     return model
 
