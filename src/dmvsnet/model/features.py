@@ -80,8 +80,8 @@ class FeaturePyramid(nn.Module):
 
         ``band_bytes`` > 0: computed in bands of rows whose widest map (the ``4c``-channel top-down
         sum) holds about that many bytes, so the full-resolution intermediates never exist whole;
-        each band reads 3 more rows on either side (the three 3x3 layers between image and output)
-        and keeps only its own."""
+        each band reads 4 more rows on either side (the three 3x3 layers between image and output
+        need 3; 4 keeps the band on even rows of the half-size map) and keeps only its own."""
         if band_bytes <= 0:
             return self._fine(self.conv0(image), inner)
         b, _, h, w = image.shape
