@@ -14,6 +14,7 @@ from dmvsnet.data.dtu import DTUTrainDataset
 from dmvsnet.errors import DMVSNetError
 from dmvsnet.model import ModelOptions
 from dmvsnet.model.checkpoint import read_checkpoint
+from dmvsnet.model.network import DMVSNet
 from dmvsnet.training.config import TrainConfig, resumed_config
 from dmvsnet.training.loop import Trainer
 
@@ -207,3 +208,19 @@ def test_step_checkpoints_are_kept_as_they_were(small_dtu, tmp_path):
     assert read_checkpoint(tmp_path / "last.ckpt")["progress"]["global_step"] == 3
     moved = [k for k, v in weights(tmp_path / "last.ckpt").items() if not torch.equal(v, kept["model"][k])]
     assert moved, "the kept checkpoint follows last.ckpt"
+
+
+def test_frozen_batchnorm_keeps_its_statistics_and_learns_its_affine(small_dtu, tmp_path):
+    """With freeze_bn every BatchNorm layer normalises with its running statistics, which stay as they
+    started, while its scale and shift still move; without it the statistics follow the batches."""
+    torch.set_num_threads(1)
+    Trainer(config(small_dtu, tmp_path / "frozen", freeze_bn=True, max_steps=2)).run()
+    Trainer(config(small_dtu, tmp_path / "free", max_steps=2)).run()
+    fresh = DMVSNet(config(small_dtu, tmp_path).model).state_dict()
+    frozen, free = weights(tmp_path / "frozen" / "last.ckpt"), weights(tmp_path / "free" / "last.ckpt")
+    stats = [k for k in fresh if k.endswith(("running_mean", "running_var", "num_batches_tracked"))]
+    affine = [k[: -len("running_mean")] + "weight" for k in stats if k.endswith("running_mean")]
+    assert stats and affine
+    assert all(torch.equal(frozen[k], fresh[k]) for k in stats)
+    assert not any(torch.equal(free[k], fresh[k]) for k in stats if k.endswith("running_mean"))
+    assert sum(not torch.equal(frozen[k], fresh[k]) for k in affine) > len(affine) // 2

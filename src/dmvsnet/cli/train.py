@@ -18,9 +18,9 @@ log = logging.getLogger(__name__)
 # flag -> TrainConfig field (training) or ModelOptions field (network)
 _TRAIN_FLAGS = ("data", "output", "train_list", "val_list", "views", "val_views", "min_views", "crop",
                 "lights", "batch_size", "accumulate", "epochs", "lr", "weight_decay", "warmup", "milestones",
-                "lr_decay", "seed", "workers", "augment", "sync_bn", "amp", "init", "checkpoint_every",
-                "summary_every", "val_every", "max_steps", "max_bad_steps", "interval_target",
-                "compiled_correlation", "keep_step_checkpoints", "device")
+                "lr_decay", "seed", "workers", "augment", "sync_bn", "freeze_bn", "amp", "init",
+                "checkpoint_every", "summary_every", "val_every", "max_steps", "max_bad_steps",
+                "interval_target", "compiled_correlation", "keep_step_checkpoints", "device")
 _MODEL_FLAGS = ("variant", "ndepths", "num_depth", "interval_scale", "inverse_depth")
 
 
@@ -68,6 +68,9 @@ def register(subparsers) -> None:
                    help="photometric augmentation of training images")
     p.add_argument("--sync-bn", action=argparse.BooleanOptionalAction, default=None,
                    help="SyncBatchNorm across GPU processes")
+    p.add_argument("--freeze-bn", action=argparse.BooleanOptionalAction, default=None,
+                   help="keep BatchNorm's running statistics fixed and normalise with them (fine-tuning "
+                        "at batch 1 or 2); their scale and shift still learn")
     p.add_argument("--amp", action=argparse.BooleanOptionalAction, default=None,
                    help="mixed precision (fp16 on CUDA, bf16 on CPU)")
     p.add_argument("--seed", type=non_negative_int, help="seed of sampling and augmentation (default 0)")

@@ -45,6 +45,9 @@ class TrainConfig:
     instead of ``grid_sample`` (the same values to rounding, steps 15-30 % faster; a resumed run is then
     not bit-identical to an uninterrupted one, so it may change on resume). keep_step_checkpoints:
     keep each ``checkpoint_every`` checkpoint as ``step_{global_step:07d}.ckpt`` beside ``last.ckpt``.
+    freeze_bn: BatchNorm layers normalise with their running statistics and keep them as they are
+    (their scale and shift still learn): for fine-tuning at batch 1 or 2, where each step's own
+    statistics are noisy and would drift the statistics the initial weights were exported with.
     """
 
     dataset: str = "dtu"
@@ -73,6 +76,7 @@ class TrainConfig:
     seed: int = 0
     workers: int = 4
     sync_bn: bool = True
+    freeze_bn: bool = False
     amp: bool = False
     init: Optional[str] = None
     checkpoint_every: int = 500

@@ -18,6 +18,7 @@ from dmvsnet.errors import DMVSNetError
 from dmvsnet.losses import dmvsnet_loss
 from dmvsnet.model.checkpoint import extract_state_dict, load_weights
 from dmvsnet.model.network import DMVSNet
+from dmvsnet.training.batchnorm_stats import batchnorm_layers
 from dmvsnet.training.config import TrainConfig
 from dmvsnet.training.datasets import build_dataset, make_loader, to_device
 from dmvsnet.training.distributed import (DistEnv, all_gather_objects, all_reduce_sum, init_distributed,
@@ -222,6 +223,9 @@ class Trainer:
         """Run (the rest of) ``epoch``; False when ``max_steps`` stopped it early."""
         c = self.config
         self.model.train()
+        if c.freeze_bn:
+            for layer in batchnorm_layers(self.bare):
+                layer.eval()
         self.sampler.set_epoch(epoch)
         self.sampler.set_start(self.progress.step)
         self.train_set.set_epoch(epoch)
