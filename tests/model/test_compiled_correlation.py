@@ -22,7 +22,7 @@ def test_matches_torch_correlation_volume(channels, groups, depths, cameras, fea
     torch.testing.assert_close(got, want, rtol=1e-4, atol=1e-5)
 
 
-def test_batch_items_use_their_own_cameras(cameras, features):
+def test_batch_items_use_their_own_cameras_and_no_source_gives_zeros(cameras, features):
     h, w = 16, 24
     gen = torch.Generator().manual_seed(3)
     projs = cameras(3, h, w)
@@ -32,7 +32,11 @@ def test_batch_items_use_their_own_cameras(cameras, features):
     with torch.no_grad():
         want = correlation_volume(feats[0], feats[1:], swapped, depth)
         got = fused_correlation_volume(feats[0], feats[1:], swapped, depth)
+        empty = fused_correlation_volume(feats[0], [], [], depth)
     torch.testing.assert_close(got, want, rtol=1e-4, atol=1e-5)
+    assert got.is_contiguous(memory_format=torch.channels_last_3d)
+    assert not torch.equal(got[0], got[1])
+    assert empty.shape == (2, 2, 3, h, w) and not empty.any()
 
 
 def test_tile_channels_equals_repeat_in_channels_last_format():
@@ -43,38 +47,3 @@ def test_tile_channels_equals_repeat_in_channels_last_format():
         tiled = tile_channels(volume, 8)
         assert tiled.is_contiguous(memory_format=torch.channels_last_3d)
         torch.testing.assert_close(tiled, volume.repeat(1, 8, 1, 1, 1), rtol=0, atol=0)
-
-
-def test_tiled_volume_equals_repeated_volume(cameras, features):
-    """tile=2 writes the volume straight into the layout the fast 3-D CNN reads: the same values as
-    tiling the untiled volume afterwards, bit for bit."""
-    h, w = 16, 24
-    gen = torch.Generator().manual_seed(11)
-    projs = cameras(4, h, w)
-    feats = [features(8, h, w, gen) for _ in range(4)]
-    depth = 60 + 10 * torch.rand(1, 1, h, w, generator=gen) + 3.0 * torch.arange(5).view(1, -1, 1, 1)
-    with torch.no_grad():
-        plain = fused_correlation_volume(feats[0], feats[1:], projs, depth, 2)
-        tiled = fused_correlation_volume(feats[0], feats[1:], projs, depth, 2, tile=2)
-    assert tiled.shape == (1, 4, 5, h, w)
-    assert tiled.is_contiguous(memory_format=torch.channels_last_3d)
-    assert torch.equal(tiled, plain.repeat(1, 2, 1, 1, 1))
-    assert plain.abs().sum() > 0
-
-
-def test_tiled_volume_per_batch_item_and_without_sources(cameras, features):
-    h, w = 16, 24
-    gen = torch.Generator().manual_seed(3)
-    projs = cameras(3, h, w)
-    swapped = [torch.cat([p, q]) for p, q in zip(projs, [projs[1], projs[0]])]
-    feats = [features(8, h, w, gen).repeat(2, 1, 1, 1) for _ in range(3)]
-    depth = (50 + 2.0 * torch.arange(3)).view(1, -1, 1, 1).expand(2, 3, h, w).contiguous()
-    with torch.no_grad():
-        want = correlation_volume(feats[0], feats[1:], swapped, depth)
-        got = fused_correlation_volume(feats[0], feats[1:], swapped, depth, tile=2)
-        empty = fused_correlation_volume(feats[0], [], [], depth, tile=2)
-    torch.testing.assert_close(got, want.repeat(1, 2, 1, 1, 1), rtol=1e-4, atol=1e-5)
-    assert not torch.equal(got[0], got[1])  # each item used its own cameras
-    assert empty.shape == (2, 4, 3, h, w) and not empty.any()
-    with pytest.raises(ValueError, match="tile must be at least 1"):
-        fused_correlation_volume(feats[0], feats[1:], swapped, depth, tile=0)

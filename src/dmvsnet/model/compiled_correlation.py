@@ -41,49 +41,37 @@ def bilinear_tap(rot, trans, x, y, dd, w, h):
 
 
 @numba.njit(parallel=True, **_JIT)
-def _correlate(ref, src, rot, trans, depth, acc, out, y0):
-    """``out`` = ``acc`` plus one source view's group correlation, with the G channels tiled R times
-    in ``out`` (``out[..., r * G + g]``), for the reference rows ``y0 .. y0 + R' - 1`` (``R'`` the
-    rows of ``acc``). ``out`` may be ``acc`` itself (R = 1: added in place). The last view of a volume
-    writes straight into the tiled layout the fast 3-D CNN's grouped first layer reads, so no
-    separate pass copies the volume.
+def _correlate(ref, src, rot, trans, depth, acc):
+    """Add one source view's group correlation to ``acc`` in place.
 
     Args:
         ref: ``(H, W, C)`` reference features; src: ``(H_s + 2, W_s + 2, C)`` source features with a
         zero border (bilinear taps outside the image read 0, like grid_sample's zero padding);
         rot ``(3, 3)``, trans ``(3,)``: reference pixel * depth -> source homogeneous pixel;
-        depth: ``(D, H, W)``; acc: ``(D, R', W, G)`` (channels last), channel c in group ``c % G``;
-        out: ``(D, R', W, R * G)``; y0: the first reference row.
+        depth: ``(D, H, W)``; acc: ``(D, H, W, G)`` (channels last), channel c in group ``c % G``.
     """
     w, c = ref.shape[1], ref.shape[2]
     src_h, src_w = src.shape[0] - 2, src.shape[1] - 2
     groups = acc.shape[3]
-    tiles = out.shape[3] // groups
     scale = np.float32(1.0 / (c // groups))
-    for row in numba.prange(acc.shape[1]):
-        y = y0 + row
+    for y in numba.prange(acc.shape[1]):
         tap = np.empty(c, np.float32)
-        sums = np.empty(groups, np.float32)
-        # hypotheses outermost within a row: depth and out are read and written along x
+        # hypotheses outermost within a row: depth and acc are read and written along x
         for d in range(depth.shape[0]):
             for x in range(w):
-                for g in range(groups):
-                    sums[g] = acc[d, row, x, g]
                 inside, ix, iy, w00, w01, w10, w11 = bilinear_tap(rot, trans, x, y, depth[d, y, x], src_w,
                                                                   src_h)
-                if inside:
-                    top, bottom = src[iy], src[iy + 1]
-                    for ch in range(c):  # contiguous channels: vectorised
-                        tap[ch] = (w00 * top[ix, ch] + w01 * top[ix + 1, ch]
-                                   + w10 * bottom[ix, ch] + w11 * bottom[ix + 1, ch]) * ref[y, x, ch]
-                    for g in range(groups):
-                        part = np.float32(0)
-                        for ch in range(g, c, groups):
-                            part += tap[ch]
-                        sums[g] += part * scale
-                for r in range(tiles):
-                    for g in range(groups):
-                        out[d, row, x, r * groups + g] = sums[g]
+                if not inside:
+                    continue
+                top, bottom = src[iy], src[iy + 1]
+                for ch in range(c):  # contiguous channels: vectorised
+                    tap[ch] = (w00 * top[ix, ch] + w01 * top[ix + 1, ch]
+                               + w10 * bottom[ix, ch] + w11 * bottom[ix + 1, ch]) * ref[y, x, ch]
+                for g in range(groups):
+                    part = np.float32(0)
+                    for ch in range(g, c, groups):
+                        part += tap[ch]
+                    acc[d, y, x, g] += part * scale
 
 
 def _channels_last(feature: torch.Tensor, border: int) -> np.ndarray:
@@ -95,41 +83,29 @@ def _channels_last(feature: torch.Tensor, border: int) -> np.ndarray:
 
 
 def fused_correlation_volume(ref_feature: torch.Tensor, src_features: Sequence[torch.Tensor],
-                             src_from_ref: Sequence[torch.Tensor], depth: torch.Tensor, groups: int = 2,
-                             tile: int = 1) -> torch.Tensor:
-    """:func:`~dmvsnet.model.cost_volume.correlation_volume` for float32 CPU tensors without gradients,
-    optionally with its channels tiled (``volume.repeat(1, tile, 1, 1, 1)``) at no extra pass.
+                             src_from_ref: Sequence[torch.Tensor], depth: torch.Tensor,
+                             groups: int = 2) -> torch.Tensor:
+    """:func:`~dmvsnet.model.cost_volume.correlation_volume` for float32 CPU tensors without gradients.
 
     Args:
         ref_feature: ``(B, C, H, W)``; src_features: each ``(B, C, H, W)``; src_from_ref: per source
-        ``(B, 4, 4)``;
-        depth: ``(B, D, H, W)`` hypotheses; tile: copies of the ``groups`` channels.
+        ``(B, 4, 4)``; depth: ``(B, D, H, W)`` hypotheses.
     Returns:
-        ``(B, tile * groups, D, H, W)`` in ``channels_last_3d`` memory format.
+        ``(B, groups, D, H, W)`` in ``channels_last_3d`` memory format.
     """
-    if tile < 1:
-        raise ValueError(f"tile must be at least 1, got {tile}")
     batch, _, rows, width = ref_feature.shape
     depth_np = depth.detach().float().contiguous().numpy()
-    acc = np.zeros((batch, depth.shape[1], rows, width, groups), np.float32)
-    tiled = tile > 1 and bool(src_features)
     # torch's allocator (64-byte aligned): oneDNN then sees the same alignment in every process
-    out_t = (torch.empty((batch, depth.shape[1], rows, width, tile * groups), dtype=torch.float32)
-             if tiled else None)
+    volume = torch.zeros((batch, depth.shape[1], rows, width, groups), dtype=torch.float32)
+    acc = volume.numpy()
     with compiled_threads():
         for i in range(batch):
             ref = _channels_last(ref_feature[i].detach().float(), 0)
-            for k, (src, rel) in enumerate(zip(src_features, src_from_ref)):
+            for src, rel in zip(src_features, src_from_ref):
                 rot, trans = relative_projection(rel[i:i + 1].float())
-                last = k == len(src_features) - 1
                 _correlate(ref, _channels_last(src[i].detach().float(), 1), rot[0].numpy(),
-                           trans[0, :, 0].numpy().copy(), depth_np[i], acc[i],
-                           out_t[i].numpy() if last and tiled else acc[i], 0)
-    if out_t is None:
-        out_t = torch.from_numpy(acc)
-        if tile > 1:
-            return tile_channels(out_t.permute(0, 4, 1, 2, 3), tile)
-    return out_t.permute(0, 4, 1, 2, 3)
+                           trans[0, :, 0].numpy().copy(), depth_np[i], acc[i])
+    return volume.permute(0, 4, 1, 2, 3)
 
 
 def tile_channels(volume: torch.Tensor, tile: int) -> torch.Tensor:

@@ -83,7 +83,7 @@ class _CorrelationFn(torch.autograd.Function):
                 for src, rel in zip(src_features, src_from_ref):
                     rot, trans = _geometry(rel[i:i + 1])
                     _correlate(ref, _channels_last(src[i].detach().float(), 1), rot, trans, depth_np[i],
-                               acc[i], acc[i], 0)
+                               acc[i])
         ctx.save_for_backward(ref_feature, *src_features)
         ctx.geometry = (depth, src_from_ref)
         return acc_t.permute(0, 4, 1, 2, 3).to(ref_feature.dtype)
