@@ -47,3 +47,25 @@ def test_tile_channels_equals_repeat_in_channels_last_format():
         tiled = tile_channels(volume, 8)
         assert tiled.is_contiguous(memory_format=torch.channels_last_3d)
         torch.testing.assert_close(tiled, volume.repeat(1, 8, 1, 1, 1), rtol=0, atol=0)
+
+
+def test_non_finite_hypotheses_sample_nothing(cameras, features):
+    """The sums are compiled with reassociation but without finite-math assumptions: a NaN or infinite
+    depth still lands outside every source view and adds nothing, as grid_sample's zero padding does
+    for such a hypothesis, and the other pixels keep their values."""
+    h, w = 16, 24
+    gen = torch.Generator().manual_seed(8)
+    projs = cameras(3, h, w)
+    feats = [features(8, h, w, gen) for _ in range(3)]
+    depth = (400 + 20.0 * torch.arange(3)).view(1, -1, 1, 1).expand(1, 3, h, w).contiguous()
+    broken = depth.clone()
+    broken[0, 1, 8, 12], broken[0, 0, 6, 10] = float("nan"), float("inf")
+    with torch.no_grad():
+        want = fused_correlation_volume(feats[0], feats[1:], projs, depth)
+        got = fused_correlation_volume(feats[0], feats[1:], projs, broken)
+    assert torch.isfinite(got).all()
+    assert not got[0, :, 1, 8, 12].any() and not got[0, :, 0, 6, 10].any()
+    assert want[0, :, 1, 8, 12].abs().sum() > 0 and want[0, :, 0, 6, 10].abs().sum() > 0
+    keep = torch.ones_like(got, dtype=torch.bool)
+    keep[0, :, 1, 8, 12] = keep[0, :, 0, 6, 10] = False
+    assert torch.equal(got[keep], want[keep])

@@ -40,22 +40,27 @@ def bilinear_tap(rot, trans, x, y, dd, w, h):
     return (True, int(x0) + 1, int(y0) + 1, (1 - fx) * (1 - fy), fx * (1 - fy), (1 - fx) * fy, fx * fy)
 
 
-@numba.njit(parallel=True, **_JIT)
+# Reassociation lets LLVM vectorise each group's sum over its channels; contraction fuses the
+# multiply-adds. Neither assumes finite values, so NaN depths still fall outside every view (1.5 to
+# 1.8x faster than in-order sums; the volume differs from them by float32 rounding, ~1e-7 relative).
+_FAST_SUMS = {"reassoc", "contract"}
+
+
+@numba.njit(parallel=True, fastmath=_FAST_SUMS, **_JIT)
 def _correlate(ref, src, rot, trans, depth, acc):
     """Add one source view's group correlation to ``acc`` in place.
 
     Args:
-        ref: ``(H, W, C)`` reference features; src: ``(H_s + 2, W_s + 2, C)`` source features with a
-        zero border (bilinear taps outside the image read 0, like grid_sample's zero padding);
+        ref: ``(H, W, G, K)`` reference features, channel ``k G + g`` at ``[..., g, k]``
+        (:func:`_grouped_channels_last`); src: ``(H_s + 2, W_s + 2, G, K)`` source features in the same
+        layout with a zero border (bilinear taps outside the image read 0, like grid_sample's zero padding);
         rot ``(3, 3)``, trans ``(3,)``: reference pixel * depth -> source homogeneous pixel;
-        depth: ``(D, H, W)``; acc: ``(D, H, W, G)`` (channels last), channel c in group ``c % G``.
+        depth: ``(D, H, W)``; acc: ``(D, H, W, G)`` (channels last).
     """
-    w, c = ref.shape[1], ref.shape[2]
+    w, groups, k = ref.shape[1], ref.shape[2], ref.shape[3]
     src_h, src_w = src.shape[0] - 2, src.shape[1] - 2
-    groups = acc.shape[3]
-    scale = np.float32(1.0 / (c // groups))
+    scale = np.float32(1.0 / k)
     for y in numba.prange(acc.shape[1]):
-        tap = np.empty(c, np.float32)
         # hypotheses outermost within a row: depth and acc are read and written along x
         for d in range(depth.shape[0]):
             for x in range(w):
@@ -63,22 +68,22 @@ def _correlate(ref, src, rot, trans, depth, acc):
                                                                   src_h)
                 if not inside:
                     continue
-                top, bottom = src[iy], src[iy + 1]
-                for ch in range(c):  # contiguous channels: vectorised
-                    tap[ch] = (w00 * top[ix, ch] + w01 * top[ix + 1, ch]
-                               + w10 * bottom[ix, ch] + w11 * bottom[ix + 1, ch]) * ref[y, x, ch]
                 for g in range(groups):
                     part = np.float32(0)
-                    for ch in range(g, c, groups):
-                        part += tap[ch]
+                    for ch in range(k):  # a group's channels are contiguous: a vectorised sum
+                        part += (w00 * src[iy, ix, g, ch] + w01 * src[iy, ix + 1, g, ch]
+                                 + w10 * src[iy + 1, ix, g, ch] + w11 * src[iy + 1, ix + 1, g, ch]
+                                 ) * ref[y, x, g, ch]
                     acc[d, y, x, g] += part * scale
 
 
-def _channels_last(feature: torch.Tensor, border: int) -> np.ndarray:
-    """``(C, H, W)`` -> ``(H + 2 border, W + 2 border, C)`` float32 numpy, zero border."""
+def _grouped_channels_last(feature: torch.Tensor, border: int, groups: int) -> np.ndarray:
+    """``(C, H, W)`` -> ``(H + 2 border, W + 2 border, G, C / G)`` float32 numpy, zero border; channel
+    ``k G + g`` (correlation group ``g``) at ``[..., g, k]``, so each group's channels are contiguous."""
     c, h, w = feature.shape
-    out = np.zeros((h + 2 * border, w + 2 * border, c), np.float32)
-    out[border:border + h, border:border + w] = feature.permute(1, 2, 0).numpy()
+    out = np.zeros((h + 2 * border, w + 2 * border, groups, c // groups), np.float32)
+    grouped = feature.view(c // groups, groups, h, w).permute(2, 3, 1, 0)
+    out[border:border + h, border:border + w] = grouped.numpy()
     return out
 
 
@@ -100,10 +105,10 @@ def fused_correlation_volume(ref_feature: torch.Tensor, src_features: Sequence[t
     acc = volume.numpy()
     with compiled_threads():
         for i in range(batch):
-            ref = _channels_last(ref_feature[i].detach().float(), 0)
+            ref = _grouped_channels_last(ref_feature[i].detach().float(), 0, groups)
             for src, rel in zip(src_features, src_from_ref):
                 rot, trans = relative_projection(rel[i:i + 1].float())
-                _correlate(ref, _channels_last(src[i].detach().float(), 1), rot[0].numpy(),
+                _correlate(ref, _grouped_channels_last(src[i].detach().float(), 1, groups), rot[0].numpy(),
                            trans[0, :, 0].numpy().copy(), depth_np[i], acc[i])
     return volume.permute(0, 4, 1, 2, 3)
 

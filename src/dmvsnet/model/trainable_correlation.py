@@ -16,7 +16,7 @@ import numpy as np
 import torch
 
 from dmvsnet.geometry.homography import relative_projection
-from dmvsnet.model.compiled_correlation import _channels_last, _correlate, bilinear_tap
+from dmvsnet.model.compiled_correlation import _correlate, _grouped_channels_last, bilinear_tap
 from dmvsnet.parallel import compiled_threads
 
 _JIT = dict(cache=True, error_model="numpy")
@@ -60,6 +60,15 @@ def _correlate_backward(ref, src, rot, trans, depth, grad_out, grad_ref, grad_sr
                         gs[iy + 1, ix + 1, ch] += w11 * gr
 
 
+def _channels_last(feature: torch.Tensor, border: int) -> np.ndarray:
+    """The backward pass's layout: ``(C, H, W)`` -> ``(H + 2 border, W + 2 border, C)`` float32 numpy,
+    zero border."""
+    c, h, w = feature.shape
+    out = np.zeros((h + 2 * border, w + 2 * border, c), np.float32)
+    out[border:border + h, border:border + w] = feature.permute(1, 2, 0).numpy()
+    return out
+
+
 def _geometry(src_from_ref: torch.Tensor) -> Tuple[np.ndarray, np.ndarray]:
     with torch.autocast("cpu", enabled=False):
         rot, trans = relative_projection(src_from_ref.detach().float())
@@ -79,11 +88,11 @@ class _CorrelationFn(torch.autograd.Function):
         acc = acc_t.numpy()
         with compiled_threads():
             for i in range(b):
-                ref = _channels_last(ref_feature[i].detach().float(), 0)
+                ref = _grouped_channels_last(ref_feature[i].detach().float(), 0, groups)
                 for src, rel in zip(src_features, src_from_ref):
                     rot, trans = _geometry(rel[i:i + 1])
-                    _correlate(ref, _channels_last(src[i].detach().float(), 1), rot, trans, depth_np[i],
-                               acc[i])
+                    _correlate(ref, _grouped_channels_last(src[i].detach().float(), 1, groups), rot, trans,
+                               depth_np[i], acc[i])
         ctx.save_for_backward(ref_feature, *src_features)
         ctx.geometry = (depth, src_from_ref)
         return acc_t.permute(0, 4, 1, 2, 3).to(ref_feature.dtype)
