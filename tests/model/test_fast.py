@@ -18,13 +18,19 @@ def _layer(dims: int, stride: int, groups: int, in_ch: int = 8, out_ch: int = 16
     return FusedConv(conv, weight, bias, groups, relu=True), weight, bias
 
 
-@pytest.mark.parametrize("dims,stride,groups,dtype", [(3, 1, 2, torch.float32), (3, 2, 2, torch.float32),
-                                                      (3, 1, 1, torch.float32), (2, 1, 1, torch.float32),
-                                                      (2, 2, 1, torch.float32), (3, 2, 2, torch.bfloat16)])
-def test_fused_relu_equals_convolution_then_relu(dims, stride, groups, dtype, monkeypatch):
+@pytest.mark.parametrize("dims,stride,groups,dtype,layout", [
+    (3, 1, 2, torch.float32, "channels_last"), (3, 2, 2, torch.float32, "channels_last"),
+    (3, 1, 1, torch.float32, "channels_last"), (2, 1, 1, torch.float32, "channels_last"),
+    (2, 2, 1, torch.float32, "channels_last"), (2, 1, 1, torch.float32, "contiguous"),
+    (3, 2, 2, torch.bfloat16, "channels_last")])
+def test_fused_relu_equals_convolution_then_relu(dims, stride, groups, dtype, layout, monkeypatch):
+    """Both layouts the network feeds (the pyramid's first layer reads the image as it comes)."""
+    if dtype == torch.bfloat16 and not fast._BF16_FUSABLE:
+        pytest.skip("this CPU has no bfloat16 convolutions in oneDNN")
     layer, weight, bias = _layer(dims, stride, groups)
     layer = layer.to(dtype)
-    fmt = torch.channels_last_3d if dims == 3 else torch.channels_last
+    fmt = torch.contiguous_format if layout == "contiguous" else \
+        torch.channels_last_3d if dims == 3 else torch.channels_last
     shape = (1, 8, 6, 10, 12) if dims == 3 else (2, 8, 10, 12)
     x = torch.randn(shape, generator=torch.Generator().manual_seed(1)).to(dtype).contiguous(memory_format=fmt)
     calls = []
@@ -40,8 +46,8 @@ def test_fused_relu_equals_convolution_then_relu(dims, stride, groups, dtype, mo
         tol = dict(rtol=2e-2, atol=2e-2)
     elif dims == 3 and groups == 1:  # PyTorch sends so small an ungrouped 3-D layer to its reference
         tol = dict(rtol=1e-5, atol=1e-4)  # kernel, which sums in another order
-    else:  # the plain convolution runs on oneDNN too: bit for bit
-        tol = dict(rtol=0, atol=0)
+    else:  # the plain convolution runs on oneDNN too (equal here; a tolerance for other CPUs' kernels)
+        tol = dict(rtol=1e-6, atol=1e-5)
     torch.testing.assert_close(got, want, **tol)
 
 

@@ -191,10 +191,11 @@ def test_compiled_correlation_trains_like_grid_sample(small_dtu, tmp_path, unint
     assert result.losses[1] == pytest.approx(uninterrupted.losses[1], rel=5e-3)
 
 
-def test_compiled_correlation_and_kept_checkpoints_may_change_on_resume():
+def test_compiled_correlation_kept_checkpoints_and_frozen_batchnorm_may_change_on_resume():
     stored = TrainConfig.photo()
-    changed = resumed_config(stored, {"compiled_correlation": True, "keep_step_checkpoints": True}, {})
-    assert changed.compiled_correlation and changed.keep_step_checkpoints
+    changed = resumed_config(stored, {"compiled_correlation": True, "keep_step_checkpoints": True,
+                                      "freeze_bn": True}, {})
+    assert changed.compiled_correlation and changed.keep_step_checkpoints and changed.freeze_bn
 
 
 def test_step_checkpoints_are_kept_as_they_were(small_dtu, tmp_path):
@@ -212,9 +213,13 @@ def test_step_checkpoints_are_kept_as_they_were(small_dtu, tmp_path):
 
 def test_frozen_batchnorm_keeps_its_statistics_and_learns_its_affine(small_dtu, tmp_path):
     """With freeze_bn every BatchNorm layer normalises with its running statistics, which stay as they
-    started, while its scale and shift still move; without it the statistics follow the batches."""
+    started (across an epoch's end and a validation), while its scale and shift still move; without
+    it the statistics follow the batches."""
     torch.set_num_threads(1)
-    Trainer(config(small_dtu, tmp_path / "frozen", freeze_bn=True, max_steps=2)).run()
+    # 6 steps of 4 per epoch, with a validation between the epochs: the second epoch freezes again
+    frozen_run = config(small_dtu, tmp_path / "frozen", freeze_bn=True, max_steps=STEPS + 2,
+                        val_list=["scan2"], val_views=3)
+    Trainer(frozen_run).run()
     Trainer(config(small_dtu, tmp_path / "free", max_steps=2)).run()
     fresh = DMVSNet(config(small_dtu, tmp_path).model).state_dict()
     frozen, free = weights(tmp_path / "frozen" / "last.ckpt"), weights(tmp_path / "free" / "last.ckpt")

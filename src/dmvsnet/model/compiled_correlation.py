@@ -3,8 +3,9 @@
 :func:`~dmvsnet.model.cost_volume.correlation_volume` samples every source feature map at every
 hypothesis (``grid_sample``, a ``(C, D, H, W)`` volume per source view) and then correlates it with
 the reference features. Here each (pixel, hypothesis) sample is taken and correlated at once, with
-the features channels-last so the four bilinear taps are contiguous runs of channels: nothing of
-size ``C * D * H * W`` is ever written. Same arithmetic up to float32 rounding (~1e-6 relative).
+the features channels-last and grouped, so each bilinear tap of a correlation group is a contiguous
+run of channels: nothing of size ``C * D * H * W`` is ever written. Same arithmetic up to float32
+rounding (~1e-6 relative).
 """
 from __future__ import annotations
 
@@ -41,8 +42,11 @@ def bilinear_tap(rot, trans, x, y, dd, w, h):
 
 
 # Reassociation lets LLVM vectorise each group's sum over its channels; contraction fuses the
-# multiply-adds. Neither assumes finite values, so NaN depths still fall outside every view (1.5 to
-# 1.8x faster than in-order sums; the volume differs from them by float32 rounding, ~1e-7 relative).
+# multiply-adds. Both reach the inlined projection of bilinear_tap as well (kept inline: 20 % faster
+# than a call), so the taps differ from the backward pass's in-order ones by float32 rounding; the
+# volume differed from in-order arithmetic by 4e-7 at values up to 6. Neither flag assumes finite
+# values, so a NaN depth still falls outside every view. The kernel is 1.5 to 1.8x faster than with
+# in-order sums.
 _FAST_SUMS = {"reassoc", "contract"}
 
 

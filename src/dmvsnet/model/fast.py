@@ -79,8 +79,10 @@ class FusedConv(nn.Module):
             y = fn(x, self.weight, self.bias, self.stride, self.padding, self.output_padding, self.groups)
         elif self.relu and _fuses_relu(x):
             # ReLU as oneDNN's post-op: applied while the output is in cache instead of a second pass
-            # over it (the same values; 10 to 35 % faster for these layers). Measured no faster for the
-            # transposed layers, nor for the skip additions as binary post-ops, so those stay as they are.
+            # over it (10 to 35 % faster for these layers; the values are oneDNN's convolution's, which
+            # PyTorch runs anyway except for small ungrouped layers it sends to its reference kernel).
+            # Measured no faster for the transposed layers, nor for the skip additions as binary
+            # post-ops, so those stay as they are.
             return _CONV_RELU(x, self.weight, self.bias, list(self.padding), list(self.stride),
                               [1] * self.dims, self.groups, "relu", [None], "")
         else:
@@ -91,12 +93,19 @@ class FusedConv(nn.Module):
 
 # oneDNN's convolution with a fused element-wise post-op (what torch.compile's CPU backend calls); absent
 # from builds without oneDNN, where the layers run as a convolution and an in-place ReLU
-_CONV_RELU = getattr(getattr(torch.ops, "mkldnn", None), "_convolution_pointwise", None)
+_MKLDNN = getattr(torch.ops, "mkldnn", None)
+_CONV_RELU = getattr(_MKLDNN, "_convolution_pointwise", None)
+# the fused op refuses bfloat16 on CPUs without AVX-512 BW/VL/DQ or AVX-NE-CONVERT, where F.conv falls
+# back to another kernel
+_BF16_FUSABLE = bool(getattr(_MKLDNN, "_is_mkldnn_bf16_supported", lambda: False)())
 
 
 def _fuses_relu(x: torch.Tensor) -> bool:
-    return (_CONV_RELU is not None and x.device.type == "cpu" and x.dtype in (torch.float32, torch.bfloat16)
-            and torch.backends.mkldnn.is_available() and not torch.is_grad_enabled())
+    """Whether :class:`FusedConv` may run ``x`` through the fused op: inference on the CPU with oneDNN
+    built and enabled, in float32 or a bfloat16 the CPU supports."""
+    return (_CONV_RELU is not None and x.device.type == "cpu" and not torch.is_grad_enabled()
+            and (x.dtype == torch.float32 or (x.dtype == torch.bfloat16 and _BF16_FUSABLE))
+            and torch.backends.mkldnn.is_available() and torch.backends.mkldnn.enabled)
 
 
 def _merged(a: nn.Module, b: nn.Module, per_group: int = 0) -> FusedConv:
@@ -130,16 +139,11 @@ class FastDualRegNet(nn.Module):
         self.stream_bytes = STREAM_BYTES  # (tests set it to stream small volumes too)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        """``(B, G, D, H, W)`` volume, or the same with its channels already tiled to
-        ``(B, tile * G, D, H, W)`` -> ``(B, 2K, D, H, W)`` float32 logits. The full-resolution ends
+        """``(B, G, D, H, W)`` volume -> ``(B, 2K, D, H, W)`` float32 logits. The full-resolution ends
         are computed in row bands (:mod:`dmvsnet.model.banded`)."""
-        if x.shape[1] == self.groups:
-            rows = TiledRows(x.to(self.dtype), self.tile)
-        elif x.shape[1] == self.tile * self.groups:
-            rows = TiledRows(x.to(self.dtype), 1)
-        else:
-            raise ValueError(f"volume has {x.shape[1]} channels; expected {self.groups} or, tiled, "
-                             f"{self.tile * self.groups}")
+        if x.shape[1] != self.groups:
+            raise ValueError(f"volume has {x.shape[1]} channels; expected {self.groups}")
+        rows = TiledRows(x.to(self.dtype), self.tile)
         del x
         # what building the volume and the finest features freed stays resident otherwise (measured: the
         # peak at 1152x864 is 0.3 GB lower; a second call after the U-Net lowered it no further)

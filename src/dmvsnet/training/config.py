@@ -194,10 +194,12 @@ class TrainConfig:
 PRESETS = {"dtu": TrainConfig.dtu, "blendedmvs": TrainConfig.blendedmvs, "synthetic": TrainConfig.synthetic,
            "photo": TrainConfig.photo}
 
-# settings a resumed run may change: where things are and how often it reports, not what it computes
+# settings a resumed run may change: where things are and how often it reports, and two switches a run
+# may take late (the compiled correlation, which changes only rounding, and frozen BatchNorm for its
+# last steps)
 RUNTIME_FIELDS = frozenset({"data", "output", "workers", "checkpoint_every", "summary_every", "val_every",
                             "epochs", "max_steps", "device", "max_bad_steps", "compiled_correlation",
-                            "keep_step_checkpoints"})
+                            "keep_step_checkpoints", "freeze_bn"})
 
 
 def apply_overrides(config: TrainConfig, changes: Dict[str, Any],
