@@ -61,12 +61,9 @@ def _correlate_backward(ref, src, rot, trans, depth, grad_out, grad_ref, grad_sr
 
 
 def _channels_last(feature: torch.Tensor, border: int) -> np.ndarray:
-    """The backward pass's layout: ``(C, H, W)`` -> ``(H + 2 border, W + 2 border, C)`` float32 numpy,
-    zero border."""
-    c, h, w = feature.shape
-    out = np.zeros((h + 2 * border, w + 2 * border, c), np.float32)
-    out[border:border + h, border:border + w] = feature.permute(1, 2, 0).numpy()
-    return out
+    """The backward pass's layout, all channels in one run: ``(C, H, W)`` -> ``(H + 2 border,
+    W + 2 border, C)`` float32 numpy, zero border."""
+    return _grouped_channels_last(feature, border, 1)[..., 0, :]
 
 
 def _geometry(src_from_ref: torch.Tensor) -> Tuple[np.ndarray, np.ndarray]:
