@@ -82,3 +82,30 @@ def test_dataset_is_read_by_the_trainer_and_resumes(tmp_path):
         valid = sample["mask"][2] > 0
         assert abs(np.median(sample["depth"][2][valid]) - 600.0) < 1.0
     assert counts <= {2, 3, 4} and len(counts) >= 2
+
+
+def test_dataset_records_its_photographs_and_refuses_another_set(tmp_path):
+    options = PhotoOptions.tiny(installed_photos=False)
+    out = write_photo_dataset(tmp_path / "photo", options, 1, seed=5, progress=False)
+    stamp = json.loads((out / SETTINGS).read_text())
+    assert stamp["photos"] == list(photo_bank(False)[0])
+    # a folder rendered where another set of photographs was installed: its seed meant other scenes
+    stamp["photos"] = stamp["photos"][:-1]
+    (out / SETTINGS).write_text(json.dumps(stamp))
+    with pytest.raises(DMVSNetError, match="other photographs.*0 missing here, 1 new"):
+        write_photo_dataset(out, options, 2, seed=5, progress=False)
+    assert not (out / scene_name(1)).exists()
+
+
+def test_dataset_warns_when_no_installed_photographs_are_found(tmp_path, monkeypatch, caplog):
+    import dmvsnet.synthetic.photo.dataset as dataset
+
+    monkeypatch.setattr(dataset, "photo_bank", lambda installed: photo_bank(False))
+    with caplog.at_level("WARNING", logger=dataset.__name__):
+        dataset.write_photo_dataset(tmp_path / "photo", PhotoOptions.tiny(), 1, seed=5, progress=False)
+    assert "no installed photographs" in caplog.text and "packaged sample photographs only" in caplog.text
+    caplog.clear()
+    with caplog.at_level("WARNING", logger=dataset.__name__):
+        dataset.write_photo_dataset(tmp_path / "other", PhotoOptions.tiny(installed_photos=False), 1, seed=5,
+                                    progress=False)
+    assert "no installed photographs" not in caplog.text

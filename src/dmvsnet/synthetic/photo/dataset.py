@@ -6,9 +6,12 @@
     OUT/{scene}/cams/pair.txt                   every other view of the scene, best first
     OUT/all_list.txt, training_list.txt, validation_list.txt
 
-Scene ``i`` of ``seed`` is a pure function of (options, seed, i). Scenes are written one by one into a
-staging folder inside ``OUT`` and moved into place when complete, so an interrupted run keeps its
-finished scenes and a rerun with the same settings renders only the missing ones.
+Scene ``i`` of ``seed`` is a pure function of (options, seed, i) and of the photographs found here
+(:func:`~dmvsnet.synthetic.photo.bank.photo_bank`: the packaged samples plus, with
+``installed_photos``, the installed background packages), so ``OUT/photo_settings.json`` records the
+photographs' names beside the options and seed. Scenes are written one by one into a staging folder
+inside ``OUT`` and moved into place when complete, so an interrupted run keeps its finished scenes and
+a rerun with the same settings and photographs renders only the missing ones.
 """
 from __future__ import annotations
 
@@ -25,6 +28,7 @@ import cv2
 import numpy as np
 from tqdm import tqdm
 
+from dmvsnet.synthetic.photo.bank import PHOTO_DIRS, photo_bank
 from dmvsnet.synthetic.photo.options import PhotoOptions
 from dmvsnet.synthetic.photo.render import CameraEffects, render_view
 from dmvsnet.synthetic.photo.scene import PhotoScene, build_scene
@@ -147,12 +151,26 @@ def write_photo_dataset(out: PathLike, options: PhotoOptions, num_scenes: int, s
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise DMVSNetError(f"{out}: exists and is not a directory")
-    settings = {"options": asdict(options), "seed": seed}
+    names = photo_bank(options.installed_photos)[0]
+    if options.installed_photos and not any(n.startswith("file:") for n in names):
+        # the same seed then renders other scenes than on a machine with them (a narrower texture set)
+        logger.warning("no installed photographs in %s (Debian's mate-backgrounds, "
+                       "plasma-workspace-wallpapers, ukui-wallpapers): the scenes are textured with the "
+                       "%d packaged sample photographs only", " or ".join(PHOTO_DIRS), len(names))
+    settings = {"options": asdict(options), "seed": seed, "photos": list(names)}
     stamp = out / SETTINGS
     if stamp.is_file():
-        if json.loads(stamp.read_text()) != json.loads(json.dumps(settings)):
+        made, now = json.loads(stamp.read_text()), json.loads(json.dumps(settings))
+        if made.get("options") != now["options"] or made.get("seed") != now["seed"]:
             raise DMVSNetError(f"{stamp}: this folder holds scenes made with other settings or another "
                                "seed; choose a new folder")
+        if made.get("photos") != now["photos"]:
+            have, had = set(now["photos"]), set(made.get("photos") or ())
+            raise DMVSNetError(
+                f"{stamp}: this folder's scenes were textured with other photographs than the ones found "
+                f"here ({len(had - have)} missing here, {len(have - had)} new; an unrecorded set if the "
+                f"folder predates the record), so its seed would render other scenes; install the same "
+                f"background packages or choose a new folder")
     elif out.is_dir() and any(p for p in out.iterdir() if not p.name.startswith(".")):
         raise DMVSNetError(f"{out}: exists and is not empty; choose a new folder")
     out.mkdir(parents=True, exist_ok=True)
