@@ -25,6 +25,9 @@ SKIMAGE_PHOTOS = ("astronaut", "coffee", "chelsea", "rocket", "immunohistochemis
 # never textures: evaluation data
 EXCLUDED = ("stereo_motorcycle",)
 PHOTO_DIRS = ("/usr/share/backgrounds", "/usr/share/wallpapers")
+# the Debian packages whose photographs the shipped weights were trained with
+PHOTO_PACKAGES = ("mate-backgrounds", "plasma-workspace-wallpapers", "ukui-wallpapers")
+INSTALLED_PREFIX = "file:"  # bank names of photographs read from PHOTO_DIRS
 MAX_SIDE = 1024  # photos are kept at most this large (memory; textures are resampled anyway)
 MIN_SIDE = 256
 
@@ -93,7 +96,7 @@ def _file_photos(files: Sequence[Path]) -> List[Tuple[str, np.ndarray]]:
         if image is None or min(image.shape[:2]) < MIN_SIDE:
             continue
         seen.add(key)
-        out.append((f"file:{p}", _fit(image[..., ::-1])))
+        out.append((f"{INSTALLED_PREFIX}{p}", _fit(image[..., ::-1])))
     return out
 
 

@@ -28,7 +28,7 @@ import cv2
 import numpy as np
 from tqdm import tqdm
 
-from dmvsnet.synthetic.photo.bank import PHOTO_DIRS, photo_bank
+from dmvsnet.synthetic.photo.bank import INSTALLED_PREFIX, PHOTO_DIRS, PHOTO_PACKAGES, photo_bank
 from dmvsnet.synthetic.photo.options import PhotoOptions
 from dmvsnet.synthetic.photo.render import CameraEffects, render_view
 from dmvsnet.synthetic.photo.scene import PhotoScene, build_scene
@@ -152,11 +152,11 @@ def write_photo_dataset(out: PathLike, options: PhotoOptions, num_scenes: int, s
     if out.exists() and not out.is_dir():
         raise DMVSNetError(f"{out}: exists and is not a directory")
     names = photo_bank(options.installed_photos)[0]
-    if options.installed_photos and not any(n.startswith("file:") for n in names):
+    if options.installed_photos and not any(n.startswith(INSTALLED_PREFIX) for n in names):
         # the same seed then renders other scenes than on a machine with them (a narrower texture set)
-        logger.warning("no installed photographs in %s (Debian's mate-backgrounds, "
-                       "plasma-workspace-wallpapers, ukui-wallpapers): the scenes are textured with the "
-                       "%d packaged sample photographs only", " or ".join(PHOTO_DIRS), len(names))
+        logger.warning("no installed photographs in %s (Debian's %s): the scenes are textured with the "
+                       "%d packaged sample photographs only", " or ".join(PHOTO_DIRS),
+                       ", ".join(PHOTO_PACKAGES), len(names))
     settings = {"options": asdict(options), "seed": seed, "photos": list(names)}
     stamp = out / SETTINGS
     if stamp.is_file():
