@@ -3,8 +3,8 @@ import pytest
 import torch
 import torch.nn.functional as F
 
-from dmvsnet.losses import (checkerboard_maps, dmvsnet_loss, estimation_loss, half_pixel_average,
-                            interval_loss, pass_loss, regression_loss, subpixel_loss)
+from dmvsnet.losses import (checkerboard_maps, coverage_loss, dmvsnet_loss, estimation_loss,
+                            half_pixel_average, interval_loss, pass_loss, regression_loss, subpixel_loss)
 from dmvsnet.model.network import StageOutput
 
 
@@ -162,3 +162,56 @@ def test_dmvsnet_loss_rejects_mismatched_ground_truth():
     stages = [_stage(g, 1.0, True) for g in gts]
     with pytest.raises(ValueError, match="does not match"):
         dmvsnet_loss(stages, [gts[0], gts[0], gts[2]], [torch.ones_like(g) for g in gts])
+
+
+def test_coverage_loss_is_zero_inside_and_pushes_the_missed_end_outward():
+    gt = torch.full((1, 1, 2), 10.0)
+    valid = torch.ones(1, 1, 2, dtype=torch.bool)
+    pair = torch.tensor([[[[9.0, 12.0]], [[11.0, 14.0]]]], requires_grad=True)  # (1, 2, 1, 2)
+    loss = coverage_loss(pair, gt, valid, 1.0)
+    # pixel 0: [9, 11] holds 10; pixel 1: [12, 14] misses it by 2 (smooth-L1: 1.5); mean over 2 pixels
+    assert float(loss.detach()) == pytest.approx(0.75)
+    loss.backward()
+    g = pair.grad[0, :, 0]
+    assert torch.equal(g[:, 0], torch.zeros(2))
+    assert float(g[0, 1]) > 0 and float(g[1, 1]) == 0  # only the missed end (12, the lower) moves, down
+
+
+def test_pass_loss_adds_weighted_coverage_only_when_asked():
+    torch.manual_seed(0)
+    depths = torch.rand(1, 4, 6, 6) * 4 + 8
+    gt = torch.rand(1, 6, 6) * 4 + 8
+    valid = torch.ones(1, 6, 6, dtype=torch.bool)
+    base = pass_loss(depths, gt, valid, 2.0)
+    assert float(base.cover) == 0
+    with_cov = pass_loss(depths, gt, valid, 2.0, coverage_weight=3.0)
+    expected = sum(coverage_loss(p, gt, valid, 6.0) for p in depths.split(2, dim=1))
+    assert float(with_cov.cover) == pytest.approx(float(expected)) and float(expected) > 0
+    assert float(with_cov.total) == pytest.approx(float(base.total + expected))
+
+
+def _fitted_coverage(coverage_weight: float, target: str = "released") -> float:
+    """Share of pixels whose truth lies in one branch's interval after fitting its two depths (constant
+    offsets, as a network that cannot see the error would place them) to unpredictable errors."""
+    g = torch.Generator().manual_seed(0)
+    offsets = torch.tensor([-1.0, 1.0], requires_grad=True)
+    opt = torch.optim.Adam([offsets], lr=0.5)
+    valid = torch.ones(4, 16, 16, dtype=torch.bool)
+    for _ in range(300):
+        truth = torch.randn(4, 16, 16, generator=g) * 20
+        loss = pass_loss(offsets.view(1, 2, 1, 1).expand(4, 2, 16, 16), truth, valid, 1.0, True, target,
+                         coverage_weight).total
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    lo, hi = float(offsets.detach().min()), float(offsets.detach().max())
+    truth = torch.randn(64, 16, 16, generator=g) * 20
+    return float(((truth >= lo) & (truth <= hi)).float().mean())
+
+
+def test_the_papers_losses_cover_a_fixed_share_and_coverage_weight_widens_it():
+    released, detached = _fitted_coverage(0.0), _fitted_coverage(0.0, "detached")
+    weighted = _fitted_coverage(4.0)
+    assert 0.15 < released < 0.35
+    assert released < detached < 0.45
+    assert weighted > 0.55

@@ -36,6 +36,21 @@ def test_interval_target_flag_reaches_the_config():
     assert apply_overrides(TrainConfig.photo(), *_changes(default)).interval_target == "released"
 
 
+def test_coverage_weight_flag_reaches_the_config_and_is_checked():
+    from dmvsnet.cli.main import build_parser
+    from dmvsnet.cli.train import _changes
+    from dmvsnet.model.options import ModelOptions
+    from dmvsnet.training.config import apply_overrides
+
+    args = build_parser("train").parse_args(["train", "--preset", "photo", "--coverage-weight", "4"])
+    assert apply_overrides(TrainConfig.photo(), *_changes(args)).coverage_weight == 4.0
+    assert TrainConfig.photo().coverage_weight == 0.0
+    with pytest.raises(DMVSNetError, match="coverage_weight must be"):
+        TrainConfig.photo(coverage_weight=-1.0)
+    with pytest.raises(DMVSNetError, match="single-depth"):
+        TrainConfig.photo(coverage_weight=1.0, model=ModelOptions(variant="single-depth"))
+
+
 def test_crop_flag_reaches_the_config_as_a_tuple():
     from dmvsnet.cli.main import build_parser
     from dmvsnet.cli.train import _changes

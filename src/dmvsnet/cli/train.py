@@ -20,7 +20,8 @@ _TRAIN_FLAGS = ("data", "output", "train_list", "val_list", "views", "val_views"
                 "lights", "batch_size", "accumulate", "epochs", "lr", "weight_decay", "warmup", "milestones",
                 "lr_decay", "seed", "workers", "augment", "sync_bn", "freeze_bn", "amp", "init",
                 "checkpoint_every", "summary_every", "val_every", "max_steps", "max_bad_steps",
-                "interval_target", "compiled_correlation", "keep_step_checkpoints", "device")
+                "interval_target", "coverage_weight", "compiled_correlation", "keep_step_checkpoints",
+                "device")
 _MODEL_FLAGS = ("variant", "ndepths", "num_depth", "interval_scale", "inverse_depth")
 
 
@@ -88,6 +89,9 @@ def register(subparsers) -> None:
     p.add_argument("--interval-target", choices=INTERVAL_TARGETS,
                    help="L_int's target: released (not detached, as the authors train; default) or "
                         "detached (an interval that misses the truth is pushed wider)")
+    p.add_argument("--coverage-weight", type=float,
+                   help="factor on L_cov, a term outside the paper that widens dual-depth intervals missing "
+                        "the truth (more saddle cells, at a depth-error cost; default 0: the paper's loss)")
     p.add_argument("--compiled-correlation", action=argparse.BooleanOptionalAction, default=None,
                    help="CPU: warp and correlate with the compiled kernel and its own backward instead of "
                         "grid_sample (15-30%% faster steps; resume is then exact only to rounding)")

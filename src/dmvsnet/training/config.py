@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+import math
 from dataclasses import dataclass, field, replace
 from typing import Any, Dict, Optional, Tuple
 
@@ -33,7 +34,9 @@ class TrainConfig:
     Optimiser: Adam(lr, weight_decay); LR: warm-up over ``warmup`` epochs from lr/3, then x lr_decay at
     each milestone epoch. stage_weights: loss weight per stage. interval_target: L_int's target
     ``released`` (not detached, as the authors train) or ``detached``
-    (:func:`dmvsnet.losses.interval_loss`). augment: photometric augmentation of
+    (:func:`dmvsnet.losses.interval_loss`). coverage_weight: factor on L_cov, a term outside the paper
+    that widens intervals missing the truth (:func:`dmvsnet.losses.coverage_loss`; 0: the paper's
+    loss). augment: photometric augmentation of
     training images. sync_bn: SyncBatchNorm when distributed on GPUs; amp: mixed precision.
     init: weights to start from (fine-tuning; the optimiser starts fresh). checkpoint_every: also
     checkpoint every so many steps within an epoch (0: epoch ends only); summary_every: TensorBoard
@@ -72,6 +75,7 @@ class TrainConfig:
     lr_decay: float = 0.5
     stage_weights: Tuple[float, ...] = (0.5, 1.0, 2.0)
     interval_target: str = "released"
+    coverage_weight: float = 0.0
     augment: bool = False
     seed: int = 0
     workers: int = 4
@@ -119,6 +123,11 @@ class TrainConfig:
         if self.interval_target not in INTERVAL_TARGETS:
             raise DMVSNetError(f"interval_target must be one of {', '.join(INTERVAL_TARGETS)}, got "
                                f"{self.interval_target!r}")
+        if not (self.coverage_weight >= 0 and math.isfinite(self.coverage_weight)):
+            raise DMVSNetError(f"coverage_weight must be a finite number >= 0, got {self.coverage_weight}")
+        if self.coverage_weight > 0 and not (self.model.spec.geometry_loss and self.model.spec.dual_depth):
+            raise DMVSNetError(f"coverage_weight needs a dual-depth variant with the geometry losses, not "
+                               f"{self.model.variant!r}")
         if len(self.stage_weights) != len(self.model.ndepths):
             raise DMVSNetError(f"{len(self.stage_weights)} stage weights for {len(self.model.ndepths)} "
                                "stages")

@@ -139,7 +139,8 @@ class Trainer:
             out = self.model(batch["images"], batch["intrinsics"], batch["extrinsics"], batch["planes"])
         loss = dmvsnet_loss(out.stages, batch["depth"], batch["mask"], self.config.stage_weights,
                             geometry=self.config.model.spec.geometry_loss,
-                            interval_target=self.config.interval_target)
+                            interval_target=self.config.interval_target,
+                            coverage_weight=self.config.coverage_weight)
         return out, loss
 
     def _check_finite(self, loss: torch.Tensor, ids: List[str], epoch: int, step: int) -> bool:
