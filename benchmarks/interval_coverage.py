@@ -12,8 +12,9 @@ with the package's checkerboard selection and scored with its cell metrics on ne
 
 What it shows: under the paper's three terms the interval settles at a fixed share of the error
 distribution (a quarter of the pixels covered with L_int as released, a third with the detached
-target), whatever the error's size, so the saddle-cell ratio cannot rise with more training; it rises
-with L_cov's weight, and so does the mean depth error. Prints one row per loss and correlation length.
+target), nearly whatever the error's size where smooth-L1 is linear, so the saddle-cell ratio cannot
+rise with more training; it rises with L_cov's weight, and so does the mean depth error.
+Prints one row per loss and correlation length.
 """
 from __future__ import annotations
 
