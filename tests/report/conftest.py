@@ -39,7 +39,7 @@ def f_cloud():
 @pytest.fixture
 def run_folder(tmp_path, cameras, f_cloud):
     """A `dmvsnet reconstruct`-like output: report/scene.ply, depths/scene (the plane's exact depth,
-    confidence 1 on the F and 0 elsewhere, grey photos) and scene/image_names.txt."""
+    confidence 1 on the F and 0 elsewhere, grey photos) and scene/image_names.json."""
     out = tmp_path / "run"
     depth_scene = out / "depths" / "scene"
     for sub in ("depth_est", "confidence", "cams", "images"):

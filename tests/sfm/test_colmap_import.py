@@ -7,7 +7,7 @@ from scipy.ndimage import map_coordinates
 
 from dmvsnet.cli.main import main
 from dmvsnet.sfm.colmap_import import ImportOptions, import_colmap
-from dmvsnet.io.image_names import read_image_names
+from dmvsnet.io.image_names import NAMES_FILE, read_image_names
 from dmvsnet.errors import DMVSNetError, FormatError
 from dmvsnet.io import image_size, read_cam, read_image, read_pair
 
@@ -56,7 +56,7 @@ def test_binary_and_text_models_give_the_same_scene(tmp_path, ring):
     a, b = scene_files(tmp_path / "s1"), scene_files(tmp_path / "s2")
     assert sorted(a) == sorted(b) and len(a) == 5 + 5 + 2
     for key in a:
-        if key.startswith("images/") or key == "image_names.txt":
+        if key.startswith("images/") or key == NAMES_FILE:
             assert a[key] == b[key], key
     # Text models hold poses to 17 significant digits, so numbers agree closely, not bit for bit.
     for v in range(5):

@@ -1,4 +1,6 @@
 """Photos that cannot become a scene: one clear error, nothing written."""
+import os
+
 import numpy as np
 import pytest
 import skimage.data
@@ -45,6 +47,14 @@ def test_unreadable_photo_is_named(tmp_path):
     data = (tmp_path / "photos" / "1.png").read_bytes()
     (tmp_path / "photos" / "1.png").write_bytes(data[: len(data) // 2])  # truncated
     assert_refused(tmp_path, "1.png: not a readable image", error=FormatError)
+
+
+def test_photo_name_that_is_not_text_is_refused_before_any_work(tmp_path):
+    for i in range(3):
+        save(tmp_path / "photos", f"{i}.png", skimage.data.astronaut()[::4, ::4])
+    # A Latin-1 name on a UTF-8 file system: Python lists it with a surrogate escape.
+    os.rename(tmp_path / "photos" / "1.png", os.path.join(os.fsencode(tmp_path / "photos"), b"caf\xe9.png"))
+    assert_refused(tmp_path, r"photos: photo name 'caf\\udce9.png' is not valid UTF-8")
 
 
 def test_portrait_mixed_with_landscape(tmp_path):

@@ -5,7 +5,7 @@ Writes::
     SCENE/images/00000000.jpg     pinhole images, one size for the whole scene
     SCENE/cams/00000000_cam.txt   world-to-camera extrinsic, intrinsic at that size, depth range
     SCENE/pair.txt                source views by the MVSNet view-selection score
-    SCENE/image_names.txt         "00000000 <image name in the model>" per view
+    SCENE/image_names.json        the image name in the model of each view, a JSON list
 
 Views are the model's registered images sorted by name, numbered from 0. Cameras other than
 SIMPLE_PINHOLE/PINHOLE are undistorted to PINHOLE by COLMAP's undistorter first. Different image sizes
@@ -32,7 +32,7 @@ from dmvsnet.errors import DMVSNetError, FormatError, PathLike
 from dmvsnet.geometry.view_selection import depth_range_from_depths, select_views, view_selection_scores
 from dmvsnet.io.atomic import atomic_dir
 from dmvsnet.io.cams import CamFile, write_cam
-from dmvsnet.io.image_names import write_image_names
+from dmvsnet.io.image_names import check_image_names, write_image_names
 from dmvsnet.io.images import image_size, write_image
 from dmvsnet.io.pair import ViewPair, write_pair
 
@@ -330,6 +330,7 @@ def write_scene(rec: pycolmap.Reconstruction, images_dir: PathLike, scene: PathL
     views = _choose_views(rec, options)
     _check_images(rec, views, images_dir)
     names = [im.name for im in views]
+    check_image_names(names, "the COLMAP model")  # before undistorting, not after
     work = scene / "_undistort"
     undistorted = any(rec.cameras[im.camera_id].model_name not in PINHOLE_MODELS for im in views)
     if undistorted:

@@ -24,6 +24,7 @@ from dmvsnet.sfm.two_view import two_view_model
 from dmvsnet.sfm.image_set import common_size, exif_camera, list_images, verify_images
 from dmvsnet.errors import DMVSNetError, PathLike
 from dmvsnet.io.atomic import atomic_dir
+from dmvsnet.io.image_names import check_image_names
 
 log = logging.getLogger(__name__)
 
@@ -176,10 +177,12 @@ def check_photos(images_dir: PathLike, options: SfmOptions) -> Tuple[List[str], 
 
     Raises:
         DMVSNetError / FormatError: unknown matcher or camera model, a bad angle, no folder, no photos,
-            fewer than 3, an unreadable photo, photos of different shapes.
+            a photo name that is not valid UTF-8, fewer than 3, an unreadable photo, photos of different
+            shapes.
     """
     options.check()
     names = list_images(images_dir)
+    check_image_names(names, images_dir)  # pycolmap and the scene's names file need text names
     choose_matcher(options, len(names))
     if len(names) < MIN_PHOTOS:
         raise DMVSNetError(f"{images_dir}: {len(names)} photo(s); structure from motion needs at least "
