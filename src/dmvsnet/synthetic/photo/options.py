@@ -33,6 +33,7 @@ class PhotoOptions:
     num_objects: Tuple[int, int] = (6, 16)
     scale: Tuple[float, float] = (0.5, 50.0)
     focal: Tuple[float, float] = (0.8, 1.6)  # fx / width
+    baseline: Tuple[float, float] = (0.02, 0.12)
     num_depth: int = 192
     depth_margin: float = 0.03
     exposure: Tuple[float, float] = (0.7, 1.3)
@@ -84,7 +85,7 @@ class PhotoOptions:
             fail(f"layout_weights {self.layout_weights} must be one non-negative weight per layout")
         ranges = {"num_objects": (0, None), "scale": (1e-6, None), "focal": (0.1, 10.0),
                   "exposure": (0.05, 20.0), "noise": (0.0, 0.5), "blur": (0.0, 10.0),
-                  "vignetting": (0.0, 1.0), "jpeg_quality": (1, 100)}
+                  "vignetting": (0.0, 1.0), "jpeg_quality": (1, 100), "baseline": (1e-4, 1.0)}
         for name, (low, high) in ranges.items():
             a, b = getattr(self, name)
             if not (a <= b and a >= low and (high is None or b <= high)):

@@ -169,7 +169,7 @@ def make_cameras(layout: str, count: int, options: PhotoOptions, rng: np.random.
             E[:3, 3] = -E[:3, :3] @ eye
             cams.append(Camera(K, E, h, w))
         return cams
-    radius = depth_scale * rng.uniform(0.02, 0.12)
+    radius = depth_scale * rng.uniform(*options.baseline)
     for _ in range(count):
         r, phi = radius * math.sqrt(rng.uniform()), rng.uniform(0, 2 * np.pi)
         eye = eye0 + r * (math.cos(phi) * right + 0.6 * math.sin(phi) * down)

@@ -1,0 +1,60 @@
+"""The similarity that maps one set of camera poses onto another (an SfM model onto the truth).
+
+SfM fixes a scene up to a similarity (rotation, translation, scale). To score an SfM reconstruction
+against ground truth, the reconstruction is mapped into the truth's frame by the similarity that best
+maps its cameras onto the true ones. The rotation comes from the cameras' orientations (each camera
+gives one estimate, averaged and projected onto SO(3)), the scale and translation from their centres by
+least squares. Using orientations keeps the rotation well determined when the centres are nearly
+collinear or close together (a stereo pair, a hand-held sweep), where centres alone (Umeyama) fail.
+"""
+from __future__ import annotations
+
+from typing import Sequence
+
+import numpy as np
+
+from dmvsnet.errors import DMVSNetError
+
+
+def camera_center(extrinsic: np.ndarray) -> np.ndarray:
+    """``(3,)`` centre of a world-to-camera ``(4, 4)`` extrinsic: ``-R^T t``."""
+    e = np.asarray(extrinsic, np.float64)
+    return -e[:3, :3].T @ e[:3, 3]
+
+
+def _nearest_rotation(m: np.ndarray) -> np.ndarray:
+    u, _, vt = np.linalg.svd(m)
+    d = np.sign(np.linalg.det(u @ vt))
+    return u @ np.diag([1.0, 1.0, d]) @ vt
+
+
+def similarity_from_cameras(source: Sequence[np.ndarray], target: Sequence[np.ndarray]) -> np.ndarray:
+    """``(4, 4)`` matrix ``[[s R, t], [0, 1]]`` mapping world points of ``source``'s frame into
+    ``target``'s, for the same cameras posed in both (world-to-camera ``(4, 4)`` extrinsics, in order).
+
+    For camera i, ``R_target_i R = R_source_i``, so each gives ``R = R_target_i^T R_source_i``; their
+    mean is projected onto SO(3). Then ``c_target_i = s R c_source_i + t`` in least squares.
+
+    Raises:
+        DMVSNetError: fewer than 2 cameras, or all source centres in one place (no scale).
+    """
+    if len(source) != len(target) or len(source) < 2:
+        raise DMVSNetError(f"alignment needs the same 2 or more cameras in both frames, got {len(source)} "
+                           f"and {len(target)}")
+    rs = [np.asarray(e, np.float64)[:3, :3] for e in source]
+    rt = [np.asarray(e, np.float64)[:3, :3] for e in target]
+    rotation = _nearest_rotation(sum(b.T @ a for a, b in zip(rs, rt)))
+    cs = np.stack([camera_center(e) for e in source]) @ rotation.T
+    ct = np.stack([camera_center(e) for e in target])
+    cs0, ct0 = cs - cs.mean(0), ct - ct.mean(0)
+    spread = float((cs0 * cs0).sum())
+    if spread <= 1e-18 * max(1.0, float((cs * cs).sum())):
+        raise DMVSNetError("alignment: the source cameras share one centre, so the scale is undetermined")
+    scale = float((ct0 * cs0).sum()) / spread
+    out = np.eye(4)
+    out[:3, :3] = scale * rotation
+    out[:3, 3] = ct.mean(0) - scale * cs.mean(0)
+    return out
+
+
+__all__ = ["camera_center", "similarity_from_cameras"]
