@@ -5,9 +5,12 @@ from __future__ import annotations
 import dataclasses
 import logging
 import pickle
+import pickletools
+import re
+import warnings
 from collections import OrderedDict
 from pathlib import Path
-from typing import Any, Dict, Mapping, Optional, Tuple
+from typing import Any, Dict, List, Mapping, Optional, Tuple
 
 import torch
 
@@ -20,6 +23,51 @@ from dmvsnet.model.variants import VARIANT_SPECS, variant_of
 logger = logging.getLogger(__name__)
 
 
+# torch names the class its safe loader blocked as "GLOBAL module.Name was not an allowed global"
+_BLOCKED_GLOBAL = re.compile(r"GLOBAL (\S+) was not an allowed global")
+_NEVER_RUNS_CODE = "this program never runs code from a checkpoint"
+
+
+def _pickle_globals(path: PathLike) -> Optional[List[str]]:
+    """The classes and functions a raw pickle file names (empty: plain values only), read opcode by
+    opcode so that nothing is unpickled; None when the file is not one whole pickle stream."""
+    names: List[str] = []
+    strings: List[str] = []  # the last string arguments: STACK_GLOBAL's module and name
+    try:
+        with open(path, "rb") as f:
+            for op, arg, _ in pickletools.genops(f):
+                if op.name == "GLOBAL":
+                    names.append(str(arg).replace(" ", "."))
+                elif op.name == "STACK_GLOBAL":
+                    names.append(".".join(strings[-2:]))
+                elif isinstance(arg, str):
+                    strings = (strings + [arg])[-2:]
+                if op.name == "STOP":
+                    return names
+    except Exception:  # garbage bytes: any failure of the opcode reader means "not a pickle"
+        return None
+    return None  # the stream ends before its STOP
+
+
+def _refusal(path: PathLike, error: pickle.UnpicklingError) -> FormatError:
+    """The error for a file torch's safe (``weights_only``) loader refused."""
+    blocked = _BLOCKED_GLOBAL.findall(str(error))
+    if not blocked:
+        names = _pickle_globals(path)
+        if names is None:  # garbage, not a pickle at all
+            return FormatError(path, "not a readable PyTorch checkpoint (neither a file torch.save wrote "
+                                     "nor a pickle)")
+        if not names:
+            return FormatError(path, "a plain Python pickle, not a PyTorch checkpoint (torch.save writes "
+                                     "one); refused: PyTorch's safe loader reads only those, and "
+                                     f"{_NEVER_RUNS_CODE}")
+        blocked = names
+    shown = ", ".join(dict.fromkeys(blocked))
+    # torch's own message advises loading with weights_only=False, which would run the file's code
+    return FormatError(path, f"refused as unsafe: it holds objects other than tensors and plain containers "
+                             f"({shown}), and loading those could run code from the file; {_NEVER_RUNS_CODE}")
+
+
 def read_checkpoint(path: PathLike) -> Dict[str, Any]:
     """Read a checkpoint file (tensors only; no code is executed). Always a dict."""
     p = Path(path)
@@ -28,15 +76,15 @@ def read_checkpoint(path: PathLike) -> Dict[str, Any]:
     if p.is_file() and p.stat().st_size == 0:
         raise FormatError(path, "empty file, not a checkpoint")
     try:
-        ckpt = torch.load(path, map_location="cpu", weights_only=True)
+        with warnings.catch_warnings():
+            # a raw pickle makes torch warn about its protocol before refusing it: the refusal below is
+            # the one message the user needs
+            warnings.filterwarnings("ignore", message="Detected pickle protocol", category=UserWarning)
+            ckpt = torch.load(path, map_location="cpu", weights_only=True)
     except FileNotFoundError:
         raise FormatError(path, "checkpoint not found") from None
     except pickle.UnpicklingError as e:
-        if "not an allowed global" not in str(e):  # garbage, not a pickle of disallowed objects
-            raise FormatError(path, "not a readable PyTorch checkpoint (not a pickle torch wrote)") from None
-        # torch's message advises loading with weights_only=False, which would run the file's code
-        raise FormatError(path, "holds objects other than tensors and plain containers: not a weights "
-                                "file this program loads (it never runs code from a checkpoint)") from None
+        raise _refusal(path, e) from None
     except Exception as e:  # any other failure of the reader on foreign bytes (IndexError, KeyError, ...)
         raise FormatError(path, "not a readable PyTorch checkpoint (reading it failed with "
                                 f"{type(e).__name__})") from None
