@@ -1,4 +1,5 @@
 import base64
+import dataclasses
 import io
 import json
 import re
@@ -9,8 +10,12 @@ from PIL import Image
 from scipy import ndimage
 
 from dmvsnet.errors import DMVSNetError
-from dmvsnet.report.cloud_viewer import (VIEWER_STYLE, ViewerCamera, cameras_up, viewer_html,
-                                         viewer_payload)
+from dmvsnet.io import PointCloud
+from dmvsnet.io.image_names import view_names, write_image_names
+from dmvsnet.report import HtmlReport
+from dmvsnet.report.pages import cloud_section, view_section
+from dmvsnet.report.cloud_viewer import (VIEWER_STYLE, ViewerCamera, cameras_up, scene_cameras,
+                                         viewer_html, viewer_payload)
 
 def _page(pts, cols, cams, **kw):
     return (f"<!DOCTYPE html><html><head><meta charset='utf-8'><style>body{{margin:0}}{VIEWER_STYLE}"
@@ -77,12 +82,20 @@ def test_cameras_up_is_the_mean_of_minus_image_y(cameras):
     assert cameras_up([]) is None
 
 
+HOSTILE = ["<!--<script>a.jpg", "</script><b>x", "a&b"]
+
+
+def _renamed(cameras, names):
+    return [dataclasses.replace(c, name=n) for c, n in zip(cameras, names)]
+
+
 def test_names_cannot_end_the_data_script(f_cloud, cameras):
-    c = cameras[0]
-    html = viewer_html(*f_cloud, [ViewerCamera("</script><b>x.jpg", c.extrinsic, c.intrinsic, c.size)])
+    cams = _renamed(cameras, HOSTILE)
+    html = viewer_html(*f_cloud, cams)
     data = re.search(r'<script type="application/json" class="viewer-data">(.*?)</script>', html, re.S)
-    assert json.loads(data.group(1))["cameras"][0]["name"] == "</script><b>x.jpg"
-    assert "<b>x.jpg</button>" not in html  # button label escaped
+    assert not set(data.group(1)) & set("<>&")  # so no name can end the script or hide its end
+    assert json.loads(data.group(1)) == viewer_payload(*f_cloud, cams)
+    assert "<b>x</button>" not in html and "a&amp;b</button>" in html  # button labels escaped
 
 
 def test_viewer_draws_the_cloud_from_the_first_camera_in_a_real_browser(page, tmp_path, f_cloud, cameras):
@@ -125,4 +138,50 @@ def test_viewer_page_fits_a_phone_screen(page, tmp_path, f_cloud, cameras):
     page.goto((tmp_path / "v.html").as_uri())
     page.wait_for_selector(".dmvsnet-viewer[data-state='ready']", timeout=30_000)
     assert page.evaluate("document.documentElement.scrollWidth") <= 390
+    assert page.errors == []
+
+
+def _hostile_report(run_folder, cameras, f_cloud):
+    """A whole report as `dmvsnet reconstruct` builds it, for photos with hostile names: the names
+    go through the scene's names file into the title, text, view headings, viewer and table."""
+    scene, depth_scene = run_folder / "scene", run_folder / "depths" / "scene"
+    write_image_names(scene, HOSTILE)
+    names = view_names(scene)
+    report = HtmlReport(f"run on {HOSTILE[0]}")
+    report.text(f"Not registered: {', '.join(HOSTILE)}.")
+    report.heading("Depth maps")
+    view_section(report, depth_scene, [0, 2], names=names)
+    report.heading("Fused point cloud")
+    cloud_section(report, PointCloud(*f_cloud), scene_cameras(depth_scene, names))
+    report.table([{"view": names[v], "kept": 0.5} for v in range(3)])
+    report.heading("Time")
+    report.table([{"report (s)": 1.0}])
+    report.write(run_folder / "report" / "index.html")
+    return run_folder / "report" / "index.html"
+
+
+def test_report_with_hostile_names_draws_and_keeps_every_section_in_a_real_browser(page, run_folder, cameras,
+                                                                                   f_cloud):
+    page.goto(_hostile_report(run_folder, cameras, f_cloud).as_uri())
+    page.wait_for_selector(".dmvsnet-viewer[data-state]", timeout=30_000)
+    assert page.get_attribute(".dmvsnet-viewer", "data-state") == "ready"
+    drawn = _drawn(page)  # the viewer draws the cloud from the first camera, as without the names
+    h, w = drawn.shape
+    expected = _expected_mask(f_cloud[0], cameras[0], w, h)
+    assert (drawn & ndimage.binary_dilation(expected, iterations=3)).sum() / expected.sum() > 0.8
+    # every name reads as text, and the sections after the viewer are still there
+    assert page.title() == f"run on {HOSTILE[0]}"
+    assert page.inner_text("p") == f"Not registered: {', '.join(HOSTILE)}."
+    assert page.eval_on_selector_all("h3", "e => e.map(x => x.textContent)") == [
+        f"View 0: {HOSTILE[0]}", f"View 2: {HOSTILE[2]}"]
+    assert page.eval_on_selector_all(".viewer-cams button", "e => e.map(x => x.textContent)") == HOSTILE
+    assert page.eval_on_selector_all("h2", "e => e.map(x => x.textContent)") == [
+        "Depth maps", "Fused point cloud", "Time"]
+    assert page.eval_on_selector_all("table tr td:first-child", "e => e.map(x => x.textContent)") == [
+        *HOSTILE, "1.000"]
+    assert page.eval_on_selector_all("figcaption", "e => e.length") == 6 + 3  # 2 views x 3, 3 renders
+    assert page.query_selector_all("b") == []  # no name became markup
+    page.click("button[data-camera='2']")  # the third camera's button still works
+    expected2 = _expected_mask(f_cloud[0], cameras[2], w, h)
+    assert (_drawn(page) & ndimage.binary_dilation(expected2, iterations=3)).sum() / expected2.sum() > 0.8
     assert page.errors == []

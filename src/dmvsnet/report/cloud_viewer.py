@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import base64
 import html
-import json
 from dataclasses import dataclass
 from functools import lru_cache
 from importlib import resources
@@ -22,6 +21,7 @@ import numpy as np
 from dmvsnet.errors import DMVSNetError
 from dmvsnet.io.cams import read_cam
 from dmvsnet.io.images import image_size
+from dmvsnet.report.inline import inline_json, inline_script
 
 
 @dataclass(frozen=True)
@@ -132,18 +132,17 @@ def viewer_payload(points: np.ndarray, colors: np.ndarray, cameras: Sequence[Vie
 
 
 @lru_cache(maxsize=None)
-def _asset(name: str) -> str:
-    return resources.files("dmvsnet.report").joinpath(name).read_text(encoding="utf-8")
+def _script(name: str) -> str:
+    """The ``<script>`` element of one of the package's JavaScript files."""
+    return inline_script(resources.files("dmvsnet.report").joinpath(name).read_text(encoding="utf-8"), name)
 
 
 def viewer_html(points: np.ndarray, colors: np.ndarray, cameras: Sequence[ViewerCamera],
                 max_points: int = 150_000) -> str:
     """The HTML of one interactive viewer (canvas, controls, data and scripts), to embed in a page."""
-    payload = json.dumps(viewer_payload(points, colors, cameras, max_points), separators=(",", ":"))
+    payload = inline_json(viewer_payload(points, colors, cameras, max_points))
     buttons = "".join(f'<button type="button" data-camera="{i}">{html.escape(c.name)}</button>'
                       for i, c in enumerate(cameras))
-    # "</" cannot occur in base64 or in these numbers, but escape it anyway so no name ends the script.
-    payload = payload.replace("</", "<\\/")
     return (
         '<div class="dmvsnet-viewer">'
         '<canvas aria-label="fused point cloud, drag to turn, scroll to zoom"></canvas>'
@@ -153,8 +152,7 @@ def viewer_html(points: np.ndarray, colors: np.ndarray, cameras: Sequence[Viewer
         '<p class="viewer-status note">Drag to turn, right-drag to move, scroll to zoom. '
         'The buttons jump to an input camera.</p>'
         f'<script type="application/json" class="viewer-data">{payload}</script>'
-        f"<script>{_asset('vendor/three-bundle.min.js')}</script>"
-        f"<script>{_asset('cloud_viewer.js')}</script></div>")
+        f"{_script('vendor/three-bundle.min.js')}{_script('cloud_viewer.js')}</div>")
 
 
 VIEWER_STYLE = """
