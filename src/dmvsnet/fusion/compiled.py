@@ -28,7 +28,7 @@ _JIT = dict(cache=True, error_model="numpy")  # numpy error model: x / 0 -> inf,
 @numba.njit(inline="always", **_JIT)
 def _round_trip_pixel(flat, width, d, ma, mb, img, quantize):
     """Round trip of reference pixel ``flat`` (row-major index, rows of ``width`` (float)) at depth
-    ``d`` through one source view -> (reprojected depth, dist^2 px^2, |depth diff|).
+    ``d`` through one source view -> (reprojected depth, dist^2 px^2, |depth diff|, parallax px).
 
     ``ma``/``mb``: the 12 coefficients of [A | a] and [B | b] (row-major); ``img``: the source depth
     map with a one-pixel zero border, so every bilinear tap of a position inside (-1, W) x (-1, H) is
@@ -42,9 +42,15 @@ def _round_trip_pixel(flat, width, d, ma, mb, img, quantize):
     x = f - y * width
     h = img.shape[0] - 2
     w = img.shape[1] - 2
-    iw = 1.0 / ((ma[8] * x + ma[9] * y + ma[10]) * d + ma[11])
-    xs = ((ma[0] * x + ma[1] * y + ma[2]) * d + ma[3]) * iw
-    ys = ((ma[4] * x + ma[5] * y + ma[6]) * d + ma[7]) * iw
+    ux = ma[0] * x + ma[1] * y + ma[2]
+    uy = ma[4] * x + ma[5] * y + ma[6]
+    uz = ma[8] * x + ma[9] * y + ma[10]
+    iw = 1.0 / (uz * d + ma[11])
+    xs = (ux * d + ma[3]) * iw
+    ys = (uy * d + ma[7]) * iw
+    # parallax: how far the source position moves per unit of log depth, |d x_src / d ln d| (pixels)
+    px = (ux - xs * uz) * iw * d
+    py = (uy - ys * uz) * iw * d
     if quantize:
         # OpenCV remap (how the dynamic check was defined): float32 maps, rounded to 1/32 pixel (half
         # to even); the quantised position is used for sampling only
@@ -69,7 +75,19 @@ def _round_trip_pixel(flat, width, d, ma, mb, img, quantize):
     iz = 1.0 / z
     dx = ((mb[0] * xs + mb[1] * ys + mb[2]) * ds + mb[3]) * iz - x
     dy = ((mb[4] * xs + mb[5] * ys + mb[6]) * ds + mb[7]) * iz - y
-    return z, dx * dx + dy * dy, abs(z - d)
+    return z, dx * dx + dy * dy, abs(z - d), math.sqrt(px * px + py * py)
+
+
+@numba.njit(inline="always", **_JIT)
+def depth_tolerance(rel, disparity, rel_max, parallax):
+    """Relative depth difference a round trip may show: ``rel``, or where ``disparity`` > 0 the depth
+    error a ``disparity``-pixel matching error causes through this pair's ``parallax`` (pixels per
+    unit of log depth), at least ``rel`` and at most ``rel_max`` (a pair with no parallax says nothing
+    about depth; NaN parallax gives ``rel_max``)."""
+    if disparity <= 0.0:
+        return rel
+    t = disparity / parallax if parallax > 0.0 else rel_max
+    return min(rel_max, max(rel, t))
 
 
 @numba.njit(inline="always", **_JIT)
@@ -86,17 +104,18 @@ def _source(a, b, pool, slots, s):
 
 
 @numba.njit(parallel=True, **_JIT)
-def _vanilla(pixels, width, d_ref, a, b, pool, slots, pix2, rel, count, depth_sum):
+def _vanilla(pixels, width, d_ref, a, b, pool, slots, pix2, rel, disparity, rel_max, count, depth_sum):
     """Vanilla check of every candidate pixel (flat index ``pixels`` (N,) in rows of ``width``, depth
     ``d_ref`` (N,)) against every source view s (``a[s]``, ``b[s]`` (3, 4), padded depth
-    ``pool[slots[s]]``); accumulates ``count`` and ``depth_sum`` (N,) in place."""
+    ``pool[slots[s]]``), relative depth tolerance by :func:`depth_tolerance`; accumulates ``count``
+    and ``depth_sum`` (N,) in place."""
     # Source views outermost: neighbouring pixels then read neighbouring source depths (cache-friendly).
     for s in range(a.shape[0]):
         ma, mb, img = _source(a, b, pool, slots, s)
         for k in numba.prange(pixels.shape[0]):
             d = np.float64(d_ref[k])
-            z, dist2, diff = _round_trip_pixel(pixels[k], width, d, ma, mb, img, False)
-            ok = (dist2 < pix2) & (diff < rel * d)
+            z, dist2, diff, parallax = _round_trip_pixel(pixels[k], width, d, ma, mb, img, False)
+            ok = (dist2 < pix2) & (diff < depth_tolerance(rel, disparity, rel_max, parallax) * d)
             count[k] += ok
             depth_sum[k] += z if ok else 0.0
 
@@ -138,7 +157,7 @@ def _dynamic(pixels, width, d_ref, a, b, pool, slots, dist_base, rel_base, count
         ma, mb, img = _source(a, b, pool, slots, s)
         for k in numba.prange(pixels.shape[0]):
             d = np.float64(d_ref[k])
-            z, dist2, diff = _round_trip_pixel(pixels[k], width, d, ma, mb, img, True)
+            z, dist2, diff, _ = _round_trip_pixel(pixels[k], width, d, ma, mb, img, True)
             level = _tightest_level(dist2, diff, d, dist_base, rel_base)
             packed[k] += _INCREMENT[level]
             ok = level <= 10
@@ -198,7 +217,8 @@ def pad_depths(depths) -> np.ndarray:
 
 def round_trip(pixels: np.ndarray, width: int, d_ref: np.ndarray, a: np.ndarray, b: np.ndarray,
                pool: np.ndarray, slots: Optional[np.ndarray] = None, *, dynamic: bool, pix_thresh: float,
-               rel_thresh: float, dist_base: float, rel_base: float, threads: Optional[int] = None
+               rel_thresh: float, dist_base: float, rel_base: float, disparity_px: float = 0.0,
+               max_rel_thresh: float = 1.0, threads: Optional[int] = None
                ) -> Tuple[np.ndarray, np.ndarray, Optional[np.ndarray]]:
     """Consistency of N reference pixels against S source views.
 
@@ -210,6 +230,8 @@ def round_trip(pixels: np.ndarray, width: int, d_ref: np.ndarray, a: np.ndarray,
         pool: ``(P, H + 2, W + 2)`` zero-bordered source depths (:func:`pad_depths` or
             :class:`PaddedDepths`); slots: ``(S,)`` the pool entry of each source view (default 0..S-1).
         dynamic: the dynamic check (with OpenCV's 1/32-pixel sampling), else vanilla.
+        disparity_px, max_rel_thresh: the vanilla check's depth tolerance follows each pair's parallax
+            (:func:`depth_tolerance`); 0: the fixed ``rel_thresh``.
         threads: worker threads (default: :func:`~dmvsnet.parallel.compiled_threads`).
     Returns:
         ``count`` (N,) int32, ``depth_sum`` (N,) float64 over the consistent views, and ``level_counts``
@@ -235,7 +257,7 @@ def round_trip(pixels: np.ndarray, width: int, d_ref: np.ndarray, a: np.ndarray,
                         levels[i] += ((packed >> (7 * i)) & 127).astype(np.int32)
             else:
                 _vanilla(pixels, float(width), d_ref, a, b, pool, slots, float(pix_thresh) ** 2,
-                         float(rel_thresh), count, depth_sum)
+                         float(rel_thresh), float(disparity_px), float(max_rel_thresh), count, depth_sum)
     return count, depth_sum, levels
 
 

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import functools
 from dataclasses import dataclass
+from typing import Optional, Union
 
 import torch
 
@@ -17,13 +18,15 @@ from dmvsnet.fusion.sampling import sample_bilinear
 @dataclass
 class Reprojection:
     """Per source view ``(S, N)`` for the N reference pixels: reprojected depth and pixel position,
-    and the pixel's position in the source view."""
+    the pixel's position in the source view, and the pair's parallax there: how far that position
+    moves per unit of log depth, ``|d x_src / d ln d|`` (pixels)."""
 
     depth: torch.Tensor
     x: torch.Tensor
     y: torch.Tensor
     x_src: torch.Tensor
     y_src: torch.Tensor
+    parallax: torch.Tensor
 
 
 @functools.lru_cache(maxsize=4)
@@ -78,15 +81,19 @@ def reproject(pix: torch.Tensor, depth_ref: torch.Tensor, k_ref: torch.Tensor, e
     """
     dtype = depth_ref.dtype
     a, a_t, b, b_t = (m.to(dtype) for m in round_trip_matrices(k_ref, e_ref, k_src, e_src))
-    proj = _affine(a, a_t, pix, depth_ref.reshape(1, 1, -1))
+    d = depth_ref.reshape(1, 1, -1)
+    ray = torch.matmul(a, pix)  # A p: the source position moves along it as the depth changes
+    proj = ray * d + a_t
     inv_z = torch.reciprocal(proj[:, 2])
     x_src, y_src = proj[:, 0].mul_(inv_z), proj[:, 1].mul_(inv_z)
+    scale = inv_z * d[:, 0]
+    parallax = torch.hypot((ray[:, 0] - x_src * ray[:, 2]) * scale, (ray[:, 1] - y_src * ray[:, 2]) * scale)
     sampled = sample_bilinear(depth_src.to(dtype), x_src, y_src, quantize)
     back = _affine_xy(b, b_t, x_src, y_src, sampled.unsqueeze(1))
     z = back[:, 2]  # K_ref's last row is (0, 0, 1): the projective depth is the camera depth
     # z == 0 gives non-finite positions, which fail every distance test below, as intended
     inv_z = torch.reciprocal(z)
-    return Reprojection(z, back[:, 0].mul_(inv_z), back[:, 1].mul_(inv_z), x_src, y_src)
+    return Reprojection(z, back[:, 0].mul_(inv_z), back[:, 1].mul_(inv_z), x_src, y_src, parallax)
 
 
 def reprojection_errors(rep: Reprojection, pix: torch.Tensor, depth_ref: torch.Tensor):
@@ -100,9 +107,27 @@ def reprojection_errors(rep: Reprojection, pix: torch.Tensor, depth_ref: torch.T
     return dist2, diff
 
 
+def depth_tolerance(rel_thresh: float, disparity_px: Optional[float], max_rel_thresh: float,
+                    parallax: torch.Tensor) -> Union[float, torch.Tensor]:
+    """The relative depth difference a round trip may show, ``(S, N)`` or a number.
+
+    Without ``disparity_px``, the fixed ``rel_thresh`` (MVSNet's 1 %). With it, the depth error that a
+    matching error of ``disparity_px`` pixels causes through the pair's ``parallax`` (pixels per unit
+    of log depth): ``disparity_px / parallax``, at least ``rel_thresh`` and at most ``max_rel_thresh``.
+    Photos taken a small step apart have little parallax, and a fixed 1 % then asks for a precision
+    no matcher has; a pair with none says nothing about depth and gets ``max_rel_thresh``.
+    """
+    if not disparity_px:
+        return rel_thresh
+    t = torch.where(parallax > 0, disparity_px / parallax, torch.full_like(parallax, max_rel_thresh))
+    return t.clamp(min=rel_thresh, max=max_rel_thresh)
+
+
 def vanilla_consistency(dist2: torch.Tensor, diff: torch.Tensor, depth_ref: torch.Tensor,
-                        pix_thresh: float = 1.0, rel_thresh: float = 0.01) -> torch.Tensor:
-    """MVSNet's check: reprojection error < 1 px and relative depth difference < 0.01 -> ``(S, N)`` bool."""
+                        pix_thresh: float = 1.0, rel_thresh: Union[float, torch.Tensor] = 0.01
+                        ) -> torch.Tensor:
+    """MVSNet's check: reprojection error < 1 px and relative depth difference < 0.01 (or a per-pixel
+    tolerance ``(S, N)``, :func:`depth_tolerance`) -> ``(S, N)`` bool."""
     d = depth_ref.reshape(1, -1)
     return (dist2 < pix_thresh ** 2) & (diff < rel_thresh * d)
 
@@ -116,4 +141,4 @@ def dynamic_levels(dist2: torch.Tensor, diff: torch.Tensor, depth_ref: torch.Ten
 
 
 __all__ = ["Reprojection", "pixel_grid", "round_trip_matrices", "reproject", "reprojection_errors",
-           "vanilla_consistency", "dynamic_levels"]
+           "depth_tolerance", "vanilla_consistency", "dynamic_levels"]

@@ -17,11 +17,12 @@ from tqdm import tqdm
 
 from dmvsnet.errors import DMVSNetError, PathLike
 from dmvsnet.fusion.compiled import PaddedDepths, lift_pixels, round_trip
-from dmvsnet.fusion.consistency import (dynamic_levels, pixel_grid, reprojection_errors, reproject,
-                                         round_trip_matrices, vanilla_consistency)
+from dmvsnet.fusion.consistency import (depth_tolerance, dynamic_levels, pixel_grid, reprojection_errors,
+                                         reproject, round_trip_matrices, vanilla_consistency)
 from dmvsnet.fusion.options import FusionOptions
 from dmvsnet.fusion.views import FusionView, ViewStore, check_view_files
 from dmvsnet.io import PointCloud, ViewPair, read_pair, write_ply
+from dmvsnet.io.atomic import check_name_length
 
 logger = logging.getLogger(__name__)
 
@@ -90,8 +91,9 @@ def _accumulate_torch(ref: FusionView, candidates: np.ndarray, depth: np.ndarray
             level_counts += levels.sum(1, dtype=torch.int32)
             consistent = levels[-1]  # the loosest level decides which depths are averaged
         else:
-            consistent = vanilla_consistency(dist2, diff, depth_t, options.pix_thresh,
-                                             options.rel_depth_thresh)
+            rel = depth_tolerance(options.rel_depth_thresh, options.disparity_px,
+                                  options.max_rel_depth_thresh, rep.parallax)
+            consistent = vanilla_consistency(dist2, diff, depth_t, options.pix_thresh, rel)
         count += consistent.sum(0, dtype=torch.int32)
         depth_sum += rep.depth.masked_fill_(~consistent, 0).sum(0)
     levels = None if level_counts is None else level_counts.cpu().numpy()
@@ -111,7 +113,8 @@ def _accumulate_compiled(ref: FusionView, candidates: np.ndarray, depth: np.ndar
     return round_trip(candidates, ref.depth.shape[1], depth, torch.cat([a, a_t], 2).numpy(),
                       torch.cat([b, b_t], 2).numpy(), pool.pool, slots, dynamic=options.method == "dynamic",
                       pix_thresh=options.pix_thresh, rel_thresh=options.rel_depth_thresh,
-                      dist_base=options.dist_base, rel_base=options.rel_diff_base)
+                      dist_base=options.dist_base, rel_base=options.rel_diff_base,
+                      disparity_px=options.disparity_px or 0.0, max_rel_thresh=options.max_rel_depth_thresh)
 
 
 def _cams(views: List[FusionView], device):
@@ -224,6 +227,8 @@ def fuse_scene(pair_path: PathLike, depth_scene: PathLike, out_ply: Optional[Pat
     Every view named by the pair file must have been predicted, and its files valid (checked before
     any work, :func:`check_scene`); ``pairs``: what :func:`check_scene` returned, if it already ran."""
     depth_scene = Path(depth_scene)
+    if out_ply is not None:
+        check_name_length(out_ply)  # a name the file system refuses would fail only after the fusing
     if pairs is None:
         pairs = check_scene(pair_path, depth_scene)
     store = ViewStore(depth_scene)

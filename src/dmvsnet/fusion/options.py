@@ -20,6 +20,10 @@ class FusionOptions:
     stage maps ``confidence/N_stage1.pfm``/``_stage2.pfm`` are used when present, else the final map).
     min_views: consistent source views a pixel needs (vanilla).
     pix_thresh / rel_depth_thresh: vanilla reprojection error (px) and relative depth difference.
+    disparity_px: where set, the vanilla check's depth tolerance follows each pair's parallax: the
+    depth error a matching error of this many depth-map pixels causes, between ``rel_depth_thresh`` and
+    ``max_rel_depth_thresh`` (:func:`~dmvsnet.fusion.consistency.depth_tolerance`); None: the fixed
+    ``rel_depth_thresh``, as MVSNet and the paper fuse.
     dist_base / rel_diff_base: dynamic thresholds per level i = 2..10 (i * base).
     src_batch: source views processed together by the torch backend (bounds memory).
     backend: 'auto' (the compiled loop on a CPU device, torch elsewhere), 'torch' or 'compiled' (CPU).
@@ -30,6 +34,8 @@ class FusionOptions:
     min_views: int = 5
     pix_thresh: float = 1.0
     rel_depth_thresh: float = 0.01
+    disparity_px: Optional[float] = None
+    max_rel_depth_thresh: float = 0.05
     dist_base: float = 1 / 4
     rel_diff_base: float = 1 / 1300
     max_src_views: Optional[int] = None
@@ -58,9 +64,17 @@ class FusionOptions:
         if isinstance(self.min_views, bool) or not isinstance(self.min_views, int) or self.min_views < 1:
             fail(f"min_views must be an integer of at least 1 (0 would switch the consistency check off), "
                  f"got {self.min_views!r}")
-        for name in ("pix_thresh", "rel_depth_thresh", "dist_base", "rel_diff_base"):
+        for name in ("pix_thresh", "rel_depth_thresh", "dist_base", "rel_diff_base", "max_rel_depth_thresh"):
             if not getattr(self, name) > 0:
                 fail(f"{name} must be positive, got {getattr(self, name)}")
+        if self.disparity_px is not None:
+            if self.method != "vanilla":
+                fail("disparity_px sets the vanilla check's depth tolerance; the dynamic check has its own")
+            if not (isinstance(self.disparity_px, (int, float)) and 0 < self.disparity_px < 100):
+                fail(f"disparity_px must be a number of pixels in (0, 100), got {self.disparity_px!r}")
+        if self.max_rel_depth_thresh < self.rel_depth_thresh:
+            fail(f"max_rel_depth_thresh ({self.max_rel_depth_thresh}) must be at least rel_depth_thresh "
+                 f"({self.rel_depth_thresh})")
         if self.src_batch < 1 or (self.max_src_views is not None and self.max_src_views < 1):
             fail(f"src_batch and max_src_views must be at least 1, "
                  f"got {self.src_batch}, {self.max_src_views}")
