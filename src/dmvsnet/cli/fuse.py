@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import argparse
+import glob
 import logging
 from pathlib import Path
 
@@ -10,6 +11,7 @@ from dmvsnet.fusion import FUSION_PRESETS, fuse_scene
 from dmvsnet.fusion.fuse import check_scene
 from dmvsnet.fusion.options import BACKENDS, METHODS
 from dmvsnet.cli.argtypes import output_folder
+from dmvsnet.io.atomic import check_name_length, temp_affixes
 
 logger = logging.getLogger(__name__)
 
@@ -56,9 +58,12 @@ def run(args: argparse.Namespace) -> int:
     if not scenes:
         raise DMVSNetError(f"{depths}: no predicted scenes (folders with depth_est/)")
     pairs = {s: _pair_path(data, s) for s in scenes}  # validate every scene before writing anything
+    for scene in scenes:
+        check_name_length(out / f"{scene}.ply")
     checked = {s: check_scene(pairs[s], depths / s) for s in scenes}
     for scene in scenes:  # hidden temporaries of an interrupted run (atomic writes never finished)
-        for leftover in out.glob(f".{scene}.*.tmp.ply") if out.is_dir() else []:
+        prefix, suffix = temp_affixes(out, scene, ".tmp.ply")  # as the writer names them
+        for leftover in out.glob(f"{glob.escape(prefix)}*{suffix}") if out.is_dir() else []:
             leftover.unlink()
             logger.info("removed %s, left by an interrupted run", leftover)
     for scene in scenes:
