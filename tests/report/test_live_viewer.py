@@ -50,7 +50,7 @@ def test_viewer_serves_the_cloud_from_the_first_camera_to_a_real_browser(run_fol
     viewer = LiveViewer(load_content(find_sources(run_folder), ViewOptions()), ViewOptions(port=free_port()))
     try:
         page.set_viewport_size({"width": 1000, "height": 700})
-        page.goto(f"http://127.0.0.1:{viewer.port}")
+        page.goto(viewer.url)  # the printed URL, with its token: the server refuses the bare address
         page.wait_for_selector("canvas", timeout=30_000)
         blue = 0.0
         # the scene arrives over the websocket after the page loads; software rendering beside a busy

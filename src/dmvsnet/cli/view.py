@@ -15,13 +15,16 @@ def register(sub) -> None:
         description="Serve an interactive 3-D view (viser, in the browser) of a fused cloud, the camera "
                     "frustums with their photos, and each view's depth map as points. PATH is the output "
                     "folder of `dmvsnet reconstruct` or `dmvsnet demo`, a predicted scene "
-                    "(depth_est/, cams/, images/) or a .ply file. The view starts at the first camera.")
+                    "(depth_est/, cams/, images/) or a .ply file. The view starts at the first camera. "
+                    "The server answers only the URL it prints, which carries a random token, and only "
+                    "pages of its own address (any other request gets 403).")
     p.add_argument("path", metavar="PATH", help="run output folder, predicted scene or .ply")
     p.add_argument("--depths", help="a predicted scene whose cameras and depth maps to show with a .ply")
     p.add_argument("--host", default="127.0.0.1",
                    help="address to listen on (default 127.0.0.1: this machine only; 0.0.0.0 for all)")
-    p.add_argument("--port", type=non_negative_int, default=8080,
-                   help="port (default 8080; the next free one if taken)")
+    p.add_argument("--port", type=non_negative_int, default=None,
+                   help="port (default 8080, or the next free one if taken; a port given here must be "
+                        "free, 0 for any)")
     p.add_argument("--max-points", type=positive_int, default=1_000_000,
                    help="cloud points sent to the browser, a fixed random subset (default 1,000,000)")
     p.add_argument("--min-confidence", type=unit_interval, default=0.3,
@@ -41,5 +44,8 @@ def run(args: argparse.Namespace) -> int:
         import viser  # noqa: F401
     except ImportError:
         raise DMVSNetError("dmvsnet view needs viser: pip install viser") from None
-    serve(sources, options)
+    if not logger.isEnabledFor(logging.DEBUG):  # its INFO line per connection repeats ours
+        logging.getLogger("websockets").setLevel(logging.WARNING)
+    # the URL is what the command gives the user (its token is needed), so it is printed even with -q
+    serve(sources, options, announce=lambda url: print(f"viewer at {url} (Ctrl-C to stop)", flush=True))
     return 0

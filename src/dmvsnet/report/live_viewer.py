@@ -4,14 +4,19 @@ depth maps they predicted.
 viser is the web viewer nerfstudio and gsplat use: a Python server and a three.js client in the
 browser. Everything is centred on the cloud's median before it is sent, because viser stores positions
 in float32 and SfM coordinates can sit far from the origin.
+
+The server answers only the URL it prints, which carries a random token, and only pages of its own
+origin (:mod:`dmvsnet.report.viewer_access`); it listens on a socket bound before the scene is read,
+so an address that cannot be bound fails at once (:mod:`dmvsnet.report.viewer_server`).
 """
 from __future__ import annotations
 
 import logging
+import socket
 import threading
 import time
 from dataclasses import dataclass
-from typing import Dict, List, Optional
+from typing import Callable, Dict, List, Optional
 
 import numpy as np
 
@@ -21,21 +26,26 @@ from dmvsnet.io import read_pfm, read_ply
 from dmvsnet.io.images import read_image_uint8
 from dmvsnet.report.cloud_viewer import ViewerCamera, cameras_up, decimate, scene_cameras
 from dmvsnet.report.view_sources import ViewSources
+from dmvsnet.report.viewer_access import ViewerAccess
+from dmvsnet.report.viewer_server import listen, start_viser
 
 logger = logging.getLogger(__name__)
 
 # Camera updates within this long of a browser reaching an input camera's pose are its own echoes,
 # not the user turning the view (they arrive out of order during the connection handshake).
 SETTLE_SECONDS = 1.0
+DEFAULT_PORT = 8080
 
 
 @dataclass(frozen=True)
 class ViewOptions:
-    """``max_points``: cloud points sent to the browser; ``depth_points``: points per depth map;
-    ``min_confidence``: depth-map pixels shown; ``thumbnail``: longest side of the photos in the frustums."""
+    """``port``: that port exactly (0: one the system picks), or None: :data:`DEFAULT_PORT` or the
+    next free one; ``max_points``: cloud points sent to the browser; ``depth_points``: points per
+    depth map; ``min_confidence``: depth-map pixels shown; ``thumbnail``: longest side of the photos
+    in the frustums."""
 
     host: str = "127.0.0.1"
-    port: int = 8080
+    port: Optional[int] = None
     max_points: int = 1_000_000
     depth_points: int = 200_000
     min_confidence: float = 0.3
@@ -45,7 +55,7 @@ class ViewOptions:
         self.check()
 
     def check(self) -> "ViewOptions":
-        if not 0 <= self.port <= 65535:
+        if self.port is not None and not 0 <= self.port <= 65535:
             raise DMVSNetError(f"port must be in 0..65535, got {self.port}")
         for name in ("max_points", "depth_points", "thumbnail"):
             if getattr(self, name) < 1:
@@ -136,13 +146,14 @@ def load_content(sources: ViewSources, options: ViewOptions) -> ViewerContent:
 class LiveViewer:
     """A viser server showing :class:`ViewerContent`; every new browser tab starts at the first camera."""
 
-    def __init__(self, content: ViewerContent, options: ViewOptions):
-        import viser  # optional dependency: pip install 'dmvsnet[view]'
-
+    def __init__(self, content: ViewerContent, options: ViewOptions, sock: Optional[socket.socket] = None):
+        """``sock``: a socket from :func:`listen_for` to serve on (default: one bound here)."""
         self.content, self.options = content, options
         self.current, self.arrived = -1, 0.0  # input camera being looked through; when it was reached
         self.show_frusta = None  # the "cameras" checkbox, made in _gui
-        self.server = viser.ViserServer(host=options.host, port=options.port, verbose=False)
+        sock = sock if sock is not None else listen_for(options)
+        self.access = ViewerAccess(options.host, sock.getsockname()[1])
+        self.server = start_viser(sock, self.access)
         c = content
         radius = float(np.percentile(np.linalg.norm(c.points, axis=1), 95)) + 1e-9
         self.point_size = radius / 400
@@ -257,14 +268,36 @@ class LiveViewer:
     def port(self) -> int:
         return self.server.get_port()
 
+    @property
+    def url(self) -> str:
+        """The address to open, with the token the server asks for."""
+        return self.access.url
+
     def stop(self) -> None:
         self.server.stop()
 
 
-def serve(sources: ViewSources, options: ViewOptions, stop: Optional[threading.Event] = None) -> None:
-    """Serve until ``stop`` is set (or Ctrl-C)."""
-    viewer = LiveViewer(load_content(sources, options), options)
-    logger.info("viewer at http://%s:%d (Ctrl-C to stop)", options.host, viewer.port)
+def listen_for(options: ViewOptions) -> socket.socket:
+    """The socket ``options`` ask for (:class:`DMVSNetError` "cannot listen on ..." if it cannot be bound)."""
+    if options.port is None:
+        return listen(options.host, DEFAULT_PORT, next_free=True)
+    return listen(options.host, options.port)
+
+
+def serve(sources: ViewSources, options: ViewOptions, stop: Optional[threading.Event] = None,
+          announce: Optional[Callable[[str], None]] = None) -> None:
+    """Serve until ``stop`` is set (or Ctrl-C). ``announce`` gets the URL to open once the server
+    answers (default: a log line); without the token in it a browser gets 403, so the CLI prints it."""
+    sock = listen_for(options)  # before reading the scene, which can take a while: fail at once
+    try:
+        viewer = LiveViewer(load_content(sources, options), options, sock)
+    except BaseException:
+        sock.close()
+        raise
+    (announce or (lambda url: logger.info("viewer at %s (Ctrl-C to stop)", url)))(viewer.url)
+    if options.host in ("0.0.0.0", "::", ""):
+        logger.info("listening on all addresses: from another machine, put this machine's address in "
+                    "that URL")
     try:
         (stop or threading.Event()).wait()
     except KeyboardInterrupt:
@@ -273,4 +306,5 @@ def serve(sources: ViewSources, options: ViewOptions, stop: Optional[threading.E
         viewer.stop()
 
 
-__all__ = ["ViewOptions", "ViewerContent", "load_content", "LiveViewer", "serve"]
+__all__ = ["ViewOptions", "ViewerContent", "load_content", "LiveViewer", "listen_for", "serve",
+           "DEFAULT_PORT"]
