@@ -22,3 +22,16 @@ def test_bad_settings_are_named(changes, field):
         AdaptOptions(**changes).check()
     with pytest.raises(DMVSNetError, match=f"adapt: {field}"):
         AdaptOptions().with_(**changes)
+
+
+def test_adaptation_size_needs_both_sides_of_at_least_32():
+    import pytest
+
+    from dmvsnet.adaptation import AdaptOptions
+    from dmvsnet.errors import DMVSNetError
+
+    assert AdaptOptions(steps=3, max_h=256, max_w=320).check().max_w == 320
+    for changes, fragment in ((dict(max_h=256), "both"), (dict(max_h=16, max_w=320), "max_h"),
+                              (dict(max_h=256, max_w=True), "max_w")):
+        with pytest.raises(DMVSNetError, match=fragment):
+            AdaptOptions(steps=3, **changes).check()

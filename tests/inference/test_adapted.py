@@ -76,3 +76,21 @@ def test_an_exported_model_cannot_be_adapted(plain, parity_dir, tmp_path):
     with pytest.raises(DMVSNetError, match="cannot run with an exported model"):
         predict_scene(Exported(), parity_dir / "data/scan1", tmp_path, opts, progress=False)
     assert not list((tmp_path / "scan1").glob("depth_est/*.pfm"))
+
+
+def test_adapting_at_a_smaller_size_steps_on_smaller_views_and_is_recorded(plain, parity_dir, tmp_path,
+                                                                           monkeypatch):
+    seen = []
+    real = runner.adapted_model.__globals__["adapt_to_views"]
+
+    def spy(model, samples, options, device, progress=True):
+        seen.extend(s.images.shape[-2:] for s in samples)
+        return real(model, samples, options, device, progress)
+
+    monkeypatch.setitem(runner.adapted_model.__globals__, "adapt_to_views", spy)
+    small = ADAPT.with_(max_h=64, max_w=40)  # 160x128 -> 40x32 -> 32x32 (multiples of 32)
+    _run(plain, parity_dir, tmp_path / "small", adapt=small)
+    assert seen and all(tuple(s) == (32, 32) for s in seen)
+    # predicted at the inference size: 160x128 into 64x64 -> 64x51 -> 64x32
+    assert read_pfm(tmp_path / "small/scan1/depth_est/00000000.pfm").shape == (32, 64)
+    assert read_manifest(tmp_path / "small/scan1")["adapt"]["size"] == [64, 40]

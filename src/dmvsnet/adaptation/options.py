@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
-from typing import Tuple
+from typing import Optional, Tuple
 
 from dmvsnet.errors import DMVSNetError
 
@@ -14,7 +14,12 @@ class AdaptOptions:
     per step, the views in a seeded shuffled order; lr: Adam's learning rate; ssim_weight: the share of
     the SSIM term in the photometric error (the rest is L1); stage_weights: weight of each cascade
     stage's loss, coarsest first (as the supervised training weights its stages); smooth_weight: weight
-    of the edge-aware smoothness of each stage's depth (0: none); seed: the order."""
+    of the edge-aware smoothness of each stage's depth (0: none); seed: the order.
+
+    max_h/max_w: the views are shrunk to fit this size for the steps (then floored to multiples of 32,
+    as ``predict`` sizes its inputs); None: the inference size. A step costs a forward and backward
+    pass, so adapting at the size the weights were trained for and predicting larger keeps the cost
+    of adaptation fixed while the depth maps grow."""
 
     steps: int = 0
     lr: float = 5e-5
@@ -22,6 +27,8 @@ class AdaptOptions:
     stage_weights: Tuple[float, ...] = (0.5, 1.0, 2.0)
     smooth_weight: float = 0.0
     seed: int = 0
+    max_h: Optional[int] = None
+    max_w: Optional[int] = None
 
     @classmethod
     def off(cls) -> "AdaptOptions":
@@ -59,6 +66,12 @@ class AdaptOptions:
                                f"{self.smooth_weight!r}")
         if isinstance(self.seed, bool) or not isinstance(self.seed, int):
             raise DMVSNetError(f"adapt: seed must be an integer, got {self.seed!r}")
+        for name in ("max_h", "max_w"):
+            value = getattr(self, name)
+            if value is not None and (isinstance(value, bool) or not isinstance(value, int) or value < 32):
+                raise DMVSNetError(f"adapt: {name} must be None or an integer of at least 32, got {value!r}")
+        if (self.max_h is None) != (self.max_w is None):
+            raise DMVSNetError("adapt: give both max_h and max_w, or neither")
         return self
 
 

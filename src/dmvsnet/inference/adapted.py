@@ -18,9 +18,14 @@ logger = logging.getLogger(__name__)
 def adapted_model(model: torch.nn.Module, scene: MVSFolderScene, options: PredictOptions,
                   device: torch.device, progress: bool = True) -> torch.nn.Module:
     """A copy of the plain ``model`` fine-tuned on every reference view of ``scene`` (each with the
-    sources it is predicted with, at the inference size), ready to predict them. ``model`` is left as
-    it is. The steps visit the views in an order fixed by ``options.adapt.seed``, so a scene's adapted
-    network, and its outputs, are the same in every run."""
+    sources it is predicted with, at the inference size or the smaller one ``options.adapt`` names),
+    ready to predict them. ``model`` is left as it is. The steps visit the views in an order fixed by
+    ``options.adapt.seed``, so a scene's adapted network, and its outputs, are the same in every run."""
+    adapt = options.adapt
+    if adapt.max_h is not None and (adapt.max_h < scene.max_h or adapt.max_w < scene.max_w):
+        scene = MVSFolderScene(scene.dir, scene.num_views, min(adapt.max_h, scene.max_h),
+                               min(adapt.max_w, scene.max_w), scene.num_depth, scene.interval_scale,
+                               scene.inverse_depth)
     samples = [scene.load(pair) for pair in scene.pairs]
     own = copy.deepcopy(model).to(device)
     result = adapt_to_views(own, samples, options.adapt, device, progress=progress)

@@ -54,7 +54,7 @@ def settings_of(options, size) -> Dict:
 def _adapt_settings(adapt) -> Dict:
     return {"steps": adapt.steps, "lr": adapt.lr, "ssim_weight": adapt.ssim_weight,
             "stage_weights": list(adapt.stage_weights), "smooth_weight": adapt.smooth_weight,
-            "seed": adapt.seed}
+            "seed": adapt.seed, **({"size": [adapt.max_h, adapt.max_w]} if adapt.max_h else {})}
 
 
 def read_manifest(out_scene: Path) -> Optional[Dict]:
@@ -132,8 +132,9 @@ def scene_lock(out_scene: Path) -> Iterator[None]:
             fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError as e:
             if e.errno in (errno.EAGAIN, errno.EACCES):
-                raise DMVSNetError(f"{out_scene}: another dmvsnet process is writing this folder; "
-                                   "wait for it or use another --out") from None
+                raise DMVSNetError(f"{out_scene}: another dmvsnet process is writing this folder (it "
+                                   f"holds the lock {out_scene / LOCK}); wait for it or use another "
+                                   "--out") from None
             raise
         try:
             yield
