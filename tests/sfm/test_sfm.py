@@ -2,9 +2,11 @@
 import dataclasses
 import shutil
 
+import cv2
 import numpy as np
 import pycolmap
 import pytest
+from PIL import Image
 from scipy.spatial import cKDTree
 
 from dmvsnet.cli.main import main
@@ -14,7 +16,8 @@ from dmvsnet.sfm.mapping import SfmOptions, run_sfm
 from dmvsnet.synthetic import SynthOptions, generate_scene
 from dmvsnet.fusion import FusionOptions, fuse_scene
 from support.similarity import apply_similarity, rotation_angle_deg, umeyama
-from dmvsnet.io import read_cam, read_ply, write_cam, write_image, write_pfm
+from dmvsnet.io import read_cam, read_image, read_ply, write_cam, write_image, write_pfm
+from dmvsnet.io.images import to_uint8
 
 NUM_VIEWS = 12
 # A DTU-like cap narrowed so that 12 views overlap well (the full 100 degree cap needs DTU's 49).
@@ -56,15 +59,12 @@ def align_to_truth(scene_dir, truth_scene):
     return names, cams, truth, sim
 
 
-def test_recovered_cameras_match_the_true_ones(synthetic, sfm_scene):
-    scene, _ = synthetic
-    out, result = sfm_scene
-    assert result.unregistered == [] and result.matcher == "exhaustive"
-    assert pycolmap.Reconstruction(result.sparse_dir).num_reg_images() == NUM_VIEWS
-    names, cams, truth, (s, R, t) = align_to_truth(out, scene)
-    assert names == [f"view_{v:02d}.png" for v in range(NUM_VIEWS)]
+def assert_true_poses(scene_dir, truth_scene):
+    """The scene's cameras, mapped by the best similarity, on the true ones: centres within 1 % of the
+    scene's size, orientations within a degree, the true intrinsics."""
+    names, cams, truth, (s, R, t) = align_to_truth(scene_dir, truth_scene)
     true_c = np.array([c.center for c in truth])
-    scene_size = np.linalg.norm(np.ptp(np.vstack([true_c, scene.bounds]), axis=0))
+    scene_size = np.linalg.norm(np.ptp(np.vstack([true_c, truth_scene.bounds]), axis=0))
     est_c = np.array([centre(c) for c in cams])
     centre_err = np.linalg.norm(apply_similarity(s, R, t, est_c) - true_c, axis=1)
     # world_true = s R world_est + t, so cam_from_world_true = cam_from_world_est R^T
@@ -76,11 +76,56 @@ def test_recovered_cameras_match_the_true_ones(synthetic, sfm_scene):
     assert centre_err.max() < 0.01 * scene_size, (centre_err, scene_size)
     assert max(angles) < 1.0, angles
     np.testing.assert_allclose(cams[0].intrinsic, truth[0].intrinsic, rtol=0.01, atol=2.0)
+    return names, cams, s
+
+
+def test_recovered_cameras_match_the_true_ones(synthetic, sfm_scene):
+    scene, _ = synthetic
+    out, result = sfm_scene
+    assert result.unregistered == [] and result.matcher == "exhaustive" and result.skipped == []
+    assert pycolmap.Reconstruction(result.sparse_dir).num_reg_images() == NUM_VIEWS
+    names, cams, s = assert_true_poses(out, scene)
+    assert names == [f"view_{v:02d}.png" for v in range(NUM_VIEWS)]
     for v, (c, n) in enumerate(zip(cams, names)):
         z = scene.depths[int(n[5:7])]
         lo, hi = np.percentile(z[z > 0], [1, 99])
         d_min, d_max = np.array([c.depth_min, c.depth_min + 191 * c.depth_interval]) * s
         assert d_min <= lo and hi <= d_max, (v, d_min, d_max, lo, hi)
+
+
+def save_as_phone_would(folder, v, image):
+    """View ``v`` in one of four forms a photo folder mixes: a JPEG stored on its side with EXIF
+    orientation 6 or 8 (a camera held upright), a WebP, a 16-bit PNG. Returns its name."""
+    kind = v % 4
+    if kind < 2:
+        exif = Image.Exif()
+        exif[274] = (6, 8)[kind]  # 6: shown turned clockwise, so stored turned counter-clockwise
+        stored = np.ascontiguousarray(np.rot90(image, k=(1, -1)[kind]))
+        Image.fromarray(stored).save(folder / f"view_{v:02d}.jpg", exif=exif, quality=95)
+        return f"view_{v:02d}.jpg"
+    if kind == 2:
+        Image.fromarray(image).save(folder / f"view_{v:02d}.webp", lossless=True)
+        return f"view_{v:02d}.webp"
+    cv2.imwrite(str(folder / f"view_{v:02d}.png"), image[..., ::-1].astype(np.uint16) * 257)
+    return f"view_{v:02d}.png"
+
+
+def test_turned_jpegs_webp_and_16_bit_photos_give_the_true_cameras(synthetic, tmp_path):
+    """SfM on the photos as a phone's folder holds them reads each upright and at 8 bits: the same
+    cameras as from the plain PNGs, the scene's images upright; the stray file is reported."""
+    scene, _ = synthetic
+    photos = tmp_path / "photos"
+    photos.mkdir()
+    true_images = [to_uint8(scene.images[v, 0]) for v in range(NUM_VIEWS)]
+    names = [save_as_phone_would(photos, v, true_images[v]) for v in range(NUM_VIEWS)]
+    (photos / "notes.txt").write_text("shot at noon")
+    result = run_sfm(photos, tmp_path / "scan", SFM)
+    assert result.photos == sorted(names) and result.unregistered == []
+    assert result.skipped == [("notes.txt", "not an image format read here (.txt)")]
+    written, _, _ = assert_true_poses(tmp_path / "scan", scene)
+    for v, name in enumerate(written):
+        got = read_image(tmp_path / "scan" / "images" / f"{v:08d}.jpg") * 255
+        assert np.abs(got - true_images[int(name[5:7])]).mean() < 3, name  # upright, not clipped
 
 
 def test_true_depths_fuse_onto_the_true_surface(synthetic, sfm_scene, tmp_path):

@@ -27,13 +27,13 @@ import pycolmap
 from tqdm import tqdm
 
 from dmvsnet.sfm.colmap_logging import colmap_logging
-from dmvsnet.sfm.image_set import Size, common_size, plain_jpeg, read_rgb8, resize_rgb8
+from dmvsnet.sfm.image_set import Size, common_size, plain_jpeg
 from dmvsnet.errors import DMVSNetError, FormatError, PathLike
 from dmvsnet.geometry.view_selection import depth_range_from_depths, select_views, view_selection_scores
 from dmvsnet.io.atomic import atomic_dir
 from dmvsnet.io.cams import CamFile, write_cam
 from dmvsnet.io.image_names import check_image_names, write_image_names
-from dmvsnet.io.images import image_size, write_image
+from dmvsnet.io.images import image_size, read_image_uint8, resize_rgb8, write_image
 from dmvsnet.io.pair import ViewPair, write_pair
 
 log = logging.getLogger(__name__)
@@ -315,7 +315,9 @@ def _write_image(src: Path, dst: Path, size: Size, jpeg_quality: int) -> None:
     if plain_jpeg(src, size):
         shutil.copyfile(src, dst)  # already right: no second JPEG compression
         return
-    write_image(dst, resize_rgb8(read_rgb8(src), size), jpeg_quality=jpeg_quality)
+    # the stored pixels, which the model's cameras describe (COLMAP ignores EXIF orientation); SfM
+    # hands this the photos already written upright (sfm/photo_prep.py)
+    write_image(dst, resize_rgb8(read_image_uint8(src), size), jpeg_quality=jpeg_quality)
 
 
 def write_scene(rec: pycolmap.Reconstruction, images_dir: PathLike, scene: PathLike,

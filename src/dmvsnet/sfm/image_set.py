@@ -1,5 +1,9 @@
 """The photos of one scene: listing a folder, reading sizes, and the one image size a scene gets.
 
+Photos are read as photo viewers show them, by :func:`read_photo`: their EXIF orientation applied, every
+mode and bit depth converted (:mod:`dmvsnet.io.image_modes`), shrunk to the run's ``max_size`` and
+under Pillow's pixel limit (:func:`dmvsnet.io.images.pixel_limit`: a 200 Mpx photo is read at half size).
+
 The network wants a single image size per scene. Photos whose aspect ratios agree within a tolerance
 (e.g. undistorted views a pixel or two apart) are resized to the most common size, their intrinsics
 scaled with them; photos of different shapes (portrait mixed with landscape, crops) are refused rather
@@ -7,69 +11,110 @@ than stretched.
 """
 from __future__ import annotations
 
-import contextlib
+import logging
 from collections import Counter
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Dict, Iterator, List, Optional, Sequence, Tuple
+from typing import Dict, List, Optional, Sequence, Tuple
 
-import cv2
 import numpy as np
-from PIL import Image, UnidentifiedImageError
 
 from dmvsnet.errors import DMVSNetError, FormatError, PathLike
-from dmvsnet.io.images import IMAGE_SUFFIXES
+from dmvsnet.io.images import (HEIF_SUFFIXES, IMAGE_SUFFIXES, Size, image_size, open_image, orientation,
+                               pixel_limit, read_image_uint8, read_size, scaled_size)
 
-Size = Tuple[int, int]  # (height, width)
-_ORIENTATION = 274  # EXIF tag
+log = logging.getLogger(__name__)
+
+_RAW_SUFFIXES = (".dng", ".cr2", ".cr3", ".crw", ".nef", ".nrw", ".arw", ".srf", ".sr2", ".raf", ".orf",
+                 ".rw2", ".pef", ".srw", ".x3f", ".3fr", ".iiq", ".raw")
+_VIDEO_SUFFIXES = (".mp4", ".mov", ".avi", ".mkv", ".m4v", ".webm", ".mts")
+_SHOWN = 10  # skipped files named in the warning
 
 
-def list_images(folder: PathLike) -> List[str]:
-    """Sorted names of the image files directly inside ``folder`` (suffixes as :data:`IMAGE_SUFFIXES`).
+@dataclass(frozen=True)
+class PhotoListing:
+    """The files of a photo folder: ``names``, the photos (sorted); ``skipped``, ``(name, why)`` for the
+    other files (hidden files and sub-folders aside)."""
+
+    names: List[str]
+    skipped: List[Tuple[str, str]]
+
+
+def _why_skipped(suffix: str) -> str:
+    if suffix in HEIF_SUFFIXES:
+        return "HEIC/HEIF photo: pip install pillow-heif to read it"
+    if suffix in _RAW_SUFFIXES:
+        return "camera raw file: convert it to JPEG or TIFF"
+    if suffix in _VIDEO_SUFFIXES:
+        return "video: extract its frames as photos first (e.g. ffmpeg -i IN -r 2 frame_%04d.png)"
+    return f"not an image format read here ({suffix or 'no suffix'})"
+
+
+def describe_skipped(skipped: Sequence[Tuple[str, str]], limit: int = _SHOWN) -> str:
+    """``name (why); ...`` for the first ``limit`` skipped files, ``...`` for the rest."""
+    shown = "; ".join(f"{name} ({why})" for name, why in skipped[:limit])
+    return shown + ("; ..." if len(skipped) > limit else "")
+
+
+def scan_images(folder: PathLike) -> PhotoListing:
+    """The photos directly inside ``folder`` (suffixes :data:`dmvsnet.io.images.IMAGE_SUFFIXES`, any
+    case) and the files skipped, with a warning naming them and why.
 
     Raises:
-        DMVSNetError: when the folder does not exist or holds no images.
+        DMVSNetError: when the folder does not exist or holds no photos.
     """
     folder = Path(folder)
     if not folder.is_dir():
         raise DMVSNetError(f"{folder}: no such folder (give the folder that holds the photos)")
-    names = sorted(p.name for p in folder.iterdir()
-                   if p.is_file() and not p.name.startswith(".") and p.suffix.lower() in IMAGE_SUFFIXES)
+    names, skipped = [], []
+    for p in sorted(folder.iterdir(), key=lambda p: p.name):
+        if p.name.startswith(".") or not p.is_file():
+            continue
+        suffix = p.suffix.lower()
+        if suffix in IMAGE_SUFFIXES:
+            names.append(p.name)
+        else:
+            skipped.append((p.name, _why_skipped(suffix)))
     if not names:
-        raise DMVSNetError(f"{folder}: no images found (expected {', '.join(IMAGE_SUFFIXES)} files directly "
-                           f"in this folder)")
-    return names
+        left = f"; skipped: {describe_skipped(skipped)}" if skipped else ""
+        raise DMVSNetError(f"{folder}: no images found (expected photos such as .jpg, .png, .tif, .webp "
+                           f"files directly in this folder){left}")
+    if skipped:
+        log.warning("%s: %d file(s) skipped, %d photos read: %s", folder, len(skipped), len(names),
+                    describe_skipped(skipped))
+    return PhotoListing(names, skipped)
 
 
-@contextlib.contextmanager
-def _decoded(path: PathLike) -> Iterator[Image.Image]:
-    """A fully decoded Pillow image; a missing or broken file becomes a FormatError naming it."""
-    try:
-        with Image.open(path) as img:
-            img.load()
-            yield img
-    except FileNotFoundError:
-        raise FormatError(path, "image not found") from None
-    except (UnidentifiedImageError, OSError, SyntaxError) as e:
-        raise FormatError(path, f"not a readable image: {e}") from None
+def list_images(folder: PathLike) -> List[str]:
+    """Sorted names of the photos directly inside ``folder`` (see :func:`scan_images`)."""
+    return scan_images(folder).names
 
 
-def verify_images(folder: PathLike, names: Sequence[str]) -> List[Size]:
-    """Decode every named image fully (a truncated file fails here, not later): their ``(h, w)``."""
-    sizes = []
-    for name in names:
-        with _decoded(Path(folder) / name) as img:
-            sizes.append((img.height, img.width))
-    return sizes
+def photo_size(path: PathLike, max_side: Optional[int] = None) -> Size:
+    """The ``(h, w)`` :func:`read_photo` reads ``path`` at, from its header."""
+    return read_size(image_size(path, upright=True), max_side, pixel_limit())
+
+
+def read_photo(path: PathLike, max_side: Optional[int] = None) -> np.ndarray:
+    """A photo as uint8 ``(H, W, 3)`` RGB as it is shown (EXIF orientation applied), shrunk so its longer
+    side is at most ``max_side`` and its pixels at most :func:`dmvsnet.io.images.pixel_limit`."""
+    return read_image_uint8(path, max_side, pixel_limit(), upright=True)
+
+
+def verify_images(folder: PathLike, names: Sequence[str], max_side: Optional[int] = None) -> List[Size]:
+    """Decode every named photo fully (a truncated file fails here, not later): the ``(h, w)`` each is
+    read at by :func:`read_photo`."""
+    return [read_photo(Path(folder) / name, max_side).shape[:2] for name in names]
 
 
 def exif_camera(path: PathLike) -> Tuple[Optional[str], Optional[str], Optional[float]]:
     """``(make, model, focal length in mm)`` from a photo's EXIF; None for what is missing."""
     try:
-        with Image.open(path) as img:
+        with open_image(path) as img:
             exif = img.getexif()
             focal = exif.get_ifd(0x8769).get(37386)  # Exif IFD, FocalLength
             return exif.get(271), exif.get(272), float(focal) if focal is not None else None
-    except (OSError, ValueError, TypeError, ZeroDivisionError):
+    except (FormatError, OSError, ValueError, TypeError, ZeroDivisionError):
         return None, None, None
 
 
@@ -79,18 +124,9 @@ def plain_jpeg(path: PathLike, size: Size) -> bool:
     Such a file can be copied into a scene as is. One with an EXIF orientation other than 1 cannot:
     Pillow and COLMAP read its stored pixels, OpenCV would turn it.
     """
-    with _decoded(path) as img:
+    with open_image(path) as img:
         return (img.format == "JPEG" and (img.height, img.width) == tuple(size) and img.mode in ("RGB", "L")
-                and img.getexif().get(_ORIENTATION, 1) == 1)
-
-
-def scaled_size(size: Size, max_size: Optional[int]) -> Size:
-    """``size`` shrunk (aspect kept) so its longer side is at most ``max_size``; never enlarged."""
-    h, w = size
-    if max_size is None or max(h, w) <= max_size:
-        return h, w
-    s = max_size / max(h, w)
-    return max(1, int(round(h * s))), max(1, int(round(w * s)))
+                and orientation(img) == 1)
 
 
 def _describe(groups: Dict[Size, List[str]]) -> str:
@@ -127,23 +163,5 @@ def common_size(sizes: Sequence[Size], names: Sequence[str], aspect_tolerance: f
     return scaled_size(target, max_size)
 
 
-def read_rgb8(path: PathLike) -> np.ndarray:
-    """Decode an image as uint8 ``(H, W, 3)`` RGB (Pillow, as :func:`dmvsnet.io.read_image` decodes)."""
-    with _decoded(path) as img:
-        return np.array(img.convert("RGB"), dtype=np.uint8)
-
-
-def resize_rgb8(image: np.ndarray, size: Size) -> np.ndarray:
-    """Resize ``(H, W, 3)`` uint8 to ``size`` with pixel centres mapped as (x + 0.5) * s - 0.5.
-
-    Area averaging when shrinking (no aliasing), bilinear when enlarging.
-    """
-    h, w = size
-    if image.shape[:2] == (h, w):
-        return image
-    shrink = h * w < image.shape[0] * image.shape[1]
-    return cv2.resize(image, (w, h), interpolation=cv2.INTER_AREA if shrink else cv2.INTER_LINEAR)
-
-
-__all__ = ["Size", "list_images", "verify_images", "exif_camera", "plain_jpeg", "scaled_size", "common_size",
-           "read_rgb8", "resize_rgb8"]
+__all__ = ["Size", "PhotoListing", "scan_images", "list_images", "describe_skipped", "photo_size",
+           "read_photo", "verify_images", "exif_camera", "plain_jpeg", "scaled_size", "common_size"]

@@ -3,7 +3,9 @@
 SIFT features, matching (exhaustive for small sets, sequential for large ones or videos, spatial with
 GPS priors), incremental mapping; the largest model is written as the scene by
 :func:`dmvsnet.sfm.colmap_import.write_scene`, and kept as ``SCENE/sparse`` (COLMAP binary, the
-original cameras) for inspection in COLMAP.
+original cameras) for inspection in COLMAP. COLMAP reads the photos as :mod:`dmvsnet.sfm.photo_prep`
+writes them (upright, 8-bit, shrunk to ``--max-size``), so the model's cameras are those of the photos
+as shown and at that size.
 """
 from __future__ import annotations
 
@@ -21,7 +23,8 @@ from dmvsnet.sfm.colmap_import import (ImportOptions, ImportResult, registered_i
                                         rescale_to_median_depth, write_scene)
 from dmvsnet.sfm.colmap_logging import colmap_logging
 from dmvsnet.sfm.two_view import two_view_model
-from dmvsnet.sfm.image_set import common_size, exif_camera, list_images, verify_images
+from dmvsnet.sfm.image_set import PhotoListing, common_size, exif_camera, scan_images, verify_images
+from dmvsnet.sfm.photo_prep import prepare_photos
 from dmvsnet.errors import DMVSNetError, PathLike
 from dmvsnet.io.atomic import atomic_dir
 from dmvsnet.io.image_names import check_image_names
@@ -53,7 +56,9 @@ class SfmOptions:
             the same EXIF make, model and focal length.
         refine_principal_point: let bundle adjustment move the principal point from the image centre
             (COLMAP's default keeps it: refining it is ill-posed for most photo sets).
-        max_image_size: photos are shrunk to this longer side for feature extraction.
+        max_image_size: photos are shrunk to this longer side for feature extraction, and to the
+            scene's ``import_options.max_size`` (``--max-size``) where that is smaller: features are
+            not taken from pixels the scene does not keep.
         max_num_features: SIFT features per photo.
         init_min_tri_angle: median triangulation angle (degrees) the initial pair needs (COLMAP: 16).
         relax: when too few photos are placed, map once more with an initial-pair angle of
@@ -140,6 +145,7 @@ class SfmResult:
         num_points: sparse points of the model.
         mean_reprojection_error: pixels.
         scene_import: what the scene writer wrote (view ids follow ``scene_import.image_names``).
+        skipped: ``(name, why)`` of the folder's files that are not photos read (other formats).
     """
 
     scene: Path
@@ -149,6 +155,7 @@ class SfmResult:
     num_points: int
     mean_reprojection_error: float
     scene_import: ImportResult
+    skipped: List[Tuple[str, str]] = field(default_factory=list)
 
     @property
     def sparse_dir(self) -> Path:
@@ -172,8 +179,9 @@ def check_camera_model(name: str) -> None:
                            f"(SIMPLE_RADIAL, OPENCV, ...)")
 
 
-def check_photos(images_dir: PathLike, options: SfmOptions) -> Tuple[List[str], bool]:
-    """Validate options and a photo folder before any work: ``(names, shared_camera)``.
+def check_photos(images_dir: PathLike, options: SfmOptions) -> Tuple[PhotoListing, bool]:
+    """Validate options and a photo folder before any work: ``(photos, shared_camera)``; the photos'
+    sizes are those they are shown and read at (EXIF orientation applied, shrunk to ``--max-size``).
 
     Raises:
         DMVSNetError / FormatError: unknown matcher or camera model, a bad angle, no folder, no photos,
@@ -181,19 +189,20 @@ def check_photos(images_dir: PathLike, options: SfmOptions) -> Tuple[List[str], 
             shapes.
     """
     options.check()
-    names = list_images(images_dir)
+    listing = scan_images(images_dir)
+    names = listing.names
     check_image_names(names, images_dir)  # pycolmap and the scene's names file need text names
     choose_matcher(options, len(names))
     if len(names) < MIN_PHOTOS:
         raise DMVSNetError(f"{images_dir}: {len(names)} photo(s); structure from motion needs at least "
                            f"{MIN_PHOTOS} overlapping photos (10-50 work well, each part of the scene in "
                            f"3 or more)")
-    sizes = verify_images(images_dir, names)
+    sizes = verify_images(images_dir, names, options.import_options.max_size)
     common_size(sizes, names, options.import_options.aspect_tolerance)
     shared = options.shared_camera
     if shared is None:
         shared = len(set(sizes)) == 1 and len({exif_camera(Path(images_dir) / n) for n in names}) == 1
-    return names, shared
+    return listing, shared
 
 
 def _pycolmap_options(options: SfmOptions):
@@ -201,7 +210,8 @@ def _pycolmap_options(options: SfmOptions):
     reader.camera_model = options.camera_model
     extraction = pycolmap.FeatureExtractionOptions()
     extraction.num_threads = options.num_threads
-    extraction.max_image_size = options.max_image_size
+    extraction.max_image_size = min(options.max_image_size,
+                                    options.import_options.max_size or options.max_image_size)
     extraction.sift.max_num_features = options.max_num_features
     matching = pycolmap.FeatureMatchingOptions()
     matching.num_threads = options.num_threads
@@ -339,10 +349,12 @@ def run_sfm(images_dir: PathLike, out_scene: PathLike, options: Optional[SfmOpti
     """
     options = options or SfmOptions()
     images_dir = Path(images_dir)
-    names, shared = check_photos(images_dir, options)
+    listing, shared = check_photos(images_dir, options)
+    names = listing.names
     with atomic_dir(out_scene, overwrite=options.import_options.overwrite) as tmp:
         work = tmp / "_sfm"
-        rec, matcher = sparse_reconstruction(images_dir, names, work, shared, options)
+        photos = prepare_photos(images_dir, names, work / "photos", options.import_options.max_size)
+        rec, matcher = sparse_reconstruction(photos, names, work, shared, options)
         registered = ([im.name for im in registered_images(rec, options.import_options.min_view_points)]
                       if rec is not None else [])
         failure = registration_failure(names, registered, work / "database.db", options)
@@ -359,13 +371,13 @@ def run_sfm(images_dir: PathLike, out_scene: PathLike, options: Optional[SfmOpti
                  if imp.median_depth else 1.0)
         (tmp / SPARSE_DIR).mkdir()
         rec.write(tmp / SPARSE_DIR)
-        scene_import = write_scene(rec, images_dir, tmp, imp)
+        scene_import = write_scene(rec, photos, tmp, imp)
         shutil.rmtree(work)
     scene_import.scene, scene_import.world_scale = Path(out_scene), scale
     return SfmResult(scene=Path(out_scene), photos=names, unregistered=unregistered, matcher=matcher,
                      num_points=rec.num_points3D(),
                      mean_reprojection_error=rec.compute_mean_reprojection_error(),
-                     scene_import=scene_import)
+                     scene_import=scene_import, skipped=list(listing.skipped))
 
 
 __all__ = ["SfmOptions", "SFM_PRESETS", "SfmResult", "MATCHERS", "MIN_PHOTOS", "RELAXED_INIT_ANGLE",
