@@ -23,3 +23,23 @@ def test_truncated_image_is_refused_before_any_view_is_predicted(tmp_path):
     image.write_bytes(data[: len(data) // 2])
     with pytest.raises(FormatError, match="00000002.jpg: JPEG is truncated"):
         MVSFolderScene(folder, 3, 64, 96)
+
+
+def test_a_scene_of_16_bit_images_loads_the_pixels_they_hold(tmp_path):
+    """16-bit PNGs (what scientific cameras and raw converters write) were clipped to white, and
+    `predict` ran on blank images without a word."""
+    import numpy as np
+    from PIL import Image
+
+    eight = write_plane_scene(tmp_path / "eight", (64, 96), views=3)
+    deep = write_plane_scene(tmp_path / "deep", (64, 96), views=3)
+    for jpg in sorted((deep / "images").glob("*.jpg")):
+        grey = np.asarray(Image.open(jpg).convert("L"), dtype=np.uint16)
+        Image.fromarray(grey * 257).save(jpg.with_suffix(".png"))  # mode I;16, the same values
+        Image.fromarray(grey.astype(np.uint8)).save(eight / "images" / jpg.name.replace(".jpg", ".png"))
+        jpg.unlink()
+        (eight / "images" / jpg.name).unlink()
+    scenes = [MVSFolderScene(folder, 3, 64, 96) for folder in (eight, deep)]
+    want, got = (s.load(s.pairs[0]).images for s in scenes)
+    assert want.std() > 0.05  # a picture, not a blank
+    np.testing.assert_array_equal(got, want)

@@ -9,6 +9,7 @@ import pytest
 import skimage.data
 from PIL import Image, ImageOps
 
+from dmvsnet.cli.main import main
 from dmvsnet.sfm.colmap_import import ImportOptions
 from dmvsnet.sfm.image_set import PhotoListing, list_images, scan_images, verify_images
 from dmvsnet.sfm.mapping import SfmOptions, _pycolmap_options, check_photos
@@ -125,3 +126,15 @@ def test_max_size_bounds_the_photos_and_the_sift_extraction(tmp_path):
     with Image.open(tmp_path / "work" / "a.png") as img:
         assert img.size == (64, 48)
     assert not os.path.islink(tmp_path / "work" / "a.png")
+
+
+def test_the_cli_refuses_a_photo_too_large_to_decode_in_one_line(tmp_path, monkeypatch, caplog):
+    """A PNG (no reduced decoding) over twice the bomb limit: exit 2 and one line, not a traceback."""
+    monkeypatch.setattr(Image, "MAX_IMAGE_PIXELS", 2000)
+    save(tmp_path / "photos" / "a.png")
+    save(tmp_path / "photos" / "b.jpg", quality=95)  # read at 1/4 scale: fine
+    assert main(["sfm", "--images", str(tmp_path / "photos"), "--out", str(tmp_path / "scene")]) == 2
+    errors = [r for r in caplog.records if r.levelno >= logging.ERROR]
+    assert len(errors) == 1 and errors[0].exc_info is None and "\n" not in errors[0].getMessage()
+    assert "a.png: 128x96 pixels (12,288) is more than the 4,000 decoded at once" in errors[0].getMessage()
+    assert not (tmp_path / "scene").exists()
