@@ -76,11 +76,13 @@ def reconstruct(images: Path, out: Path, options: ReconstructOptions,
         logger.info("1/4 camera poses: reusing %s", scene)
         photos = registered = len(list((scene / "images").iterdir()))
         unregistered: List[str] = []
+        skipped: List[str] = []
     else:
         logger.info("1/4 camera poses from %s (SfM)", images)
         sfm = run_sfm(images, scene, options.sfm)
         photos, registered = len(sfm.photos), len(sfm.photos) - len(sfm.unregistered)
         unregistered = list(sfm.unregistered)
+        skipped = [f"{name} ({why})" for name, why in sfm.skipped]
         if sfm.unregistered:
             logger.warning("%d photo(s) did not register: %s", len(sfm.unregistered),
                            ", ".join(sfm.unregistered[:10]))
@@ -115,6 +117,8 @@ def reconstruct(images: Path, out: Path, options: ReconstructOptions,
         r.text(f"Not registered ({len(unregistered)}): {', '.join(unregistered)}. COLMAP could not place "
                "them: too few feature matches with the others, or too little parallax (photos taken from "
                "the same spot); see the README on taking photos.", note=True)
+    if skipped:
+        r.text(f"Not read as photos ({len(skipped)}): {'; '.join(skipped)}.", note=True)
     r.heading("Depth maps")
     adapt = options.predict.adapt
     if adapt.enabled:
