@@ -3,6 +3,7 @@ PIL.ImageOps.exif_transpose), reduced decoding of large photos, and Pillow's dec
 as one FormatError instead of a traceback."""
 import warnings
 
+import cv2
 import numpy as np
 import pytest
 from PIL import Image, ImageOps
@@ -96,3 +97,20 @@ def test_an_image_between_the_warning_and_the_refusal_reads_without_a_warning(tm
         warnings.simplefilter("error")
         np.testing.assert_array_equal(read_image_uint8(path), photo(30, 50))
         assert image_size(path) == (30, 50)
+
+
+def test_an_mpo_photo_is_decoded_at_a_reduced_scale_like_a_jpeg(tmp_path, monkeypatch):
+    """Many phones write MPO files (a JPEG followed by more pictures): Pillow names their format MPO."""
+    path = tmp_path / "phone.jpg"
+    Image.fromarray(photo(48, 64)).save(path, format="MPO", save_all=True,
+                                        append_images=[Image.fromarray(photo(48, 64, seed=1))])
+    with Image.open(path) as img:
+        assert img.format == "MPO"
+    monkeypatch.setattr(Image, "MAX_IMAGE_PIXELS", 1000)
+    assert read_image_uint8(path, max_pixels=1000).shape == (24, 32, 3)
+
+
+def test_the_size_of_an_image_only_opencv_reads(tmp_path):
+    path = tmp_path / "float.tif"
+    cv2.imwrite(str(path), np.zeros((5, 7, 3), np.float32))
+    assert image_size(path) == (5, 7) and read_image_uint8(path).shape == (5, 7, 3)

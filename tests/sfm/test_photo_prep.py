@@ -3,6 +3,7 @@ COLMAP reading the converted copies (upright, under the photos' own names)."""
 import logging
 import os
 
+import cv2
 import numpy as np
 import pycolmap
 import pytest
@@ -71,7 +72,8 @@ def test_prepared_photos_are_upright_8_bit_and_keep_their_names(tmp_path, caplog
     save(photos / "other.webp", lossless=True)
     deep = PICTURE[..., 0].astype(np.uint16) * 257 + 100
     Image.fromarray(deep).save(photos / "deep.png")
-    names = ["deep.png", "other.webp", "plain.jpg", "turned.jpg"]
+    cv2.imwrite(str(photos / "float.tif"), PICTURE[..., ::-1].astype(np.float32) / 255)  # not for Pillow
+    names = ["deep.png", "float.tif", "other.webp", "plain.jpg", "turned.jpg"]
     with caplog.at_level(logging.INFO):
         prepare_photos(photos, names, work)
     assert "turned.jpg: EXIF orientation 6 (turned 90 degrees clockwise)" in caplog.text
@@ -86,6 +88,7 @@ def test_prepared_photos_are_upright_8_bit_and_keep_their_names(tmp_path, caplog
         assert img.mode == "RGB"
         np.testing.assert_array_equal(np.asarray(img)[..., 0], np.round(deep / 257.0).astype(np.uint8))
     np.testing.assert_array_equal(np.asarray(Image.open(work / "other.webp")), PICTURE)
+    np.testing.assert_array_equal(np.asarray(Image.open(work / "float.tif")), PICTURE)
 
     # COLMAP reads the copies by content (the WebP name holds a PNG), and the turned photo upright:
     # from the original it reads the stored 96 x 128 pixels

@@ -38,7 +38,8 @@ def add_sfm_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--shared-camera", choices=("auto", "yes", "no"), default=None,
                    help="one camera for all photos (auto: when sizes and EXIF camera agree)")
     p.add_argument("--max-size", type=positive_int, default=None,
-                   help="shrink the scene's images so the longer side is at most this many pixels")
+                   help="shrink the photos (for SIFT features too) and the scene's images so the longer side "
+                        "is at most this many pixels; large JPEGs are then decoded at a reduced size")
     p.add_argument("--max-features", type=positive_int, default=None,
                    help="SIFT features per photo (default 8192; fewer is faster, less complete)")
     p.add_argument("--init-min-angle", type=float, default=None, metavar="DEGREES",

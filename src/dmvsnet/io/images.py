@@ -37,6 +37,7 @@ else:  # pragma: no cover - depends on the environment
     HEIF = True
 
 Size = Tuple[int, int]  # (height, width)
+JPEG_FORMATS = ("JPEG", "MPO")  # MPO: a JPEG followed by more pictures (many phones and 3-D cameras)
 ORIENTATION_TAG = 274  # EXIF Orientation
 # EXIF orientation -> the transpose that shows the photo upright (the table PIL.ImageOps.exif_transpose
 # uses; 6: the camera was turned clockwise, the stored picture must be turned 90 degrees clockwise)
@@ -147,9 +148,16 @@ def read_size(size: Size, max_side: Optional[int] = None, max_pixels: Optional[i
 
 
 def image_size(path: PathLike, upright: bool = False) -> Size:
-    """``(height, width)`` of an image without decoding its pixels; ``upright``: as shown, after its
-    EXIF orientation."""
-    with open_image(path) as img:
+    """``(height, width)`` of an image without decoding its pixels (those Pillow does not know, which
+    :func:`read_image_uint8` reads with OpenCV, are decoded); ``upright``: as shown, after its EXIF
+    orientation."""
+    try:
+        img = _open_header(path)
+    except UnidentifiedImageError as e:
+        return _read_unidentified(path, _open_error(path, e)).shape[:2]
+    except _NOT_AN_IMAGE as e:
+        raise _open_error(path, e) from None
+    with img:
         w, h = img.size
         return transposed_size((h, w), orientation(img)) if upright else (h, w)
 
@@ -183,11 +191,12 @@ def _read_opencv(path: PathLike) -> Optional[np.ndarray]:
 def _decode(img: Image.Image, path: PathLike, target: Size) -> np.ndarray:
     """``img``'s pixels as uint8 RGB, decoded at the smallest JPEG scale at least ``target`` (stored
     orientation); not resized to it."""
-    if img.format == "JPEG" and target != (img.height, img.width):
+    jpeg = img.format in JPEG_FORMATS
+    if jpeg and target != (img.height, img.width):
         img.draft(None, (target[1], target[0]))  # changes img.size to the scale it will decode at
     limit = decode_limit()
     if limit is not None and img.width * img.height > limit:
-        raise _too_large(path, (img.height, img.width), limit, img.format == "JPEG")
+        raise _too_large(path, (img.height, img.width), limit, jpeg)
     if decodes_16_bit_to_8(img):
         pixels = _read_opencv(path)
         if pixels is not None and pixels.shape[:2] == (img.height, img.width):
@@ -301,4 +310,4 @@ def write_image(path: PathLike, image: np.ndarray, jpeg_quality: int = 95) -> No
 __all__ = ["read_image", "read_image_uint8", "write_image", "image_size", "to_uint8", "IMAGE_SUFFIXES",
            "check_image_complete", "open_image", "orientation", "image_orientation", "transposed_size",
            "scaled_size", "read_size", "resize_rgb8", "decode_limit", "pixel_limit", "ORIENTATIONS", "Size",
-           "HEIF", "HEIF_SUFFIXES"]
+           "HEIF", "HEIF_SUFFIXES", "JPEG_FORMATS"]

@@ -20,8 +20,8 @@ from typing import Dict, List, Optional, Sequence, Tuple
 import numpy as np
 
 from dmvsnet.errors import DMVSNetError, FormatError, PathLike
-from dmvsnet.io.images import (HEIF_SUFFIXES, IMAGE_SUFFIXES, Size, image_size, open_image, orientation,
-                               pixel_limit, read_image_uint8, read_size, scaled_size)
+from dmvsnet.io.images import (HEIF_SUFFIXES, IMAGE_SUFFIXES, JPEG_FORMATS, Size, image_size, open_image,
+                               orientation, pixel_limit, read_image_uint8, read_size, scaled_size)
 
 log = logging.getLogger(__name__)
 
@@ -122,11 +122,15 @@ def plain_jpeg(path: PathLike, size: Size) -> bool:
     """Whether ``path`` is an RGB or grey JPEG of ``size`` that no reader would rotate.
 
     Such a file can be copied into a scene as is. One with an EXIF orientation other than 1 cannot:
-    Pillow and COLMAP read its stored pixels, OpenCV would turn it.
+    Pillow and COLMAP read its stored pixels, OpenCV would turn it. (An MPO file is a JPEG followed
+    by more pictures, which every JPEG reader skips.) False for a file Pillow cannot open.
     """
-    with open_image(path) as img:
-        return (img.format == "JPEG" and (img.height, img.width) == tuple(size) and img.mode in ("RGB", "L")
-                and orientation(img) == 1)
+    try:
+        with open_image(path) as img:
+            return (img.format in JPEG_FORMATS and (img.height, img.width) == tuple(size)
+                    and img.mode in ("RGB", "L") and orientation(img) == 1)
+    except FormatError:
+        return False
 
 
 def _describe(groups: Dict[Size, List[str]]) -> str:

@@ -16,12 +16,12 @@ import logging
 import os
 import shutil
 from pathlib import Path
-from typing import Optional, Sequence
+from typing import Optional, Sequence, Tuple
 
 from PIL import Image
 
-from dmvsnet.errors import PathLike
-from dmvsnet.io.images import (ORIENTATION_TAG, ORIENTATIONS, image_size, open_image, orientation,
+from dmvsnet.errors import FormatError, PathLike
+from dmvsnet.io.images import (ORIENTATION_TAG, ORIENTATIONS, Size, image_size, open_image, orientation,
                                pixel_limit, scaled_size)
 from dmvsnet.sfm.image_set import photo_size, plain_jpeg, read_photo
 
@@ -36,28 +36,29 @@ def _link(src: Path, dst: Path) -> None:
         shutil.copyfile(src, dst)
 
 
-def _exif_upright(src: Path) -> Optional[bytes]:
-    """The photo's EXIF block with its orientation tag removed (the pixels written are upright)."""
-    with open_image(src) as img:
-        try:
-            exif = img.getexif()
-            exif.pop(ORIENTATION_TAG, None)
-            return exif.tobytes() if len(exif) else None
-        except Exception as e:  # a malformed block: the photo without it (Pillow raises many kinds)
-            log.debug("%s: EXIF left out (%s)", src, e)
-            return None
+def _header(src: Path) -> Tuple[int, Optional[bytes]]:
+    """The photo's EXIF orientation, and its EXIF block without the orientation tag (the pixels written
+    are upright); ``(1, None)`` for a file only OpenCV reads (e.g. a float RGB TIFF)."""
+    try:
+        with open_image(src) as img:
+            orient = orientation(img)
+            try:
+                exif = img.getexif()
+                exif.pop(ORIENTATION_TAG, None)
+                return orient, exif.tobytes() if len(exif) else None
+            except Exception as e:  # a malformed block: the photo without it (Pillow raises many kinds)
+                log.debug("%s: EXIF left out (%s)", src, e)
+                return orient, None
+    except FormatError:
+        return 1, None
 
 
-def _say_why(name: str, src: Path, max_side: Optional[int]) -> None:
-    """Log what reading ``src`` changes: its orientation, a shrink below the pixel limit."""
-    with open_image(src) as img:
-        orient = orientation(img)
+def _say_why(name: str, orient: int, shown: Size, read_at: Size, max_side: Optional[int]) -> None:
+    """Log what reading a photo changed: its orientation, a shrink under the pixel limit."""
     if orient != 1:
         log.info("%s: EXIF orientation %d (%s): turned upright for SfM and the scene", name, orient,
                  ORIENTATIONS[orient])
-    shown = image_size(src, upright=True)
-    read_at, by_side = photo_size(src, max_side), scaled_size(shown, max_side)
-    if read_at != by_side:  # the pixel limit shrank it further than max_side asks
+    if read_at != scaled_size(shown, max_side):  # the pixel limit shrank it further than max_side asks
         log.info("%s: %dx%d photo (%.0f Mpx) read at %dx%d, under PIL.Image.MAX_IMAGE_PIXELS (%.0f Mpx)",
                  name, shown[1], shown[0], shown[0] * shown[1] / 1e6, read_at[1], read_at[0],
                  (pixel_limit() or 0) / 1e6)
@@ -79,11 +80,12 @@ def prepare_photos(images_dir: PathLike, names: Sequence[str], folder: PathLike,
         if plain_jpeg(src, photo_size(src, max_side)):
             _link(src, dst)
             continue
-        _say_why(name, src, max_side)
-        exif = _exif_upright(src)
+        pixels = read_photo(src, max_side)
+        orient, exif = _header(src)
+        _say_why(name, orient, image_size(src, upright=True), pixels.shape[:2], max_side)
         extra = {"exif": exif} if exif else {}
         # compress_level 1: the folder lives for one run; size matters less than time
-        Image.fromarray(read_photo(src, max_side)).save(dst, format="PNG", compress_level=1, **extra)
+        Image.fromarray(pixels).save(dst, format="PNG", compress_level=1, **extra)
         written += 1
     if written:
         log.info("%d of %d photos converted for SfM (upright, 8-bit RGB%s)", written, len(names),
