@@ -1,11 +1,16 @@
+import fcntl
 import io
+import json
+import logging
 import math
 import re
 
 import numpy as np
+import pytest
 from PIL import Image
 
 from dmvsnet.cli.main import main
+from dmvsnet.inference.manifest import LOCK
 from dmvsnet.io import read_ply
 
 
@@ -56,3 +61,62 @@ def test_rerun_with_other_weights_redoes_the_depth_maps(parity_dir, tmp_path, ca
     again = run(tmp_path / "d")  # the shipped weights, same folder
     fresh = run(tmp_path / "fresh")
     assert again == fresh and again != first
+
+
+def _demo(out, *extra):
+    return main(["-q", "demo", "--out", str(out), "--views", "6", "--height", "96", "--width", "128",
+                 "--threads", "1", *extra])
+
+
+def _files(root):
+    return {p.relative_to(root).as_posix(): p.read_bytes() for p in root.rglob("*") if p.is_file()}
+
+
+@pytest.mark.parametrize("stamp", [None, '{"views": 99}'], ids=["no stamp", "another stamp"])
+def test_a_users_scene_folder_is_refused_not_deleted(tmp_path, caplog, stamp):
+    """The demo used to delete OUT/data and OUT/depths when data/scan1 had no stamp, or another one."""
+    out = tmp_path / "d"
+    (out / "data/scan1/images").mkdir(parents=True)
+    (out / "data/scan1/images/holiday.jpg").write_bytes(b"my photo")
+    (out / "depths").mkdir()
+    (out / "depths/notes.txt").write_text("my notes")
+    if stamp:
+        (out / "data/demo_scene.json").write_text(stamp)
+    before = _files(out)
+    for extra in ([], ["--overwrite"]):
+        caplog.clear()
+        with caplog.at_level(logging.ERROR):
+            assert _demo(out, *extra) == 2
+        assert str(out) in caplog.text and "data/scan1/images/holiday.jpg" in caplog.text
+        assert "Traceback" not in caplog.text
+        assert _files(out) == before  # nothing deleted, nothing written (no lock file either)
+
+
+def test_a_second_demo_into_a_folder_in_use_is_refused_at_once(tmp_path, caplog):
+    out = tmp_path / "d"
+    out.mkdir()
+    with open(out / LOCK, "a") as held:
+        fcntl.flock(held, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        with caplog.at_level(logging.ERROR):
+            assert _demo(out) == 2
+    assert str(out / LOCK) in caplog.text and "another dmvsnet process" in caplog.text
+    assert sorted(p.name for p in out.iterdir()) == [LOCK]
+
+
+def test_overwrite_writes_beside_other_files_and_a_rerun_replaces_only_its_own(tmp_path, caplog):
+    out = tmp_path / "d"
+    (out / "data").mkdir(parents=True)
+    (out / "thesis.tex").write_text("mine")
+    (out / "data/calibration.txt").write_text("mine too")
+    with caplog.at_level(logging.ERROR):
+        assert _demo(out) == 2  # without --overwrite: refused, naming what is foreign
+    assert "thesis.tex" in caplog.text and "--overwrite" in caplog.text
+    assert not (out / "report").exists()
+    assert _demo(out, "--overwrite") == 0
+    first = (out / "data/scan1/images/00000000.jpg").read_bytes()
+    assert _demo(out, "--overwrite", "--seed", "8") == 0  # another scene: its own files re-rendered
+    assert (out / "data/scan1/images/00000000.jpg").read_bytes() != first
+    assert json.loads((out / "data/demo_scene.json").read_text())["seed"] == 8
+    assert (out / "thesis.tex").read_text() == "mine"
+    assert (out / "data/calibration.txt").read_text() == "mine too"
+    assert (out / "report/index.html").is_file()

@@ -1,14 +1,17 @@
 """`dmvsnet reconstruct` end to end on real photos: SfM, depth maps, fusion, and a report a person can
 read (the user's file names, units, the interactive cloud drawing in a real browser); a rerun reuses
 the poses."""
+import fcntl
+import logging
 from types import SimpleNamespace
 
 import numpy as np
+import pytest
 from support.photos import write_motorcycle_photos
 
 from dmvsnet.adaptation import AdaptOptions
 from dmvsnet.cli.main import main
-from dmvsnet.inference.manifest import read_manifest
+from dmvsnet.inference.manifest import LOCK, read_manifest
 from dmvsnet.io import read_ply
 
 
@@ -79,3 +82,62 @@ def test_reconstruct_adapts_to_the_photos_by_default(tmp_path, monkeypatch):
     assert seen[0].predict.adapt == AdaptOptions.photos() and seen[0].predict.adapt.steps > 0
     assert not seen[1].predict.adapt.enabled
     assert pipeline.ReconstructOptions().predict.adapt == AdaptOptions.photos()
+
+
+def _tree(root):
+    return {p.relative_to(root).as_posix(): p.read_bytes() for p in root.rglob("*") if p.is_file()}
+
+
+def test_a_second_run_into_a_folder_in_use_is_refused_before_sfm(tmp_path, caplog, monkeypatch):
+    """The later run's SfM used to replace scene/ while the first one predicted from it."""
+    import dmvsnet.pipeline.reconstruct as pipeline
+
+    monkeypatch.setattr(pipeline, "run_sfm", lambda *a, **k: pytest.fail("SfM ran"))
+    out = tmp_path / "out"
+    (out / "scene").mkdir(parents=True)
+    (out / "scene/pair.txt").write_text("the first run's poses")
+    before = _tree(out)
+    with open(out / LOCK, "a") as held:
+        fcntl.flock(held, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        with caplog.at_level(logging.ERROR):
+            rc = main(["-q", "reconstruct", "--images", str(tmp_path), "--out", str(out), "--overwrite"])
+    assert rc == 2 and str(out / LOCK) in caplog.text and "another dmvsnet process" in caplog.text
+    assert _tree(out) == {**before, LOCK: b""}
+
+
+def test_redoing_the_poses_is_refused_where_scene_holds_files_it_did_not_write(tmp_path, caplog,
+                                                                               monkeypatch):
+    import dmvsnet.pipeline.reconstruct as pipeline
+
+    monkeypatch.setattr(pipeline, "run_sfm", lambda *a, **k: pytest.fail("SfM ran"))
+    out = tmp_path / "out"
+    (out / "scene/images").mkdir(parents=True)
+    (out / "scene/images/keep.jpg").write_bytes(b"a photo of mine")
+    (out / "depths/scene/depth_est").mkdir(parents=True)
+    (out / "depths/scene/depth_est/00000000.pfm").write_bytes(b"maps of another program")
+    before = _tree(out)
+    with caplog.at_level(logging.ERROR):
+        rc = main(["-q", "reconstruct", "--images", str(tmp_path), "--out", str(out), "--overwrite"])
+    assert rc == 2 and "scene/images/keep.jpg" in caplog.text and "depths/scene/depth_est" in caplog.text
+    assert _tree(out) == before
+
+
+def test_redoing_the_poses_removes_only_its_own_depth_maps(tmp_path, monkeypatch):
+    import dmvsnet.pipeline.reconstruct as pipeline
+    from dmvsnet.errors import DMVSNetError
+    from dmvsnet.pipeline.out_folder import claim_out_folder
+
+    out = tmp_path / "out"
+    with claim_out_folder(out, "reconstruct"):  # a run's outputs, recorded as its own
+        (out / "depths/scene/depth_est").mkdir(parents=True)
+        (out / "depths/scene/depth_est/00000000.pfm").write_bytes(b"old poses' map")
+    (out / "depths/compare").mkdir()
+    (out / "depths/compare/colmap.pfm").write_bytes(b"the user's")
+
+    def sfm(images, scene, options):
+        assert not (out / "depths/scene").exists()  # the old maps are gone before new poses land
+        raise DMVSNetError("stop here")
+
+    monkeypatch.setattr(pipeline, "run_sfm", sfm)
+    assert main(["-q", "reconstruct", "--images", str(tmp_path), "--out", str(out), "--overwrite"]) == 2
+    assert (out / "depths/compare/colmap.pfm").read_bytes() == b"the user's"  # rmtree(depths) took it

@@ -12,6 +12,9 @@ def register(sub) -> None:
     p = sub.add_parser("demo",
                        help="render a synthetic scene, reconstruct it, evaluate, write an HTML report")
     p.add_argument("--out", type=output_folder, default="demo_out", help="output folder (default: demo_out)")
+    p.add_argument("--overwrite", action="store_true",
+                   help="write into an --out that holds other files, leaving them as they are (without it "
+                        "such a folder is refused); the demo replaces only files it wrote itself")
     p.add_argument("--checkpoint", help="weights (default: the shipped synthetic-trained weights)")
     p.add_argument("--views", type=int, default=16, help="views of the scene (default 16)")
     p.add_argument("--height", type=int, default=256, help="image height, a multiple of 32 (default 256)")
@@ -29,7 +32,7 @@ def run(args: argparse.Namespace) -> int:
     resolve_device(args)
     opts = DemoOptions(views=args.views, height=args.height, width=args.width, seed=args.seed,
                        checkpoint=args.checkpoint, device=args.device, precision=args.precision)
-    print_summary(run_demo(args.out, opts))
+    print_summary(run_demo(args.out, opts, overwrite=args.overwrite))
     return 0
 
 

@@ -5,13 +5,10 @@ from __future__ import annotations
 import json
 import logging
 import re
-import shutil
-
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Dict, Optional
-
+from typing import Dict, List, Optional
 
 import torch
 
@@ -19,7 +16,7 @@ from dmvsnet.errors import DMVSNetError
 from dmvsnet.synthetic import SynthOptions, write_dtu_test_scene
 from dmvsnet.evaluation.depth_metrics import DepthStats, depth_stats
 from dmvsnet.evaluation.dtu import evaluate_dtu_points
-from dmvsnet.evaluation.dtu_assets import load_dtu_assets
+from dmvsnet.evaluation.dtu_assets import load_dtu_assets, obs_mask_path, plane_path, stl_path
 from dmvsnet.fusion import FusionOptions, fuse_scene
 from dmvsnet.inference import PredictOptions, predict_scene
 from dmvsnet.inference.manifest import check_current, settings_of
@@ -27,6 +24,7 @@ from dmvsnet.inference.precision import check_precision
 from dmvsnet.inference.runner import open_scene
 from dmvsnet.inference.model import build_model
 from dmvsnet.io import read_pfm
+from dmvsnet.pipeline.out_folder import OutFolder, claim_out_folder
 from dmvsnet.report.pages import ORANGE_BLUE_LEGEND, cloud_section, view_section
 from dmvsnet.report import HtmlReport
 from dmvsnet.report.cloud_viewer import scene_cameras
@@ -98,8 +96,39 @@ def _depth_stats(depth_scene: Path, gt_dir: Path) -> DepthStats:
     return total
 
 
-def run_demo(out: Path, options: DemoOptions, progress: bool = True) -> DemoResult:
+STAMP = "demo_scene.json"  # in data/: the options the scene was rendered with
+
+
+def demo_paths() -> List[str]:
+    """What the demo writes or deletes in its ``--out`` (relative paths): files there that are not its
+    own are refused, with or without ``--overwrite``."""
+    data = Path("data")
+    return [p.as_posix() for p in (data / "scan1", data / STAMP, stl_path(data, 1), obs_mask_path(data, 1),
+                                   plane_path(data, 1), Path("depths/scan1"), Path("report/index.html"),
+                                   Path("report/scan1.ply"))]
+
+
+def _stamped(stamp: Path) -> Optional[Dict]:
+    try:
+        return json.loads(stamp.read_text())
+    except (OSError, ValueError):
+        return None  # missing or unreadable: the scene is rendered again
+
+
+def run_demo(out: Path, options: DemoOptions, progress: bool = True, overwrite: bool = False) -> DemoResult:
+    """Render, predict, fuse, evaluate and report into ``out``, holding its lock throughout.
+
+    A rerun reuses (or, with other options, replaces) the files an earlier demo wrote there, and
+    nothing else: a folder that holds other files is refused before any work unless ``overwrite``,
+    and with it those files are left as they are (:mod:`~dmvsnet.pipeline.out_folder`).
+    """
     out = Path(out)
+    with claim_out_folder(out, "demo", protected=demo_paths(), tolerate=overwrite) as folder:
+        return _run(folder, options, progress)
+
+
+def _run(folder: OutFolder, options: DemoOptions, progress: bool) -> DemoResult:
+    out = folder.root
     data, depths, report_dir = out / "data", out / "depths", out / "report"
     seconds: Dict[str, float] = {}
 
@@ -111,14 +140,16 @@ def run_demo(out: Path, options: DemoOptions, progress: bool = True) -> DemoResu
     # a scene rendered with other options is rendered again (its depth maps with it)
     key = {"views": options.views, "height": options.height, "width": options.width, "seed": options.seed,
            "stl_spacing": options.stl_spacing}
-    stamp = data / "demo_scene.json"
-    if (data / "scan1").exists() and (not stamp.is_file() or json.loads(stamp.read_text()) != key):
-        shutil.rmtree(data)
-        shutil.rmtree(depths, ignore_errors=True)
-    if not (data / "scan1").exists():
+    stamp = data / STAMP
+    if not (data / "scan1").exists() or _stamped(stamp) != key:
+        # the claim refused others' files where the scene goes: what is removed is the demo's own
+        removed = folder.remove_owned("data") + folder.remove_owned("depths")
+        if removed:
+            logger.info("%s: removed the %d files of the scene rendered before", out, removed)
         write_dtu_test_scene(data, synth, seed=options.seed)
         stamp.write_text(json.dumps(key))
     scan_dir = data / "scan1"
+    folder.record()  # after each long stage: a run killed later still finds these files its own
     seconds["render"] = time.perf_counter() - t
 
     t = time.perf_counter()
@@ -133,6 +164,7 @@ def run_demo(out: Path, options: DemoOptions, progress: bool = True) -> DemoResu
     current = check_current(depths / "scan1", settings_of(popts, open_scene(scan_dir, popts).size),
                             overwrite=True)
     predict_scene(model, scan_dir, depths, popts.with_(overwrite=not current), device, progress=progress)
+    folder.record()
     seconds["predict"] = time.perf_counter() - t
 
     t = time.perf_counter()

@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import logging
-import shutil
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -17,6 +16,7 @@ from dmvsnet.fusion import FusionOptions, fuse_scene
 from dmvsnet.inference import PredictOptions, predict_scene
 from dmvsnet.inference.model import build_model
 from dmvsnet.io.image_names import view_names
+from dmvsnet.pipeline.out_folder import OutFolder, claim_out_folder
 from dmvsnet.report.pages import cloud_section, view_section
 from dmvsnet.report import HtmlReport
 from dmvsnet.report.cloud_viewer import scene_cameras
@@ -64,14 +64,28 @@ class ReconstructResult:
 
 def reconstruct(images: Path, out: Path, options: ReconstructOptions,
                 progress: bool = True) -> ReconstructResult:
-    """Run the whole chain; every step's output is kept, and a rerun skips the steps already done."""
-    out = Path(out)
+    """Run the whole chain; every step's output is kept, and a rerun skips the steps already done.
+
+    ``out`` is locked for the whole run (a second run into it is refused). Redoing the poses
+    (``options.sfm.import_options.overwrite``) replaces ``scene/`` and ``depths/scene/``, and is refused
+    where they hold files this command did not write (:mod:`~dmvsnet.pipeline.out_folder`).
+    """
+    redo = options.sfm.import_options.overwrite
+    # other files in the folder are left as they are; a reused scene/ may be one `dmvsnet sfm` wrote
+    protected = ["scene", "depths/scene"] if redo else []
+    with claim_out_folder(out, "reconstruct", protected=protected, tolerate=True) as folder:
+        return _reconstruct(folder, Path(images), options, progress)
+
+
+def _reconstruct(folder: OutFolder, images: Path, options: ReconstructOptions,
+                 progress: bool) -> ReconstructResult:
+    out = folder.root
     scene = out / "scene"
     seconds: Dict[str, float] = {}
     t = time.perf_counter()
     redo = options.sfm.import_options.overwrite
-    if redo and (out / "depths").is_dir():
-        shutil.rmtree(out / "depths")  # depth maps of the old poses must not be reused
+    if redo:  # depth maps of the old poses must not be reused; the claim made sure they are this command's
+        folder.remove_owned("depths/scene")
     if (scene / "pair.txt").exists() and not redo:
         logger.info("1/4 camera poses: reusing %s", scene)
         photos = registered = len(list((scene / "images").iterdir()))
@@ -86,6 +100,7 @@ def reconstruct(images: Path, out: Path, options: ReconstructOptions,
         if sfm.unregistered:
             logger.warning("%d photo(s) did not register: %s", len(sfm.unregistered),
                            ", ".join(sfm.unregistered[:10]))
+        folder.record()  # after each long stage: a run killed later still finds these files its own
     seconds["sfm"] = time.perf_counter() - t
 
     t = time.perf_counter()
@@ -93,6 +108,7 @@ def reconstruct(images: Path, out: Path, options: ReconstructOptions,
     device = torch.device(options.predict.device)
     model, popts = build_model(options.checkpoint, options.predict, device, prefer_stored=True)
     predict_scene(model, scene, out / "depths", popts, device, progress=progress)
+    folder.record()
     seconds["predict"] = time.perf_counter() - t
 
     t = time.perf_counter()

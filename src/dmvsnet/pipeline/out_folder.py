@@ -1,0 +1,183 @@
+"""The ``--out`` folder of a command that runs stages into it (``demo``, ``reconstruct``): one lock for
+the whole folder, and a record of the files the command wrote there, so that it replaces and removes
+its own files only.
+
+``OUT/.dmvsnet_out.json`` lists, per command, the files (paths relative to ``OUT``) it wrote. Any other
+file there is *foreign*: the user's, another program's, or another command's. A command refuses foreign
+files where it would write or delete (``protected``), and, unless told to tolerate them, anywhere in the
+folder; it never deletes them. The lock (``OUT/.lock``, :func:`~dmvsnet.inference.manifest.scene_lock`)
+is taken before any stage, so a second run into the same folder is refused at once instead of
+replacing what the first one is reading.
+"""
+from __future__ import annotations
+
+import contextlib
+import json
+import logging
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Dict, Iterator, List, Sequence, Set, Tuple
+
+from dmvsnet.errors import DMVSNetError, PathLike
+from dmvsnet.inference.manifest import LOCK, scene_lock
+from dmvsnet.io.atomic import atomic_open
+
+logger = logging.getLogger(__name__)
+
+RECORD = ".dmvsnet_out.json"
+_SHOWN = 5  # foreign files a refusal names
+
+# (inode, mtime, size): a file rewritten during the run (atomic writes make a new inode) is the run's own
+Stamp = Tuple[int, int, int]
+
+
+def _stamp(st: os.stat_result) -> Stamp:
+    return st.st_ino, st.st_mtime_ns, st.st_size
+
+
+def list_files(root: Path) -> Dict[str, Stamp]:
+    """Every file under ``root`` (symbolic links as files, never followed) by relative POSIX path,
+    without the folder's own lock and record."""
+    found: Dict[str, Stamp] = {}
+    if not root.is_dir():
+        return found
+    for top, dirs, files in os.walk(root, followlinks=False):
+        here = Path(top)
+        links = [d for d in dirs if (here / d).is_symlink()]
+        for name in files + links:
+            rel = (here / name).relative_to(root).as_posix()
+            if rel not in (LOCK, RECORD):
+                found[rel] = _stamp((here / name).lstat())
+    return found
+
+
+def read_record(root: Path) -> Dict[str, List[str]]:
+    """Command -> the files it recorded writing in ``root`` (empty when there is no readable record:
+    then nothing there counts as written by a command)."""
+    try:
+        owners = json.loads((root / RECORD).read_text()).get("owners", {})
+    except (OSError, ValueError, AttributeError):
+        return {}
+    return {str(c): [str(f) for f in files] for c, files in owners.items() if isinstance(files, list)}
+
+
+def _under(rel: str, prefix: str) -> bool:
+    return rel == prefix or rel.startswith(prefix.rstrip("/") + "/")
+
+
+@dataclass
+class OutFolder:
+    """An output folder as one command sees it: the files it owns and the foreign ones (with their
+    stamps at the start, so that those the run rewrites become its own)."""
+
+    root: Path
+    command: str
+    owned: Set[str] = field(default_factory=set)
+    foreign: Dict[str, Stamp] = field(default_factory=dict)
+
+    def foreign_under(self, prefixes: Sequence[str]) -> List[str]:
+        """The foreign files at or below any of ``prefixes`` (relative paths), and those in their way
+        (a link or file where one of their folders goes), sorted."""
+        return sorted(f for f in self.foreign if any(_under(f, p) or _under(p, f) for p in prefixes))
+
+    def remove_owned(self, prefix: str) -> int:
+        """Delete the files of this command at or below ``prefix``, then the folders that left empty
+        (never a folder holding anything else); returns the count of files deleted."""
+        emptied: Set[Path] = set()
+        count = 0
+        for rel in sorted(f for f in self.owned if _under(f, prefix)):
+            with contextlib.suppress(FileNotFoundError):
+                (self.root / rel).unlink()
+                count += 1
+            self.owned.discard(rel)
+            parent = Path(rel).parent
+            while parent != Path(".") and _under(parent.as_posix(), prefix):
+                emptied.add(parent)
+                parent = parent.parent
+        for folder in sorted(emptied, key=lambda p: -len(p.parts)):  # deepest first
+            with contextlib.suppress(OSError):  # not empty: files of someone else are there
+                (self.root / folder).rmdir()
+        return count
+
+    def record(self) -> None:
+        """Write the record: this command owns what it owned or wrote during the run, every other
+        command keeps its entries (those still present); foreign files not rewritten stay foreign."""
+        present = list_files(self.root)
+        mine = sorted(f for f, st in present.items() if f not in self.foreign or self.foreign[f] != st)
+        owners = {c: sorted(set(files) & set(present) - set(mine))
+                  for c, files in read_record(self.root).items() if c != self.command}
+        owners[self.command] = mine
+        self.root.mkdir(parents=True, exist_ok=True)
+        with atomic_open(self.root / RECORD, "w") as f:
+            json.dump({"owners": owners}, f, indent=0)
+        self.owned = set(mine)
+
+
+def survey(root: PathLike, command: str) -> OutFolder:
+    """What ``command`` owns in ``root`` and what is foreign to it (reads only)."""
+    root = Path(root)
+    present = list_files(root)
+    recorded = set(read_record(root).get(command, []))
+    return OutFolder(root, command, {f for f in present if f in recorded},
+                     {f: st for f, st in present.items() if f not in recorded})
+
+
+def _shown(files: List[str]) -> str:
+    more = f" and {len(files) - _SHOWN} more" if len(files) > _SHOWN else ""
+    return ", ".join(files[:_SHOWN]) + more
+
+
+def check_foreign(folder: OutFolder, protected: Sequence[str], tolerate: bool) -> None:
+    """Refuse foreign files in ``protected`` paths, and (unless ``tolerate``) anywhere.
+
+    Raises:
+        DMVSNetError: naming the folder, the count of foreign files, the first of them and what to do.
+    """
+    name = f"`dmvsnet {folder.command}`"
+    blocking = folder.foreign_under(protected)
+    if blocking:
+        raise DMVSNetError(f"{folder.root}: {len(blocking)} file(s) where {name} writes are not its own "
+                           f"({_shown(blocking)}); it replaces and deletes only files it wrote (a folder "
+                           "of an earlier dmvsnet version has no record of them): move them away or "
+                           "choose another --out")
+    if folder.foreign and not tolerate:
+        files = sorted(folder.foreign)
+        raise DMVSNetError(f"{folder.root}: holds {len(files)} file(s) that {name} did not write "
+                           f"({_shown(files)}); choose another --out, or give --overwrite to write beside "
+                           "them (they are left as they are)")
+
+
+@contextlib.contextmanager
+def claim_out_folder(root: PathLike, command: str, protected: Sequence[str] = (),
+                     tolerate: bool = False) -> Iterator[OutFolder]:
+    """Hold ``root``'s lock for the block and yield what ``command`` owns there; the record of its
+    files is written when the block ends, also on failure (a rerun then finds them its own).
+
+    ``protected``: relative paths the command writes or deletes, where foreign files are refused
+    always; ``tolerate``: accept foreign files elsewhere (they are left as they are; ``--overwrite``
+    of the command).
+
+    Raises:
+        DMVSNetError: before anything is written: another process holds the lock, or foreign files
+            (see :func:`check_foreign`).
+    """
+    root = Path(root)
+    if root.exists() and not root.is_dir():
+        raise DMVSNetError(f"{root}: is a file, not a folder")
+    if not (root / LOCK).exists():
+        # no run holds the folder (each one makes the lock file): refused here, no lock file is left
+        # behind; where one exists, a run that holds it is named first, not the files it is writing
+        check_foreign(survey(root, command), protected, tolerate)
+    with scene_lock(root):
+        folder = survey(root, command)  # again, now that no other run can change it
+        check_foreign(folder, protected, tolerate)
+        try:
+            yield folder
+        finally:
+            folder.record()
+            logger.debug("%s: %d files of `%s` recorded", root, len(folder.owned), command)
+
+
+__all__ = ["RECORD", "OutFolder", "list_files", "read_record", "survey", "check_foreign",
+           "claim_out_folder"]
