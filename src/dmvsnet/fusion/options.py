@@ -9,6 +9,7 @@ from dmvsnet.data.tanks import tanks_scene
 from dmvsnet.errors import DMVSNetError
 
 METHODS = ("vanilla", "dynamic")
+PHOTO_DISPARITY_PX = 0.5  # FusionOptions.photos: the matching error the depth check allows, in pixels
 BACKENDS = ("auto", "torch", "compiled")
 
 
@@ -93,6 +94,15 @@ class FusionOptions:
         return cls(method="dynamic", **kw)
 
     @classmethod
+    def photos(cls, **kw) -> "FusionOptions":
+        """A user's photos (``reconstruct``): 3 consistent views (photo sets are smaller than DTU's
+        49 views), and a depth check that follows each pair's parallax, since photos taken a small
+        step apart cannot meet a fixed 1 % (measured in benchmarks/photo_path.py)."""
+        kw.setdefault("min_views", 3)
+        kw.setdefault("disparity_px", PHOTO_DISPARITY_PX)
+        return cls(**kw)
+
+    @classmethod
     def tanks(cls, **kw) -> "FusionOptions":
         """The release's Tanks and Temples setting: dynamic check, per-scene confidence thresholds."""
         kw.setdefault("conf", (0.1, 0.15, 0.7))
@@ -107,6 +117,6 @@ class FusionOptions:
 
 
 FUSION_PRESETS = {"dtu": FusionOptions.dtu, "dtu-dynamic": FusionOptions.dtu_dynamic,
-                  "tanks": FusionOptions.tanks}
+                  "tanks": FusionOptions.tanks, "photos": FusionOptions.photos}
 
 __all__ = ["FusionOptions", "FUSION_PRESETS", "METHODS", "BACKENDS"]

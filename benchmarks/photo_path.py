@@ -1,0 +1,225 @@
+"""Where the photo path loses: ``reconstruct`` on rendered photo sets (JPEG photos, cameras withheld)
+beside the same network and fusion given the true cameras, each scored against the exact truth.
+
+    python benchmarks/photo_path.py [--scenes 3 --seed 5150] [--size 768 1024] [--views 8]
+        [--baseline 0.02 0.05] [--variant NAME ...] [--threads 2] [--keep DIR]
+
+Each scene is a photographic synthetic scene (``dmvsnet synth --preset photo``'s generator, the
+``forward`` layout: a hand-held sweep, its camera centres in a disc of ``--baseline`` times the
+distance to what they look at), rendered at ``--size`` and written as photos ``000.jpg ...`` with no
+cameras. Variants (``--variant``, default all):
+
+- ``true``: the scene with its true cameras, predicted and fused as ``reconstruct`` would;
+- ``sfm``: ``reconstruct`` itself (SfM, prediction, fusion);
+- names with ``@WxH`` predict at most that size instead of the weights' declared size; names with
+  ``+disp`` fuse with the depth check set from each pair's parallax (``FusionOptions.disparity_px``);
+  ``+adapt`` keeps ``reconstruct``'s default adaptation, the others run without it (``--adapt 0``).
+
+Per scene and variant: the first view's depth within 2 % of the truth after scaling by its median
+(``first<2%``; a hole is a miss), the same over all views (``all<2%``), the share of depth-map pixels
+kept in the cloud (``kept``), and the cloud against the truth (the true depth maps lifted to points)
+after mapping it into the truth's frame with the similarity of its cameras
+(:func:`~dmvsnet.evaluation.alignment.similarity_from_cameras`): precision, recall and F-score at
+tau = 0.5 % of the median true depth, the Tanks and Temples measure. Then the mean over scenes.
+"""
+from __future__ import annotations
+
+import argparse
+import logging
+import re
+import shutil
+import tempfile
+import time
+from pathlib import Path
+from typing import Dict
+
+import numpy as np
+import torch
+
+from dmvsnet.adaptation import AdaptOptions
+from dmvsnet.evaluation.alignment import similarity_from_cameras
+from dmvsnet.evaluation.tanks import TanksOptions, evaluate_tanks
+from dmvsnet.fusion import FusionOptions, fuse_scene
+from dmvsnet.geometry.backproject import depth_to_world
+from dmvsnet.inference import PredictOptions, predict_scene
+from dmvsnet.inference.model import build_model
+from dmvsnet.io import read_cam, read_pfm
+from dmvsnet.io.image_names import view_names
+from dmvsnet.io.ply import read_ply
+from dmvsnet.pipeline.reconstruct import ReconstructOptions, reconstruct
+from dmvsnet.sfm.mapping import SfmOptions
+from dmvsnet.synthetic.photo.dataset import scene_name, write_photo_dataset
+from dmvsnet.synthetic.photo.options import PhotoOptions
+
+VARIANTS = ("true", "sfm", "true@1024x768", "sfm@1024x768", "true@1024x768+disp", "sfm@1024x768+disp")
+TAU = 0.005  # of the median true depth
+
+
+def parse_variant(name: str) -> dict:
+    m = re.fullmatch(r"(true|sfm)(?:@(\d+)x(\d+))?((?:\+disp|\+adapt)*)", name)
+    if not m:
+        raise SystemExit(f"unknown variant {name!r}: (true|sfm)[@WxH][+disp][+adapt]")
+    return {"cameras": m.group(1), "size": (int(m.group(3)), int(m.group(2))) if m.group(2) else None,
+            "disp": "+disp" in m.group(4), "adapt": "+adapt" in m.group(4)}
+
+
+def options_for(variant: dict, disparity_px: float) -> ReconstructOptions:
+    h, w = variant["size"] or (864, 1152)
+    predict = PredictOptions.dtu(num_views=5, max_h=h, max_w=w, size_from_weights=variant["size"] is None,
+                                 adapt=AdaptOptions.photos() if variant["adapt"] else AdaptOptions.off())
+    fusion = FusionOptions.dtu(min_views=3, **({"disparity_px": disparity_px} if variant["disp"] else {}))
+    return ReconstructOptions(sfm=SfmOptions.photos(), predict=predict, fusion=fusion)
+
+
+def true_scene(truth: Path, folder: Path) -> Path:
+    """The rendered scene as an MVSNet test scene with its true cameras."""
+    (folder / "images").mkdir(parents=True)
+    shutil.copytree(truth / "cams", folder / "cams")
+    shutil.move(str(folder / "cams" / "pair.txt"), folder / "pair.txt")
+    for jpg in sorted((truth / "blended_images").glob("*.jpg")):
+        shutil.copy(jpg, folder / "images" / jpg.name)
+    return folder
+
+
+def refuse(done: Path, out: Path, opts: ReconstructOptions) -> Dict[str, float]:
+    """Another variant's scene and depth maps fused again with ``opts.fusion``."""
+    for sub in ("scene", "depths"):
+        shutil.copytree(done / sub, out / sub)
+    t = time.perf_counter()
+    fuse_scene(out / "scene" / "pair.txt", out / "depths" / "scene", out / "scene.ply", opts.fusion,
+               progress=False)
+    return {"fuse": time.perf_counter() - t}
+
+
+def run_true(truth: Path, out: Path, opts: ReconstructOptions) -> Dict[str, float]:
+    """Prediction and fusion of the scene with its true cameras, as ``reconstruct`` runs them."""
+    out.mkdir(parents=True)
+    scene = true_scene(truth, out / "scene")
+    t = time.perf_counter()
+    model, popts = build_model(None, opts.predict, torch.device("cpu"), prefer_stored=True)
+    predict_scene(model, scene, out / "depths", popts, torch.device("cpu"), progress=False)
+    seconds = {"predict": time.perf_counter() - t}
+    t = time.perf_counter()
+    fuse_scene(scene / "pair.txt", out / "depths" / "scene", out / "scene.ply", opts.fusion, progress=False)
+    seconds["fuse"] = time.perf_counter() - t
+    return seconds
+
+
+def run_sfm(photos: Path, out: Path, opts: ReconstructOptions) -> Dict[str, float]:
+    out.mkdir(parents=True)
+    res = reconstruct(photos, out, opts, progress=False)
+    shutil.copy(res.ply, out / "scene.ply")
+    return res.seconds
+
+
+def truth_view(out: Path, view: int) -> int:
+    """The rendered view a scene view was made from (photos are named by it; true scenes keep ids)."""
+    name = view_names(out / "scene").get(view)
+    return int(Path(name).stem) if name else view
+
+
+def depth_scores(truth: Path, out: Path) -> Dict[str, float]:
+    import cv2
+
+    shares = []
+    for path in sorted((out / "depths" / "scene" / "depth_est").glob("*.pfm")):
+        view = int(path.stem)
+        gt = read_pfm(truth / "rendered_depth_maps" / f"{truth_view(out, view):08d}.pfm")
+        est = cv2.resize(read_pfm(path), (gt.shape[1], gt.shape[0]), interpolation=cv2.INTER_LINEAR)
+        valid = gt > 0
+        ok = valid & (est > 0) & np.isfinite(est)
+        scale = float(np.median(gt[ok] / est[ok])) if ok.any() else 1.0
+        within = ok & (np.abs(est * scale - gt) < 0.02 * gt)
+        shares.append((view, float(within.sum() / max(1, valid.sum()))))
+    shares.sort()
+    return {"first<2%": shares[0][1], "all<2%": float(np.mean([s for _, s in shares]))}
+
+
+def cloud_scores(truth: Path, out: Path) -> Dict[str, float]:
+    views = sorted(int(p.stem.split("_")[0]) for p in (out / "scene" / "cams").glob("*_cam.txt"))
+    true_cams = {v: read_cam(truth / "cams" / f"{v:08d}_cam.txt") for v in range(len(views) + 64)
+                 if (truth / "cams" / f"{v:08d}_cam.txt").exists()}
+    own = [read_cam(out / "scene" / "cams" / f"{v:08d}_cam.txt").extrinsic for v in views]
+    align = similarity_from_cameras(own, [true_cams[truth_view(out, v)].extrinsic for v in views])
+    gt_points, medians = [], []
+    for v, cam in true_cams.items():
+        depth = read_pfm(truth / "rendered_depth_maps" / f"{v:08d}.pfm")
+        medians.append(float(np.median(depth[depth > 0])))
+        gt_points.append(depth_to_world(depth, cam.intrinsic, cam.extrinsic, stride=2))
+    tau = TAU * float(np.median(medians))
+    cloud = read_ply(out / "scene.ply")
+    r = evaluate_tanks(np.asarray(cloud.points), np.concatenate(gt_points), TanksOptions(tau),
+                       alignment=align)
+    return {"precision": r.precision, "recall": r.recall, "F": r.fscore, "points": len(cloud.points)}
+
+
+def kept_share(out: Path) -> float:
+    """Share of the depth maps' pixels that became points: the cloud's size over the maps' pixels."""
+    maps = sorted((out / "depths" / "scene" / "depth_est").glob("*.pfm"))
+    pixels = sum(read_pfm(m).size for m in maps)
+    return len(read_ply(out / "scene.ply").points) / max(1, pixels)
+
+
+def main() -> int:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--scenes", type=int, default=3)
+    p.add_argument("--seed", type=int, default=5150)
+    p.add_argument("--size", type=int, nargs=2, default=(768, 1024), metavar=("H", "W"))
+    p.add_argument("--views", type=int, default=8)
+    p.add_argument("--baseline", type=float, nargs=2, default=(0.02, 0.05))
+    p.add_argument("--variant", nargs="+", default=list(VARIANTS))
+    p.add_argument("--disparity-px", type=float, default=0.5)
+    p.add_argument("--threads", type=int, default=2)
+    p.add_argument("--keep", help="keep the rendered scenes and outputs here")
+    args = p.parse_args()
+    logging.basicConfig(level=logging.WARNING)
+    torch.set_num_threads(args.threads)
+    variants = [(name, parse_variant(name)) for name in args.variant]
+    work = Path(args.keep) if args.keep else Path(tempfile.mkdtemp(prefix="photo_path."))
+    photo = PhotoOptions(height=args.size[0], width=args.size[1], views=(args.views, args.views),
+                         layouts=("forward",), layout_weights=(1.0,), baseline=tuple(args.baseline))
+    data = write_photo_dataset(work / "truth", photo, args.scenes, args.seed, progress=True)
+    rows = []
+    for i in range(args.scenes):
+        truth = data / scene_name(i)
+        photos = work / "photos" / scene_name(i)
+        if not photos.is_dir():
+            photos.mkdir(parents=True)
+            for jpg in sorted((truth / "blended_images").glob("*.jpg")):
+                shutil.copy(jpg, photos / f"{int(jpg.stem):03d}.jpg")
+        for name, variant in variants:
+            out = work / "runs" / scene_name(i) / name
+            shutil.rmtree(out, ignore_errors=True)
+            opts = options_for(variant, args.disparity_px)
+            same_maps = work / "runs" / scene_name(i) / name.replace("+disp", "")
+            t = time.perf_counter()
+            try:
+                if "+disp" in name and (same_maps / "scene.ply").is_file():  # only the fusion differs
+                    stages = refuse(same_maps, out, opts)
+                elif variant["cameras"] == "true":
+                    stages = run_true(truth, out, opts)
+                else:
+                    stages = run_sfm(photos, out, opts)
+            except Exception as e:  # a failed SfM is a result of the photo path, not of the benchmark
+                print(f"{scene_name(i)} {name}: failed: {e}")
+                continue
+            row = {"scene": scene_name(i), "variant": name, **depth_scores(truth, out),
+                   "kept": kept_share(out), **cloud_scores(truth, out), "seconds": time.perf_counter() - t,
+                   **{f"{k} (s)": v for k, v in stages.items()}}
+            rows.append(row)
+            print(" ".join(f"{k}={v:.3f}" if isinstance(v, float) else f"{k}={v}" for k, v in row.items()),
+                  flush=True)
+    print(f"\nmeans over {args.scenes} scenes ({args.size[1]}x{args.size[0]}, {args.views} photos, baseline "
+          f"{args.baseline[0]}-{args.baseline[1]} of the distance), data in {work}")
+    keys = ("first<2%", "all<2%", "kept", "precision", "recall", "F", "points", "seconds")
+    print(f"{'variant':<24}" + "".join(f"{k:>11}" for k in keys))
+    for name, _ in variants:
+        mine = [r for r in rows if r["variant"] == name]
+        if mine:
+            print(f"{name:<24}" + "".join(f"{np.mean([r[k] for r in mine]):>11.3f}" for k in keys)
+                  + ("" if len(mine) == args.scenes else f"  ({len(mine)} of {args.scenes} scenes)"))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
