@@ -128,7 +128,7 @@ def test_redoing_the_poses_removes_only_its_own_depth_maps(tmp_path, monkeypatch
     from dmvsnet.pipeline.out_folder import claim_out_folder
 
     out = tmp_path / "out"
-    with claim_out_folder(out, "reconstruct"):  # a run's outputs, recorded as its own
+    with claim_out_folder(out, "reconstruct", ["depths"]):  # a run's outputs, recorded as its own
         (out / "depths/scene/depth_est").mkdir(parents=True)
         (out / "depths/scene/depth_est/00000000.pfm").write_bytes(b"old poses' map")
     (out / "depths/compare").mkdir()

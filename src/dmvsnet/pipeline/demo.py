@@ -123,7 +123,8 @@ def run_demo(out: Path, options: DemoOptions, progress: bool = True, overwrite: 
     and with it those files are left as they are (:mod:`~dmvsnet.pipeline.out_folder`).
     """
     out = Path(out)
-    with claim_out_folder(out, "demo", protected=demo_paths(), tolerate=overwrite) as folder:
+    with claim_out_folder(out, "demo", ("data", "depths", "report"), protected=demo_paths(),
+                          tolerate=overwrite) as folder:
         return _run(folder, options, progress)
 
 

@@ -36,19 +36,25 @@ def _stamp(st: os.stat_result) -> Stamp:
     return st.st_ino, st.st_mtime_ns, st.st_size
 
 
-def list_files(root: Path) -> Dict[str, Stamp]:
-    """Every file under ``root`` (symbolic links as files, never followed) by relative POSIX path,
-    without the folder's own lock and record."""
+def list_files(root: Path, subtrees: Sequence[str]) -> Dict[str, Stamp]:
+    """The entries of ``root`` by relative POSIX path: every file below the top-level folders
+    ``subtrees`` (where the command writes; symbolic links as files, never followed), and each other
+    top-level entry as one (a folder as ``NAME/``, not walked: an --out given as a home folder is not
+    read through), without the folder's own lock and record."""
     found: Dict[str, Stamp] = {}
     if not root.is_dir():
         return found
-    for top, dirs, files in os.walk(root, followlinks=False):
-        here = Path(top)
-        links = [d for d in dirs if (here / d).is_symlink()]
-        for name in files + links:
-            rel = (here / name).relative_to(root).as_posix()
-            if rel not in (LOCK, RECORD):
-                found[rel] = _stamp((here / name).lstat())
+    for entry in os.scandir(root):
+        if entry.name in (LOCK, RECORD):
+            continue
+        if entry.name not in subtrees or not entry.is_dir(follow_symlinks=False):
+            found[entry.name + ("/" if entry.is_dir(follow_symlinks=False) else "")] = \
+                _stamp(entry.stat(follow_symlinks=False))
+            continue
+        for top, dirs, files in os.walk(entry.path, followlinks=False):
+            here = Path(top)
+            for name in files + [d for d in dirs if (here / d).is_symlink()]:
+                found[(here / name).relative_to(root).as_posix()] = _stamp((here / name).lstat())
     return found
 
 
@@ -73,6 +79,7 @@ class OutFolder:
 
     root: Path
     command: str
+    subtrees: Tuple[str, ...]
     owned: Set[str] = field(default_factory=set)
     foreign: Dict[str, Stamp] = field(default_factory=dict)
 
@@ -103,9 +110,12 @@ class OutFolder:
     def record(self) -> None:
         """Write the record: this command owns what it owned or wrote during the run, every other
         command keeps its entries (those still present); foreign files not rewritten stay foreign."""
-        present = list_files(self.root)
-        mine = sorted(f for f, st in present.items() if f not in self.foreign or self.foreign[f] != st)
-        owners = {c: sorted(set(files) & set(present) - set(mine))
+        present = list_files(self.root, self.subtrees)
+        # (inside a subtree: a path with a "/" before its end; other top-level entries are no one's)
+        mine = sorted(f for f, st in present.items() if "/" in f.rstrip("/")
+                      and (f not in self.foreign or self.foreign[f] != st))
+        # (another command's files may lie where this one does not look)
+        owners = {c: sorted(f for f in files if f not in mine and os.path.lexists(self.root / f))
                   for c, files in read_record(self.root).items() if c != self.command}
         owners[self.command] = mine
         self.root.mkdir(parents=True, exist_ok=True)
@@ -114,12 +124,13 @@ class OutFolder:
         self.owned = set(mine)
 
 
-def survey(root: PathLike, command: str) -> OutFolder:
-    """What ``command`` owns in ``root`` and what is foreign to it (reads only)."""
+def survey(root: PathLike, command: str, subtrees: Sequence[str]) -> OutFolder:
+    """What ``command``, writing below the top-level folders ``subtrees``, owns in ``root`` and what
+    is foreign to it (reads only)."""
     root = Path(root)
-    present = list_files(root)
+    present = list_files(root, subtrees)
     recorded = set(read_record(root).get(command, []))
-    return OutFolder(root, command, {f for f in present if f in recorded},
+    return OutFolder(root, command, tuple(subtrees), {f for f in present if f in recorded},
                      {f: st for f, st in present.items() if f not in recorded})
 
 
@@ -149,11 +160,12 @@ def check_foreign(folder: OutFolder, protected: Sequence[str], tolerate: bool) -
 
 
 @contextlib.contextmanager
-def claim_out_folder(root: PathLike, command: str, protected: Sequence[str] = (),
+def claim_out_folder(root: PathLike, command: str, subtrees: Sequence[str], protected: Sequence[str] = (),
                      tolerate: bool = False) -> Iterator[OutFolder]:
     """Hold ``root``'s lock for the block and yield what ``command`` owns there; the record of its
     files is written when the block ends, also on failure (a rerun then finds them its own).
 
+    ``subtrees``: the top-level folders the command writes below (its files are recorded there only);
     ``protected``: relative paths the command writes or deletes, where foreign files are refused
     always; ``tolerate``: accept foreign files elsewhere (they are left as they are; ``--overwrite``
     of the command).
@@ -168,9 +180,9 @@ def claim_out_folder(root: PathLike, command: str, protected: Sequence[str] = ()
     if not (root / LOCK).exists():
         # no run holds the folder (each one makes the lock file): refused here, no lock file is left
         # behind; where one exists, a run that holds it is named first, not the files it is writing
-        check_foreign(survey(root, command), protected, tolerate)
+        check_foreign(survey(root, command, subtrees), protected, tolerate)
     with scene_lock(root):
-        folder = survey(root, command)  # again, now that no other run can change it
+        folder = survey(root, command, subtrees)  # again, now that no other run can change it
         check_foreign(folder, protected, tolerate)
         try:
             yield folder

@@ -73,7 +73,8 @@ def reconstruct(images: Path, out: Path, options: ReconstructOptions,
     redo = options.sfm.import_options.overwrite
     # other files in the folder are left as they are; a reused scene/ may be one `dmvsnet sfm` wrote
     protected = ["scene", "depths/scene"] if redo else []
-    with claim_out_folder(out, "reconstruct", protected=protected, tolerate=True) as folder:
+    with claim_out_folder(out, "reconstruct", ("scene", "depths", "report"), protected=protected,
+                          tolerate=True) as folder:
         return _reconstruct(folder, Path(images), options, progress)
 
 
