@@ -11,9 +11,6 @@ from dmvsnet.inference.precision import check_precision
 from dmvsnet.model.options import ModelOptions
 
 
-PHOTO_SIZE = 1024  # the longer side of a user's photos' depth maps (PredictOptions.photos)
-
-
 @dataclass(frozen=True)
 class PredictOptions:
     """num_views: reference + sources per prediction; max_h/max_w: the image is shrunk to fit, then
@@ -58,13 +55,12 @@ class PredictOptions:
 
     @classmethod
     def photos(cls, **kw) -> "PredictOptions":
-        """A user's photos (``reconstruct``): 5 views at up to 1024 px on the longer side whatever
-        size the weights declare (larger depth maps measured better, benchmarks/photo_path.py), the
-        network adapted to the photos first (at the weights' size, :class:`AdaptOptions.photos`)."""
-        kw.setdefault("max_h", PHOTO_SIZE)
-        kw.setdefault("max_w", PHOTO_SIZE)
+        """A user's photos (``reconstruct``): 5 views, the network adapted to the photos first
+        (:meth:`AdaptOptions.photos`, stepping at the weights' size). The size stays the weights'
+        declared one: with SfM's cameras, larger depth maps measured worse (benchmarks/photo_path.py,
+        docs/photos.md), where with the true cameras they measure better."""
         kw.setdefault("adapt", AdaptOptions.photos())
-        return cls(size_from_weights=False, **kw)
+        return cls(**kw)
 
     @classmethod
     def synthetic(cls, **kw) -> "PredictOptions":
@@ -102,4 +98,4 @@ PREDICT_BACKENDS = ("torch", "onnxruntime")
 PREDICT_PRESETS = {"dtu": PredictOptions.dtu, "tanks": PredictOptions.tanks,
                    "synthetic": PredictOptions.synthetic, "photos": PredictOptions.photos}
 
-__all__ = ["PHOTO_SIZE", "PREDICT_BACKENDS", "PredictOptions", "PREDICT_PRESETS"]
+__all__ = ["PREDICT_BACKENDS", "PredictOptions", "PREDICT_PRESETS"]
