@@ -60,20 +60,13 @@ def prepared_for(model: torch.nn.Module, options: PredictOptions, device: torch.
 
 def _size_for_weights(options: PredictOptions, declared, path) -> PredictOptions:
     """``options`` with max_h/max_w shrunk to the size the weights declare they are meant for, unless
-    the user set the size (``size_from_weights`` off); adaptation, when on and not given a size, steps
-    at that size."""
-    if declared is None:
+    the user set the size (``size_from_weights`` off)."""
+    if not options.size_from_weights or declared is None:
         return options
     try:
         h, w = (int(v) for v in declared)
     except (TypeError, ValueError):
         raise FormatError(path, f"inference_size must be [height, width], got {declared!r}") from None
-    if options.adapt.enabled and options.adapt.max_h is None:
-        # each step is a forward and backward pass: at the weights' size, a larger depth map does not
-        # make adaptation dearer (and the views' look, which it adapts to, is the same at any size)
-        options = options.with_(adapt=options.adapt.with_(max_h=h, max_w=w))
-    if not options.size_from_weights:
-        return options
     if h >= options.max_h and w >= options.max_w:
         return options
     capped = options.with_(max_h=min(h, options.max_h), max_w=min(w, options.max_w), per_scene_size=False)

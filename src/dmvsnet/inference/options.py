@@ -56,7 +56,7 @@ class PredictOptions:
     @classmethod
     def photos(cls, **kw) -> "PredictOptions":
         """A user's photos (``reconstruct``): 5 views, the network adapted to the photos first
-        (:meth:`AdaptOptions.photos`, stepping at the weights' size). The size stays the weights'
+        (:meth:`AdaptOptions.photos`). The size stays the weights'
         declared one: with SfM's cameras, larger depth maps measured worse (benchmarks/photo_path.py,
         docs/photos.md), where with the true cameras they measure better."""
         kw.setdefault("adapt", AdaptOptions.photos())
