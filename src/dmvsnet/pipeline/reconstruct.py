@@ -9,14 +9,15 @@ from typing import Dict, List, Optional
 
 import torch
 
-from dmvsnet.adaptation import AdaptOptions
 from dmvsnet.sfm.mapping import SfmOptions, run_sfm
 from dmvsnet.errors import DMVSNetError
 from dmvsnet.fusion import FusionOptions, fuse_scene
 from dmvsnet.inference import PredictOptions, predict_scene
 from dmvsnet.inference.model import build_model
+from dmvsnet.io import read_pfm
 from dmvsnet.io.image_names import view_names
 from dmvsnet.pipeline.out_folder import OutFolder, claim_out_folder
+from dmvsnet.sfm.baselines import baseline_summary
 from dmvsnet.report.pages import cloud_section, view_section
 from dmvsnet.report import HtmlReport
 from dmvsnet.report.cloud_viewer import scene_cameras
@@ -26,16 +27,15 @@ logger = logging.getLogger(__name__)
 
 @dataclass(frozen=True)
 class ReconstructOptions:
-    """The settings of each step; ``checkpoint``: weights (None: the shipped ones). Fusion needs only 3
-    consistent views by default where ``fuse`` asks DTU's 5: photo sets have fewer views than DTU's 49.
-    The prediction adapts the network to the photos first by default (``AdaptOptions.photos()``): the
-    shipped weights saw synthetic scenes only, and on real photos adapted maps are the accurate ones
-    (docs/adaptation.md)."""
+    """The settings of each step; ``checkpoint``: weights (None: the shipped ones). By default the photo
+    presets: :meth:`PredictOptions.photos` (the network adapted to the photos first: the shipped
+    weights saw synthetic scenes only, docs/adaptation.md) and
+    :meth:`FusionOptions.photos` (3 consistent views, a depth check that follows each pair's
+    parallax)."""
 
     sfm: SfmOptions = field(default_factory=SfmOptions.photos)
-    predict: PredictOptions = field(default_factory=lambda: PredictOptions.dtu(num_views=5,
-                                                                                adapt=AdaptOptions.photos()))
-    fusion: FusionOptions = field(default_factory=lambda: FusionOptions.dtu(min_views=3))
+    predict: PredictOptions = field(default_factory=PredictOptions.photos)
+    fusion: FusionOptions = field(default_factory=FusionOptions.photos)
     checkpoint: Optional[str] = None
 
     def __post_init__(self):
@@ -136,6 +136,15 @@ def _reconstruct(folder: OutFolder, images: Path, options: ReconstructOptions,
                "the same spot); see the README on taking photos.", note=True)
     if skipped:
         r.text(f"Not read as photos ({len(skipped)}): {'; '.join(skipped)}.", note=True)
+    spacing = baseline_summary(scene, _depth_width(out / "depths" / "scene"))
+    if spacing is not None:
+        r.text(f"Spacing of the photos: neighbouring photos see the scene under a median angle of "
+               f"{spacing.angle_deg:.1f} degrees ({spacing.min_angle_deg:.1f}-{spacing.max_angle_deg:.1f}); "
+               f"at the depth maps' {spacing.width} px width a point moves {spacing.parallax_px:.0f} px per "
+               f"unit of log depth between them.")
+        if spacing.advice():
+            logger.warning("%s", spacing.advice())
+            r.text(spacing.advice(), note=True)
     r.heading("Depth maps")
     adapt = options.predict.adapt
     if adapt.enabled:
@@ -162,6 +171,12 @@ def _reconstruct(folder: OutFolder, images: Path, options: ReconstructOptions,
     r.write(report_dir / "index.html")
     return ReconstructResult(scene, ply, report_dir / "index.html", len(fused.cloud), registered, photos,
                              seconds)
+
+
+def _depth_width(depth_scene: Path) -> Optional[int]:
+    """Width of a scene's predicted depth maps (None when there are none)."""
+    first = next(iter(sorted((depth_scene / "depth_est").glob("*.pfm"))), None)
+    return None if first is None else int(read_pfm(first).shape[1])
 
 
 __all__ = ["ReconstructOptions", "ReconstructResult", "reconstruct"]
