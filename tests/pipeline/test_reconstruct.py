@@ -18,8 +18,9 @@ from dmvsnet.io import read_ply
 def test_photos_to_cloud_and_report(tmp_path, page):
     photos = write_motorcycle_photos(tmp_path / "photos")
     out = tmp_path / "out"
-    args = ["reconstruct", "--images", str(photos), "--out", str(out), "--max-size", "256", "--threads", "1",
+    args = ["reconstruct", "--images", str(photos), "--out", str(out), "--max-size", "512", "--threads", "1",
             "--max-features", "1500", "--adapt", "0"]  # the adapted path: the stereo-pair test below
+    # (--max-size bounds SIFT's image size too: at 256 px too few features match to place all 5 photos)
     assert main(args) == 0
     cloud = read_ply(out / "report" / "scene.ply")
     assert len(cloud) > 50 and np.isfinite(cloud.points).all()
@@ -29,6 +30,7 @@ def test_photos_to_cloud_and_report(tmp_path, page):
         assert f"<h3>{name}</h3>" in html
     assert "SfM units (median depth 600)" in html and "sfm (s)" in html
     assert "kept in the cloud (share)" in html
+    assert "Spacing of the photos: neighbouring photos see the scene under a median angle of" in html
     assert "as trained, on synthetic scenes only (--adapt 0)" in html
     page.goto((out / "report" / "index.html").as_uri())
     page.wait_for_selector(".dmvsnet-viewer[data-state]", timeout=30_000)
