@@ -56,11 +56,11 @@ TAU = 0.005  # of the median true depth
 
 
 def parse_variant(name: str) -> dict:
-    m = re.fullmatch(r"(true|sfm)(?:@(\d+)x(\d+))?((?:\+disp|\+adapt)*)", name)
+    m = re.fullmatch(r"(true|sfm)(?:@(\d+)x(\d+))?((?:\+disp|\+adapt|\+pinhole|\+pp)*)", name)
     if not m:
-        raise SystemExit(f"unknown variant {name!r}: (true|sfm)[@WxH][+disp][+adapt]")
+        raise SystemExit(f"unknown variant {name!r}: (true|sfm)[@WxH][+disp][+adapt][+pinhole][+pp]")
     return {"cameras": m.group(1), "size": (int(m.group(3)), int(m.group(2))) if m.group(2) else None,
-            "disp": "+disp" in m.group(4), "adapt": "+adapt" in m.group(4)}
+            **{flag: f"+{flag}" in m.group(4) for flag in ("disp", "adapt", "pinhole", "pp")}}
 
 
 def options_for(variant: dict, disparity_px: float) -> ReconstructOptions:
@@ -68,7 +68,9 @@ def options_for(variant: dict, disparity_px: float) -> ReconstructOptions:
     predict = PredictOptions.dtu(num_views=5, max_h=h, max_w=w, size_from_weights=variant["size"] is None,
                                  adapt=AdaptOptions.photos() if variant["adapt"] else AdaptOptions.off())
     fusion = FusionOptions.dtu(min_views=3, **({"disparity_px": disparity_px} if variant["disp"] else {}))
-    return ReconstructOptions(sfm=SfmOptions.photos(), predict=predict, fusion=fusion)
+    sfm = SfmOptions(camera_model="SIMPLE_PINHOLE" if variant["pinhole"] else SfmOptions.camera_model,
+                     refine_principal_point=variant["pp"])
+    return ReconstructOptions(sfm=sfm, predict=predict, fusion=fusion)
 
 
 def true_scene(truth: Path, folder: Path) -> Path:
