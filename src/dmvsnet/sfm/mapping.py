@@ -22,6 +22,7 @@ from tqdm import tqdm
 from dmvsnet.sfm.colmap_import import (ImportOptions, ImportResult, registered_images,
                                         rescale_to_median_depth, write_scene)
 from dmvsnet.sfm.colmap_logging import colmap_logging
+from dmvsnet.sfm.principal_point import MAX_OFFSET as PRINCIPAL_MAX_OFFSET, refine_principal_point
 from dmvsnet.sfm.two_view import two_view_model
 from dmvsnet.sfm.image_set import PhotoListing, common_size, exif_camera, scan_images, verify_images
 from dmvsnet.sfm.photo_prep import prepare_photos
@@ -36,6 +37,9 @@ MIN_PHOTOS = 2  # two photos take the two-view path (sfm/two_view.py): COLMAP's 
 # the relaxed second attempt: COLMAP's initial pair needs a median triangulation angle of 16 degrees by
 # default, which photos taken from nearby spots (a stereo pair, a few steps along a facade) never reach
 RELAXED_INIT_ANGLE = 2.0
+# and, when that still places too few, once more with this angle: photos a small step apart (a hand-held
+# sweep, a turntable's few degrees) see their first pair under well under 2 degrees
+CLOSE_INIT_ANGLE = 0.5
 SPARSE_DIR = "sparse"
 # SfM knows no units: scenes are scaled so views see their points at a median depth of 600, as on DTU
 # (millimetres), so DTU-tuned settings (fusion, depth planes) apply to them unchanged.
@@ -55,14 +59,18 @@ class SfmOptions:
         shared_camera: one camera for all photos; None: shared when all photos have the same size and
             the same EXIF make, model and focal length.
         refine_principal_point: let bundle adjustment move the principal point from the image centre
-            (COLMAP's default keeps it: refining it is ill-posed for most photo sets).
+            while mapping (COLMAP's default keeps it: refining it is ill-posed for most photo sets).
+        principal_point_max_offset: otherwise, refine it once the model is built and keep it where
+            it stays this close to the centre (a fraction of the image size), :mod:`.principal_point`;
+            0: keep it at the centre.
         max_image_size: photos are shrunk to this longer side for feature extraction, and to the
             scene's ``import_options.max_size`` (``--max-size``) where that is smaller: features are
             not taken from pixels the scene does not keep.
         max_num_features: SIFT features per photo.
         init_min_tri_angle: median triangulation angle (degrees) the initial pair needs (COLMAP: 16).
         relax: when too few photos are placed, map once more with an initial-pair angle of
-            :data:`RELAXED_INIT_ANGLE` and lower inlier counts before giving up.
+            :data:`RELAXED_INIT_ANGLE` and lower inlier counts, then with :data:`CLOSE_INIT_ANGLE`, before
+            giving up.
         min_registered, min_registered_fraction: fewer registered photos than either is a failure.
         num_threads: CPU threads for COLMAP (-1: all).
         seed: COLMAP's random seed, for repeatable models.
@@ -76,6 +84,7 @@ class SfmOptions:
     camera_model: str = "SIMPLE_RADIAL"
     shared_camera: Optional[bool] = None
     refine_principal_point: bool = False
+    principal_point_max_offset: float = PRINCIPAL_MAX_OFFSET
     max_image_size: int = 3200
     max_num_features: int = 8192
     init_min_tri_angle: float = 16.0
@@ -104,6 +113,8 @@ class SfmOptions:
                           ("max_num_features", 1), ("min_registered", 2)):
             if getattr(self, name) < low:
                 fail(f"{name} must be at least {low}, got {getattr(self, name)}")
+        if not 0 <= self.principal_point_max_offset < 0.5:
+            fail(f"principal_point_max_offset must be in [0, 0.5), got {self.principal_point_max_offset}")
         if not 0 < self.min_registered_fraction <= 1:
             fail(f"min_registered_fraction must be in (0, 1], got {self.min_registered_fraction}")
         if self.num_threads == 0 or self.num_threads < -1:
@@ -224,9 +235,10 @@ def _pycolmap_options(options: SfmOptions):
     return reader, extraction, matching, mapping
 
 
-def relaxed(mapping):
-    """``mapping`` options for nearby viewpoints: a small initial-pair angle, fewer inliers needed."""
-    mapping.mapper.init_min_tri_angle = min(mapping.mapper.init_min_tri_angle, RELAXED_INIT_ANGLE)
+def relaxed(mapping, angle: float = RELAXED_INIT_ANGLE):
+    """``mapping`` options for nearby viewpoints: an initial-pair angle of at most ``angle`` degrees,
+    fewer inliers needed."""
+    mapping.mapper.init_min_tri_angle = min(mapping.mapper.init_min_tri_angle, angle)
     mapping.mapper.init_min_num_inliers = min(mapping.mapper.init_min_num_inliers, 50)
     mapping.mapper.abs_pose_min_num_inliers = min(mapping.mapper.abs_pose_min_num_inliers, 15)
     mapping.triangulation.min_angle = min(mapping.triangulation.min_angle, 0.5)
@@ -279,13 +291,15 @@ def sparse_reconstruction(images_dir: PathLike, names: Sequence[str], work: Path
         log.info("incremental mapping")
         best = _map(database, images_dir, work / "models", mapping, len(names))
         need = max(options.min_registered, options.min_registered_fraction * len(names))
-        if options.relax and (best is None or best.num_reg_images() < need):
+        for angle in (RELAXED_INIT_ANGLE, CLOSE_INIT_ANGLE) if options.relax else ():
+            if (best is not None and best.num_reg_images() >= need) or angle >= options.init_min_tri_angle:
+                continue
             log.info("%s of %d photos placed; mapping again for nearby viewpoints (initial-pair angle %g "
                      "degrees instead of %g)", 0 if best is None else best.num_reg_images(), len(names),
-                     RELAXED_INIT_ANGLE, options.init_min_tri_angle)
+                     angle, options.init_min_tri_angle)
             shutil.rmtree(work / "models")
             (work / "models").mkdir()
-            retry = _map(database, images_dir, work / "models", relaxed(mapping), len(names))
+            retry = _map(database, images_dir, work / "models", relaxed(mapping, angle), len(names))
             if retry is not None and (best is None or retry.num_reg_images() > best.num_reg_images()):
                 best = retry
     return best, matcher
@@ -331,7 +345,7 @@ def registration_failure(names: Sequence[str], registered: Sequence[str], databa
                  f"the scene in 3 or more), of surfaces with texture (not blank, shiny or transparent), "
                  f"without motion blur")
     else:
-        angle = min(options.init_min_tri_angle, RELAXED_INIT_ANGLE) if options.relax \
+        angle = min(options.init_min_tri_angle, CLOSE_INIT_ANGLE) if options.relax \
             else options.init_min_tri_angle
         cause = (f"they match each other but too little parallax was found to place them (the first pair "
                  f"needs {angle:g} degrees of triangulation angle): move the camera sideways between photos "
@@ -364,6 +378,10 @@ def run_sfm(images_dir: PathLike, out_scene: PathLike, options: Optional[SfmOpti
         if unregistered:
             log.warning("%d photo(s) could not be placed and are left out: %s", len(unregistered),
                         ", ".join(unregistered))
+        # (two views leave a principal point free to trade against their relative pose)
+        if options.principal_point_max_offset > 0 and not options.refine_principal_point \
+                and len(registered) > 2:
+            rec, _ = refine_principal_point(rec, options.principal_point_max_offset)
         log.info("model: %d photos, %d points, mean reprojection error %.2f px", len(registered),
                  rec.num_points3D(), rec.compute_mean_reprojection_error())
         imp = options.import_options
@@ -381,6 +399,6 @@ def run_sfm(images_dir: PathLike, out_scene: PathLike, options: Optional[SfmOpti
 
 
 __all__ = ["SfmOptions", "SFM_PRESETS", "SfmResult", "MATCHERS", "MIN_PHOTOS", "RELAXED_INIT_ANGLE",
-           "relaxed",
+           "CLOSE_INIT_ANGLE", "relaxed",
            "choose_matcher", "check_camera_model", "check_photos", "sparse_reconstruction",
            "registration_failure", "run_sfm"]
