@@ -22,7 +22,7 @@ from tqdm import tqdm
 from dmvsnet.sfm.colmap_import import (ImportOptions, ImportResult, registered_images,
                                         rescale_to_median_depth, write_scene)
 from dmvsnet.sfm.colmap_logging import colmap_logging
-from dmvsnet.sfm.principal_point import MAX_OFFSET as PRINCIPAL_MAX_OFFSET, refine_principal_point
+from dmvsnet.sfm.intrinsics import DISTORTION_GAIN, MAX_OFFSET as PRINCIPAL_MAX_OFFSET, refine_intrinsics
 from dmvsnet.sfm.two_view import two_view_model
 from dmvsnet.sfm.image_set import PhotoListing, common_size, exif_camera, scan_images, verify_images
 from dmvsnet.sfm.photo_prep import prepare_photos
@@ -61,8 +61,10 @@ class SfmOptions:
         refine_principal_point: let bundle adjustment move the principal point from the image centre
             while mapping (COLMAP's default keeps it: refining it is ill-posed for most photo sets).
         principal_point_max_offset: otherwise, refine it once the model is built and keep it where
-            it stays this close to the centre (a fraction of the image size), :mod:`.principal_point`;
-            0: keep it at the centre.
+            it stays this close to the centre (a fraction of the image size); 0: keep it at the centre.
+        distortion_min_gain: once the model is built, hold the radial distortion at zero where it
+            lowers the reprojection error by less than this share (0: keep it always). Both checks:
+            :mod:`.intrinsics`; models of two photos skip them.
         max_image_size: photos are shrunk to this longer side for feature extraction, and to the
             scene's ``import_options.max_size`` (``--max-size``) where that is smaller: features are
             not taken from pixels the scene does not keep.
@@ -85,6 +87,7 @@ class SfmOptions:
     shared_camera: Optional[bool] = None
     refine_principal_point: bool = False
     principal_point_max_offset: float = PRINCIPAL_MAX_OFFSET
+    distortion_min_gain: float = DISTORTION_GAIN
     max_image_size: int = 3200
     max_num_features: int = 8192
     init_min_tri_angle: float = 16.0
@@ -115,6 +118,8 @@ class SfmOptions:
                 fail(f"{name} must be at least {low}, got {getattr(self, name)}")
         if not 0 <= self.principal_point_max_offset < 0.5:
             fail(f"principal_point_max_offset must be in [0, 0.5), got {self.principal_point_max_offset}")
+        if not 0 <= self.distortion_min_gain < 1:
+            fail(f"distortion_min_gain must be in [0, 1), got {self.distortion_min_gain}")
         if not 0 < self.min_registered_fraction <= 1:
             fail(f"min_registered_fraction must be in (0, 1], got {self.min_registered_fraction}")
         if self.num_threads == 0 or self.num_threads < -1:
@@ -378,10 +383,10 @@ def run_sfm(images_dir: PathLike, out_scene: PathLike, options: Optional[SfmOpti
         if unregistered:
             log.warning("%d photo(s) could not be placed and are left out: %s", len(unregistered),
                         ", ".join(unregistered))
-        # (two views leave a principal point free to trade against their relative pose)
-        if options.principal_point_max_offset > 0 and not options.refine_principal_point \
-                and len(registered) > 2:
-            rec, _ = refine_principal_point(rec, options.principal_point_max_offset)
+        # (two views leave the intrinsics free to trade against their relative pose)
+        if len(registered) > 2:
+            max_offset = 0.0 if options.refine_principal_point else options.principal_point_max_offset
+            rec, _ = refine_intrinsics(rec, max_offset, options.distortion_min_gain)
         log.info("model: %d photos, %d points, mean reprojection error %.2f px", len(registered),
                  rec.num_points3D(), rec.compute_mean_reprojection_error())
         imp = options.import_options
