@@ -30,9 +30,10 @@ from dmvsnet.data.mvs_folder import MVSFolderScene
 from dmvsnet.evaluation.stereo_pair import (MOTORCYCLE, motorcycle, pair_metrics, scaled, sgbm_depth,
                                             write_pair_scene)
 from dmvsnet.inference import PredictOptions
-from dmvsnet.inference.model import build_model, default_checkpoint
+from dmvsnet.inference.model import build_model
 from dmvsnet.inference.adapted import adapted_model
 from dmvsnet.inference.runner import predict_view
+from dmvsnet.weights import SHIPPED_WEIGHTS
 
 
 def main() -> int:
@@ -54,7 +55,7 @@ def main() -> int:
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         folder = write_pair_scene(Path(tmp) / "motorcycle", left, right, MOTORCYCLE, depth_range)
-        for ckpt in args.checkpoint or [default_checkpoint()]:
+        for ckpt in args.checkpoint or [SHIPPED_WEIGHTS]:
             model, opts = build_model(ckpt, PredictOptions(num_views=2, max_h=args.max_h, max_w=args.max_w,
                                                            adapt=adapt),
                                       torch.device("cpu"), prefer_stored=True)

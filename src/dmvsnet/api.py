@@ -43,7 +43,11 @@ def load_model(checkpoint: Optional[PathLike] = None, device: str = "cpu", fast:
                precision: str = "fp32") -> Model:
     """The network of ``checkpoint`` (default: the shipped weights) in eval mode on ``device``, with
     the depth sampling the checkpoint stores; ``precision`` fp32 (exact) or an opt-in reduced one
-    (:mod:`dmvsnet.inference.precision`)."""
+    (:mod:`dmvsnet.inference.precision`).
+
+    The network is the one ``dmvsnet predict`` runs: loaded by the one loader
+    (:func:`dmvsnet.model.checkpoint.load_model`) and prepared for inference as ``predict`` prepares
+    it (:func:`dmvsnet.inference.model.build_model`)."""
     import torch
 
     from dmvsnet.inference.model import build_model

@@ -6,7 +6,7 @@ from support.tiny_model import TINY, tiny_inputs
 from dmvsnet.errors import FormatError
 from dmvsnet.losses import dmvsnet_loss
 from dmvsnet.model import DMVSNet, ModelOptions, count_parameters, save_checkpoint
-from dmvsnet.model.checkpoint import infer_options, load_model, load_weights
+from dmvsnet.model.checkpoint import infer_options, load_model
 from dmvsnet.model.options import VARIANTS
 from dmvsnet.model.variants import select_depth
 
@@ -39,9 +39,8 @@ def test_parameter_counts_against_the_paper():
 
 
 def test_full_model_still_loads_the_released_layout(parity_dir):
-    model = DMVSNet(ModelOptions.dtu())
-    load_weights(model, parity_dir / "checkpoint.ckpt")  # strict: same keys and shapes as the release
-    assert infer_options(model.state_dict()).variant == "full"
+    model, _ = load_model(parity_dir / "checkpoint.ckpt")  # strict: same keys and shapes as the release
+    assert model.options == ModelOptions.dtu() and infer_options(model.state_dict()).variant == "full"
 
 
 @pytest.mark.parametrize("variant", VARIANTS)

@@ -1,6 +1,7 @@
 """The weights in the package: small, documented, and far better than an untrained network on a
 synthetic scene no training set contained."""
 import numpy as np
+import pytest
 import torch
 
 from dmvsnet.data.blendedmvs import BlendedMVSDataset
@@ -8,19 +9,32 @@ from dmvsnet.data.mvs_folder import MVSFolderScene
 from dmvsnet.synthetic.photo.dataset import write_photo_dataset
 from dmvsnet.synthetic.photo.options import PhotoOptions
 from dmvsnet.synthetic import SynthOptions, write_dtu_test_scene
+from dmvsnet.errors import FormatError
+from dmvsnet.inference import PredictOptions
+from dmvsnet.inference.model import build_model
 from dmvsnet.io import read_pfm
-from dmvsnet.model import DMVSNet, ModelOptions, default_weights_path, load_default_weights
+from dmvsnet.model import DMVSNet, ModelOptions, load_model
 from dmvsnet.model.checkpoint import read_checkpoint
+from dmvsnet.weights import SHIPPED_WEIGHTS, checkpoint_or_shipped
 
 
 def test_shipped_weights_are_small_and_say_how_they_were_made():
-    path = default_weights_path()
-    assert path.is_file() and path.stat().st_size < 10e6
+    path = SHIPPED_WEIGHTS
+    assert checkpoint_or_shipped(None) == path and path.is_file() and path.stat().st_size < 10e6
     ckpt = read_checkpoint(path)
     assert ckpt["variant"] == "full" and "dmvsnet train" in ckpt["training"]["command"]
     assert "synthetic" in ckpt["training"]["data"]
-    model, _ = load_default_weights()
+    model, _ = load_model()  # no path: the shipped weights
     assert model.variant == "full" and model.options == ModelOptions.synthetic()
+
+
+def test_missing_shipped_weights_are_named_by_every_loader(tmp_path, monkeypatch):
+    import dmvsnet.weights
+
+    monkeypatch.setattr(dmvsnet.weights, "SHIPPED_WEIGHTS", tmp_path / "gone.pt")
+    for load in (lambda: load_model(), lambda: build_model(None, PredictOptions(), "cpu")):
+        with pytest.raises(FormatError, match="gone.pt: the weights shipped with dmvsnet are missing"):
+            load()
 
 
 def _mean_error(model, scene, views):
@@ -41,7 +55,7 @@ def test_shipped_weights_beat_an_untrained_network_on_a_new_scene(tmp_path):
     bar: measured 0.54x)."""
     scan = write_dtu_test_scene(tmp_path, SynthOptions.tiny(eval_assets=False), seed=424242)
     scene = MVSFolderScene(scan, num_views=5, max_h=128, max_w=160)
-    trained, _ = load_default_weights()
+    trained, _ = load_model()
     torch.manual_seed(0)
     untrained = DMVSNet(ModelOptions.synthetic())
     a = _mean_error(trained.eval(), scene, 3)
@@ -53,7 +67,7 @@ def test_shipped_weights_beat_an_untrained_network_on_new_photographic_scenes(tm
     """On photographic scenes of a seed no training set used, rescaled as training and SfM scale."""
     out = write_photo_dataset(tmp_path / "photo", PhotoOptions.train(), 3, seed=31337, progress=False)
     data = BlendedMVSDataset(out, "all", 5, 192, 1.06, min_views=2, median_depth=600.0, inverse_depth=True)
-    trained, _ = load_default_weights()
+    trained, _ = load_model()
     torch.manual_seed(0)
     untrained = DMVSNet(ModelOptions.synthetic())
     errors = []

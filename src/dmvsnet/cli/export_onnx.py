@@ -33,10 +33,11 @@ def run(args: argparse.Namespace) -> int:
     import torch
 
     from dmvsnet.export.onnx_export import export_onnx
-    from dmvsnet.inference.model import build_model, default_checkpoint
+    from dmvsnet.inference.model import build_model
     from dmvsnet.inference.onnx_backend import METADATA_KEY
     from dmvsnet.inference.options import PredictOptions
     from dmvsnet.model.checkpoint import read_checkpoint
+    from dmvsnet.weights import checkpoint_or_shipped
 
     out = Path(args.out)
     if out.suffix != ".onnx":
@@ -48,7 +49,7 @@ def run(args: argparse.Namespace) -> int:
     opts = PredictOptions(fast=False)
     opts = opts.with_(model=opts.model.with_(selection=args.selection))
     net, opts = build_model(args.checkpoint, opts, torch.device("cpu"), prefer_stored=True)
-    ckpt = read_checkpoint(args.checkpoint or default_checkpoint())
+    ckpt = read_checkpoint(checkpoint_or_shipped(args.checkpoint))
     mo = opts.model
     meta = {METADATA_KEY: {"variant": mo.variant, "num_depth": mo.num_depth,
                            "inverse_depth": mo.inverse_depth,

@@ -4,10 +4,9 @@ from __future__ import annotations
 import argparse
 import json
 
-from dmvsnet.errors import DMVSNetError
-from dmvsnet.inference.model import default_checkpoint
 from dmvsnet.model.checkpoint import describe_state_dict, extract_state_dict, load_model, read_checkpoint
 from dmvsnet.model.macs import count_macs
+from dmvsnet.weights import checkpoint_or_shipped
 
 
 def register(sub) -> None:
@@ -21,9 +20,7 @@ def register(sub) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    path = args.checkpoint or default_checkpoint()
-    if path is None:
-        raise DMVSNetError("give --checkpoint (this installation ships no default weights)")
+    path = checkpoint_or_shipped(args.checkpoint)
     ckpt = read_checkpoint(path)
     sd = extract_state_dict(ckpt, path)
     params, implied = describe_state_dict(sd)

@@ -1,4 +1,4 @@
-"""Building the network for inference from a checkpoint (or the shipped weights)."""
+"""Preparing a loaded network for inference: eval mode, device, fast rewrite, the weights' size."""
 from __future__ import annotations
 
 import logging
@@ -7,37 +7,31 @@ from typing import Optional, Tuple
 
 import torch
 
-from dmvsnet.errors import DMVSNetError, FormatError, PathLike
+from dmvsnet.errors import FormatError, PathLike
 from dmvsnet.inference.manifest import file_digest
 from dmvsnet.inference.options import PredictOptions
-from dmvsnet.model.checkpoint import default_weights_path, load_model, read_checkpoint
+from dmvsnet.model.checkpoint import load_model
 from dmvsnet.model.fast import prepare_for_inference
+from dmvsnet.weights import checkpoint_or_shipped
 
 logger = logging.getLogger(__name__)
 
 
-def default_checkpoint() -> Optional[str]:
-    """Path of the weights shipped in the package, or None if this build has none."""
-    path = default_weights_path()
-    return str(path) if path.exists() else None
-
-
 def build_model(checkpoint: Optional[PathLike], options: PredictOptions, device: torch.device,
                 prefer_stored: bool = False) -> Tuple[torch.nn.Module, PredictOptions]:
-    """Network in eval mode on ``device`` with the checkpoint's weights (strict key/shape check); with
+    """The inference preparation on top of the one loader
+    (:func:`~dmvsnet.model.checkpoint.load_model`): the network of ``checkpoint`` (None: the shipped
+    weights) in eval mode on ``device``, rewritten for fast inference as ``options`` asks; with
     ``options.adapt`` enabled the plain network, for :func:`~dmvsnet.inference.adapted.adapted_model`.
 
-    The architecture variant comes from the weights (and the checkpoint's stored variant name). Depth
-    sampling comes from ``options.model``, or, with ``prefer_stored``, from the settings a checkpoint
-    written by ``dmvsnet train`` stores. The options returned carry what was used.
+    Depth sampling comes from ``options.model``, or, with ``prefer_stored``, from the settings a
+    checkpoint written by ``dmvsnet train`` stores. The options returned carry what was used: the
+    network's options, the weights' digest, and the size the weights declare they are meant for.
     """
     options.check()  # (a precision this device cannot run is refused, not silently replaced)
-    path = checkpoint or default_checkpoint()
-    if path is None:
-        raise DMVSNetError("no --checkpoint given and this installation ships no default weights")
-    ckpt = read_checkpoint(path)
-    base = None if prefer_stored and isinstance(ckpt.get("options"), dict) else options.model
-    model, _ = load_model(path, base, selection=options.model.selection, ckpt=ckpt)
+    path = checkpoint_or_shipped(checkpoint)
+    model, ckpt = load_model(path, options.model, prefer_stored=prefer_stored,
+                             selection=options.model.selection)
     options = options.with_(model=model.options, weights=file_digest(path))
     options = _size_for_weights(options, ckpt.get("inference_size"), path)
     model_opts = model.options
@@ -75,4 +69,4 @@ def _size_for_weights(options: PredictOptions, declared, path) -> PredictOptions
     return capped
 
 
-__all__ = ["build_model", "prepared_for", "default_checkpoint"]
+__all__ = ["build_model", "prepared_for"]

@@ -19,6 +19,7 @@ from dmvsnet.io.atomic import atomic_path
 from dmvsnet.model.network import DMVSNet
 from dmvsnet.model.options import ModelOptions
 from dmvsnet.model.variants import VARIANT_SPECS, variant_of
+from dmvsnet.weights import checkpoint_or_shipped
 
 logger = logging.getLogger(__name__)
 
@@ -136,15 +137,6 @@ def check_compatible(model: torch.nn.Module, state_dict: Mapping[str, torch.Tens
     raise FormatError(path, "checkpoint does not match this network architecture: " + "; ".join(parts))
 
 
-def load_weights(model: torch.nn.Module, path: PathLike) -> Dict[str, Any]:
-    """Load a checkpoint into ``model`` with strict key and shape checking; returns the checkpoint."""
-    ckpt = read_checkpoint(path)
-    sd = extract_state_dict(ckpt, path)
-    check_compatible(model, sd, path)
-    model.load_state_dict(sd, strict=True)
-    return ckpt
-
-
 def save_checkpoint(path: PathLike, model: torch.nn.Module, epoch: int, optimizer=None, lr_scheduler=None,
                     extra: Optional[Dict[str, Any]] = None) -> None:
     """Write a checkpoint in the released layout atomically."""
@@ -226,21 +218,27 @@ def options_from_checkpoint(ckpt: Mapping[str, Any], path: PathLike = "<checkpoi
     return infer_options(extract_state_dict(ckpt, path), base, variant, path)
 
 
-def load_model(path: Optional[PathLike], options: Optional[ModelOptions] = None,
-               selection: Optional[str] = None, ckpt: Optional[Mapping[str, Any]] = None):
-    """The one loader: a :class:`~dmvsnet.model.network.DMVSNet` of whichever variant the checkpoint
-    holds (``path``; None: the shipped weights), weights loaded with strict key and shape checks.
+def load_model(path: Optional[PathLike] = None, options: Optional[ModelOptions] = None, *,
+               prefer_stored: bool = False, selection: Optional[str] = None,
+               ckpt: Optional[Mapping[str, Any]] = None) -> Tuple[DMVSNet, Dict[str, Any]]:
+    """The one loader: checkpoint -> network. A :class:`~dmvsnet.model.network.DMVSNet` of whichever
+    variant the checkpoint ``path`` holds (None: the shipped weights), its weights loaded with strict
+    key and shape checks; its ``options`` say how it samples depth.
 
-    Returns ``(model, checkpoint)``. Depth sampling comes from ``options``, else from the options the
-    checkpoint stores, else the DTU defaults; architecture fields always come from the weights.
+    Depth sampling comes from ``options``, else from the options the checkpoint stores (written by
+    ``dmvsnet train``), else the DTU defaults; with ``prefer_stored`` the stored ones win over
+    ``options`` where the checkpoint has them. The architecture always comes from the weights.
     ``selection`` overrides the final-depth selection; ``ckpt``: the checkpoint, if already read.
+
+    Returns:
+        ``(network, checkpoint)``: the network in training mode on the CPU, and the checkpoint's dict.
+    Raises:
+        FormatError: the file is missing, unreadable, unsafe, or its weights match no variant.
     """
-    if path is None:
-        path = default_weights_path()
-        if not path.exists():
-            raise FormatError(path, "the packaged default weights are missing; reinstall dmvsnet or pass a "
-                                    "checkpoint")
+    path = checkpoint_or_shipped(path)
     ckpt = read_checkpoint(path) if ckpt is None else ckpt
+    if prefer_stored and isinstance(ckpt.get("options"), Mapping):
+        options = None
     opts = options_from_checkpoint(ckpt, path, options)
     if selection is not None:
         opts = opts.with_(selection=selection)
@@ -251,17 +249,5 @@ def load_model(path: Optional[PathLike], options: Optional[ModelOptions] = None,
     return model, ckpt
 
 
-def default_weights_path() -> Path:
-    """The weights shipped with the package (the full model trained on synthetic scenes only; see
-    :mod:`dmvsnet.weights`)."""
-    return Path(__file__).resolve().parents[1] / "weights" / "dmvsnet_synthetic.pt"
-
-
-def load_default_weights(options: Optional[ModelOptions] = None):
-    """:func:`load_model` of the shipped weights; ``(model, checkpoint)``."""
-    return load_model(None, options)
-
-
-__all__ = ["read_checkpoint", "extract_state_dict", "check_compatible", "load_weights", "save_checkpoint",
-           "describe_state_dict", "infer_options", "options_from_checkpoint", "load_model",
-           "default_weights_path", "load_default_weights"]
+__all__ = ["read_checkpoint", "extract_state_dict", "check_compatible", "save_checkpoint",
+           "describe_state_dict", "infer_options", "options_from_checkpoint", "load_model"]
