@@ -73,23 +73,28 @@ def _as_rgb(image: np.ndarray, index: int) -> np.ndarray:
 def predict(model: Model, images: Sequence[np.ndarray], intrinsics: Sequence[np.ndarray],
             extrinsics: Sequence[np.ndarray], depth_range: Tuple[float, float],
             max_size: Optional[Tuple[int, int]] = None) -> Prediction:
-    """Depth of view 0 from itself and the other views.
+    """Depth of view 0 from itself and the other views, exactly as ``dmvsnet predict`` computes it for
+    a scene folder holding these views (view 0 the reference, the others its sources in this order).
 
     Args:
         images: V >= 2 images ``(H, W, 3)`` RGB, uint8 or float in [0, 1], all of one size.
         intrinsics: V ``(3, 3)`` pinhole matrices at that size; extrinsics: V ``(4, 4)`` world-to-camera.
-        depth_range: ``(near, far)`` of the reference view; the network samples its planes over it.
+        depth_range: ``(near, far)`` of the reference view as its cam file states it: ``depth_min``,
+            and ``depth_min + num_depth x depth_interval``. As ``dmvsnet predict`` samples a cam
+            file's range, the planes reach the model's ``interval_scale`` (1.06 for the DTU settings)
+            times that range beyond ``near``.
         max_size: ``(max_h, max_w)``: larger images are shrunk to fit; both sides are floored to
             multiples of 32. Default: the model's (864x1152, or the smaller size its weights declare
             they are meant for).
+    Raises:
+        DMVSNetError: counts, sizes or the depth range do not fit.
     """
     import torch
 
-    from dmvsnet.data.mvs_folder import ViewSample
-    from dmvsnet.data.preprocess import inference_size, resize_view
-    from dmvsnet.io.cams import CamFile
-    from dmvsnet.model.hypotheses import plane_sweep_depths
+    from dmvsnet.data.mvs_folder import range_interval, view_sample
+    from dmvsnet.data.preprocess import inference_size
     from dmvsnet.inference.runner import drop_depths_behind_camera, predict_view
+    from dmvsnet.io.cams import CamFile
 
     if not (len(images) == len(intrinsics) == len(extrinsics)) or len(images) < 2:
         raise DMVSNetError("predict: give as many images, intrinsics and extrinsics, at least 2 of each")
@@ -100,24 +105,22 @@ def predict(model: Model, images: Sequence[np.ndarray], intrinsics: Sequence[np.
     if len({im.shape for im in rgb}) != 1:
         raise DMVSNetError(f"predict: the images differ in size: {sorted({im.shape[:2] for im in rgb})}")
     h, w = rgb[0].shape[:2]
-    new_h, new_w = inference_size(h, w, *(max_size or (model.options.max_h, model.options.max_w)))
-    if min(new_h, new_w) < 32:
+    size = inference_size(h, w, *(max_size or (model.options.max_h, model.options.max_w)))
+    if min(size) < 32:
         raise DMVSNetError(f"predict: images of {w}x{h} are too small (the network needs 32x32 or more)")
-    resized, ks = [], []
-    for im, k in zip(rgb, intrinsics):
-        im2, k2 = resize_view(im, np.asarray(k, np.float32), new_h, new_w)
-        resized.append(im2.transpose(2, 0, 1))
-        ks.append(k2)
     mo = model.options.model
-    planes = plane_sweep_depths(near, (far - near) / mo.num_depth, mo.num_depth, mo.inverse_depth)
-    es = np.stack([np.asarray(e, np.float32) for e in extrinsics])
-    cam = CamFile(es[0], ks[0], near, (far - near) / mo.num_depth, mo.num_depth, far)
-    sample = ViewSample(0, list(range(len(images))), np.stack(resized).astype(np.float32), np.stack(ks),
-                        es, planes, cam, far)
+    interval = range_interval(near, far, mo.num_depth, mo.interval_scale)
+    es = [np.asarray(e, np.float32) for e in extrinsics]
+    ks = [np.asarray(k, np.float32) for k in intrinsics]
+    # the views as their cam files would give them: the reference's states the depth range
+    cams = [CamFile(es[0], ks[0], near, (far - near) / mo.num_depth, mo.num_depth, far)]
+    cams += [CamFile(e, k) for e, k in zip(es[1:], ks[1:])]
+    sample = view_sample(0, list(range(len(rgb))), rgb, cams, size, interval, mo.num_depth,
+                         mo.inverse_depth, "predict: depth_range")
     with torch.no_grad():
         depth, conf = predict_view(model.network, sample, model.device, model.options.precision)
     depth, conf, _ = drop_depths_behind_camera(depth, conf)  # 0: no depth, as the files have it
-    return Prediction(depth, conf, ks[0])
+    return Prediction(depth, conf, sample.intrinsics[0])
 
 
 def predict_folder(model: Model, scene: PathLike, out: PathLike, num_views: int = 5,

@@ -6,11 +6,11 @@ import logging
 import re
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Dict, List, Optional
+from typing import Dict, List, Sequence, Tuple
 
 import numpy as np
 
-from dmvsnet.errors import DMVSNetError, FormatError
+from dmvsnet.errors import DMVSNetError, FormatError, PathLike
 from dmvsnet.io import CamFile, ViewPair, image_size, read_cam, read_image, read_pair
 from dmvsnet.io.images import check_image_complete
 from dmvsnet.data.preprocess import inference_size, resize_view
@@ -116,39 +116,62 @@ class MVSFolderScene:
         return [pair.ref] + srcs[: self.num_views - 1]
 
     def plane_interval(self, cam: CamFile) -> float:
-        """The cam file's interval, re-spread over ``num_depth`` planes when it states its own count."""
-        interval = cam.depth_interval
+        """The cam file's interval, re-spread over ``num_depth`` planes when it states its own count,
+        times ``interval_scale``."""
         if cam.num_depth is not None:
-            depth_max = cam.depth_min + int(cam.num_depth) * interval
-            interval = (depth_max - cam.depth_min) / self.num_depth
-        return interval * self.interval_scale
+            depth_end = cam.depth_min + int(cam.num_depth) * cam.depth_interval
+            return range_interval(cam.depth_min, depth_end, self.num_depth, self.interval_scale)
+        return cam.depth_interval * self.interval_scale
 
     def load(self, pair: ViewPair) -> ViewSample:
         ids = self.view_ids(pair)
-        new_h, new_w = self.size
-        images, ks, es = [], [], []
-        ref_cam: Optional[CamFile] = None
-        for i, vid in enumerate(ids):
-            cam = read_cam(self.cam_path(vid), require_depth_range=(i == 0))
-            image = read_image(self.image_paths[vid])
-            # intrinsics are handled at 1/4 scale like the release, so float32 rounding matches it
-            k = cam.intrinsic.copy()
-            k[:2, :] /= 4.0
-            image, k = resize_view(image, k, new_h, new_w)
-            k[:2, :] *= 4.0
-            images.append(image.transpose(2, 0, 1))
-            ks.append(k)
-            es.append(cam.extrinsic)
-            if i == 0:
-                ref_cam = cam
-        interval = self.plane_interval(ref_cam)
-        planes = plane_sweep_depths(ref_cam.depth_min, interval, self.num_depth, self.inverse_depth)
-        if not np.isfinite(planes).all() or (planes <= 0).any():
-            raise FormatError(self.cam_path(pair.ref),
-                              f"depth range {ref_cam.depth_min} + {self.num_depth} x "
-                              f"{interval} gives non-positive planes")
-        return ViewSample(pair.ref, ids, np.stack(images).astype(np.float32), np.stack(ks), np.stack(es),
-                          planes, ref_cam, float(ref_cam.depth_min + self.num_depth * interval))
+        cams = [read_cam(self.cam_path(vid), require_depth_range=(i == 0)) for i, vid in enumerate(ids)]
+        images = [read_image(self.image_paths[vid]) for vid in ids]
+        return view_sample(pair.ref, ids, images, cams, self.size, self.plane_interval(cams[0]),
+                           self.num_depth, self.inverse_depth, self.cam_path(pair.ref))
 
 
-__all__ = ["MVSFolderScene", "ViewSample"]
+def range_interval(depth_min: float, depth_end: float, num_depth: int, interval_scale: float) -> float:
+    """The interval that spreads ``num_depth`` planes over ``[depth_min, depth_end)``, times
+    ``interval_scale`` (the released sampling reaches that much beyond the stated range)."""
+    return (depth_end - depth_min) / num_depth * interval_scale
+
+
+def view_sample(ref: int, ids: List[int], images: Sequence[np.ndarray], cams: Sequence[CamFile],
+                size: Tuple[int, int], interval: float, num_depth: int, inverse_depth: bool,
+                source: PathLike) -> ViewSample:
+    """The network's inputs for views ``ids`` (the reference first), as ``dmvsnet predict`` makes
+    them.
+
+    Args:
+        images: per view ``(H, W, 3)`` float32 RGB in [0, 1], all of one size.
+        cams: per view its cam file (intrinsics at the image's size); the reference's ``depth_min``
+            starts the planes.
+        size: ``(new_h, new_w)`` the network's size (:func:`~dmvsnet.data.preprocess.inference_size`).
+        interval: plane interval, e.g. :meth:`MVSFolderScene.plane_interval`; ``num_depth`` planes,
+            spaced in inverse depth when ``inverse_depth``.
+        source: what is named when the planes are not positive (the reference's cam file).
+    Raises:
+        FormatError: the depth range gives non-finite or non-positive planes.
+    """
+    new_h, new_w = size
+    resized, ks = [], []
+    for image, cam in zip(images, cams):
+        # intrinsics are handled at 1/4 scale like the release, so float32 rounding matches it
+        k = np.array(cam.intrinsic, np.float32)
+        k[:2, :] /= 4.0
+        image, k = resize_view(image, k, new_h, new_w)
+        k[:2, :] *= 4.0
+        resized.append(image.transpose(2, 0, 1))
+        ks.append(k)
+    ref_cam = cams[0]
+    planes = plane_sweep_depths(ref_cam.depth_min, interval, num_depth, inverse_depth)
+    if not np.isfinite(planes).all() or (planes <= 0).any():
+        raise FormatError(source, f"depth range {ref_cam.depth_min} + {num_depth} x {interval} gives "
+                                  "non-positive planes")
+    extrinsics = np.stack([np.asarray(cam.extrinsic, np.float32) for cam in cams])
+    return ViewSample(ref, list(ids), np.stack(resized).astype(np.float32), np.stack(ks), extrinsics,
+                      planes, ref_cam, float(ref_cam.depth_min + num_depth * interval))
+
+
+__all__ = ["MVSFolderScene", "ViewSample", "range_interval", "view_sample"]
