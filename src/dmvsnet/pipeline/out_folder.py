@@ -12,7 +12,6 @@ replacing what the first one is reading.
 from __future__ import annotations
 
 import contextlib
-import json
 import logging
 import os
 from dataclasses import dataclass, field
@@ -21,12 +20,9 @@ from typing import Dict, Iterator, List, Sequence, Set, Tuple
 
 from dmvsnet.errors import DMVSNetError, PathLike
 from dmvsnet.inference.manifest import LOCK, scene_lock
-from dmvsnet.io.atomic import atomic_open
+from dmvsnet.pipeline.out_record import RECORD, read_record, shown, write_record
 
 logger = logging.getLogger(__name__)
-
-RECORD = ".dmvsnet_out.json"
-_SHOWN = 5  # foreign files a refusal names
 
 # (inode, mtime, size): a file rewritten during the run (atomic writes make a new inode) is the run's own
 Stamp = Tuple[int, int, int]
@@ -56,16 +52,6 @@ def list_files(root: Path, subtrees: Sequence[str]) -> Dict[str, Stamp]:
             for name in files + [d for d in dirs if (here / d).is_symlink()]:
                 found[(here / name).relative_to(root).as_posix()] = _stamp((here / name).lstat())
     return found
-
-
-def read_record(root: Path) -> Dict[str, List[str]]:
-    """Command -> the files it recorded writing in ``root`` (empty when there is no readable record:
-    then nothing there counts as written by a command)."""
-    try:
-        owners = json.loads((root / RECORD).read_text()).get("owners", {})
-    except (OSError, ValueError, AttributeError):
-        return {}
-    return {str(c): [str(f) for f in files] for c, files in owners.items() if isinstance(files, list)}
 
 
 def _under(rel: str, prefix: str) -> bool:
@@ -118,9 +104,7 @@ class OutFolder:
         owners = {c: sorted(f for f in files if f not in mine and os.path.lexists(self.root / f))
                   for c, files in read_record(self.root).items() if c != self.command}
         owners[self.command] = mine
-        self.root.mkdir(parents=True, exist_ok=True)
-        with atomic_open(self.root / RECORD, "w") as f:
-            json.dump({"owners": owners}, f, indent=0)
+        write_record(self.root, owners)
         self.owned = set(mine)
 
 
@@ -134,11 +118,6 @@ def survey(root: PathLike, command: str, subtrees: Sequence[str]) -> OutFolder:
                      {f: st for f, st in present.items() if f not in recorded})
 
 
-def _shown(files: List[str]) -> str:
-    more = f" and {len(files) - _SHOWN} more" if len(files) > _SHOWN else ""
-    return ", ".join(files[:_SHOWN]) + more
-
-
 def check_foreign(folder: OutFolder, protected: Sequence[str], tolerate: bool) -> None:
     """Refuse foreign files in ``protected`` paths, and (unless ``tolerate``) anywhere.
 
@@ -149,13 +128,13 @@ def check_foreign(folder: OutFolder, protected: Sequence[str], tolerate: bool) -
     blocking = folder.foreign_under(protected)
     if blocking:
         raise DMVSNetError(f"{folder.root}: {len(blocking)} file(s) where {name} writes are not its own "
-                           f"({_shown(blocking)}); it replaces and deletes only files it wrote (a folder "
+                           f"({shown(blocking)}); it replaces and deletes only files it wrote (a folder "
                            "of an earlier dmvsnet version has no record of them): move them away or "
                            "choose another --out")
     if folder.foreign and not tolerate:
         files = sorted(folder.foreign)
         raise DMVSNetError(f"{folder.root}: holds {len(files)} file(s) that {name} did not write "
-                           f"({_shown(files)}); choose another --out, or give --overwrite to write beside "
+                           f"({shown(files)}); choose another --out, or give --overwrite to write beside "
                            "them (they are left as they are)")
 
 
