@@ -7,7 +7,8 @@ from scipy.ndimage import map_coordinates
 
 from dmvsnet.cli.main import main
 from dmvsnet.sfm.colmap_import import ImportOptions, import_colmap
-from dmvsnet.io.image_names import NAMES_FILE, read_image_names
+from dmvsnet.io.image_names import LEGACY_NAMES_FILE, NAMES_FILE, read_image_names
+from dmvsnet.pipeline.out_record import RECORD
 from dmvsnet.errors import DMVSNetError, FormatError
 from dmvsnet.io import image_size, read_cam, read_image, read_pair
 
@@ -54,7 +55,7 @@ def test_binary_and_text_models_give_the_same_scene(tmp_path, ring):
     import_colmap(write_model(rec, tmp_path / "bin"), tmp_path / "images", tmp_path / "s1")
     import_colmap(write_model(rec, tmp_path / "txt", binary=False), tmp_path / "images", tmp_path / "s2")
     a, b = scene_files(tmp_path / "s1"), scene_files(tmp_path / "s2")
-    assert sorted(a) == sorted(b) and len(a) == 5 + 5 + 2
+    assert sorted(a) == sorted(b) and len(a) == 5 + 5 + 2 + 1  # and the record of the files written
     for key in a:
         if key.startswith("images/") or key == NAMES_FILE:
             assert a[key] == b[key], key
@@ -219,16 +220,50 @@ def test_wrongly_sized_image_is_refused(tmp_path, ring):
         import_colmap(write_model(rec, tmp_path / "sparse"), tmp_path / "images", tmp_path / "scene")
 
 
-def test_existing_output_needs_overwrite(tmp_path, ring):
+def test_existing_output_needs_overwrite_which_refuses_a_folder_of_other_files(tmp_path, ring):
     _, rec, _ = ring
     model = write_model(rec, tmp_path / "sparse")
     (tmp_path / "scene").mkdir()
     (tmp_path / "scene" / "keep.txt").write_text("mine")
     with pytest.raises(DMVSNetError, match="already exists"):
         import_colmap(model, tmp_path / "images", tmp_path / "scene")
+    with pytest.raises(DMVSNetError, match=r"scene: holds 1 entry `dmvsnet import-colmap` did not write "
+                                           r"\(keep.txt\); --overwrite replaces only a folder"):
+        import_colmap(model, tmp_path / "images", tmp_path / "scene", ImportOptions(overwrite=True))
+    assert [p.name for p in (tmp_path / "scene").iterdir()] == ["keep.txt"]
     assert (tmp_path / "scene" / "keep.txt").read_text() == "mine"
-    import_colmap(model, tmp_path / "images", tmp_path / "scene", ImportOptions(overwrite=True))
-    assert not (tmp_path / "scene" / "keep.txt").exists() and (tmp_path / "scene" / "pair.txt").is_file()
+
+
+@pytest.mark.parametrize("earlier", [False, True], ids=["recorded", "earlier-version"])
+def test_overwrite_replaces_a_scene_it_wrote(tmp_path, ring, earlier):
+    _, rec, _ = ring
+    model, scene = write_model(rec, tmp_path / "sparse"), tmp_path / "scene"
+    import_colmap(model, tmp_path / "images", scene)
+    (scene / "pair.txt").write_text("the old poses")
+    if earlier:  # a scene of a version before the record: its files are named as this one names them
+        (scene / RECORD).unlink()
+        (scene / NAMES_FILE).rename(scene / LEGACY_NAMES_FILE)
+    import_colmap(model, tmp_path / "images", scene, ImportOptions(overwrite=True, max_size=100))
+    assert len(read_pair(scene / "pair.txt")) == 5 and image_size(scene / "images/00000000.jpg") == (75, 100)
+    assert not (scene / LEGACY_NAMES_FILE).exists() and (scene / RECORD).is_file()
+
+
+def test_cli_refuses_an_out_holding_the_images_or_foreign_files(tmp_path, ring, caplog):
+    _, rec, _ = ring
+    model = write_model(rec, tmp_path / "sparse")
+    before = scene_files(tmp_path)
+    for out, message in ((tmp_path, "--out holds the --images input"),
+                         (tmp_path / "images", "--out is the --images input"),
+                         (tmp_path / "sparse", "--out is the --model input")):
+        argv = ["import-colmap", "--model", str(model), "--images", str(tmp_path / "images"),
+                "--out", str(out), "--overwrite"]
+        assert main(argv) == 2
+        assert message in caplog.text
+    (tmp_path / "mine").mkdir()
+    (tmp_path / "mine" / "thesis.tex").write_text("mine")
+    assert main(argv[:-2] + [str(tmp_path / "mine"), "--overwrite"]) == 2
+    assert "mine: holds 1 entry `dmvsnet import-colmap` did not write (thesis.tex)" in caplog.text
+    assert scene_files(tmp_path) == {**before, "mine/thesis.tex": b"mine"}
 
 
 def test_cli_import_colmap(tmp_path, ring, capsys):

@@ -11,6 +11,9 @@ from scipy.spatial import cKDTree
 
 from dmvsnet.cli.main import main
 from dmvsnet.io.image_names import read_image_names
+from dmvsnet.pipeline.out_record import RECORD
+from dmvsnet.pipeline.whole_out import check_replaceable
+from dmvsnet.sfm.scene_layout import SFM_SCENE
 from dmvsnet.data.mvs_folder import MVSFolderScene
 from dmvsnet.sfm.mapping import SfmOptions, run_sfm
 from dmvsnet.synthetic import SynthOptions, generate_scene
@@ -185,3 +188,23 @@ def test_cli_photos_preset_undistorts_and_the_scene_loads(synthetic, tmp_path, c
     loaded = MVSFolderScene(tmp_path / "scene", num_views=3, max_h=256, max_w=320)
     sample = loaded.load(loaded.pairs[0])
     assert sample.images.shape[0] == 3 and np.isfinite(sample.planes).all()
+
+
+def test_overwrite_replaces_a_scene_sfm_wrote_also_one_of_an_earlier_version(synthetic, sfm_scene, tmp_path):
+    """What run_sfm writes is what --overwrite takes for its own: recorded, and (without the record, as
+    an earlier version left it) by the names of its files; the rerun replaces it."""
+    out = tmp_path / "scan"
+    shutil.copytree(sfm_scene[0], out)
+    check_replaceable(out, SFM_SCENE)
+    (out / RECORD).unlink()
+    check_replaceable(out, SFM_SCENE)  # an earlier version's scene, sparse/ of this pycolmap included
+    (out / "pair.txt").write_text("the old poses")
+    photos = tmp_path / "photos"
+    photos.mkdir()
+    for v in range(8):
+        shutil.copy(synthetic[1] / f"view_{v:02d}.png", photos)
+    assert main(["-q", "sfm", "--images", str(photos), "--out", str(out), "--overwrite", "--preset",
+                 "synthetic", "--threads", "1", "--max-features", "1500", "--max-size", "320"]) == 0
+    assert len(read_image_names(out)) == 8 and (out / RECORD).is_file()
+    assert len((out / "pair.txt").read_text().split()) > 8
+

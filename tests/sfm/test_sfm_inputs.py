@@ -8,6 +8,7 @@ from PIL import Image
 
 from dmvsnet.cli.main import main
 from dmvsnet.sfm.image_set import common_size, list_images
+from dmvsnet.sfm import mapping
 from dmvsnet.sfm.mapping import SfmOptions, choose_matcher, run_sfm
 from dmvsnet.errors import DMVSNetError, FormatError
 
@@ -80,6 +81,42 @@ def test_cli_reports_bad_input_with_exit_code_2(tmp_path):
     (tmp_path / "photos").mkdir()
     assert main(["sfm", "--images", str(tmp_path / "photos"), "--out", str(tmp_path / "scene")]) == 2
     assert_nothing_written(tmp_path)
+
+
+def _tree(root):
+    return {p.relative_to(root).as_posix(): p.read_bytes() for p in sorted(root.rglob("*")) if p.is_file()}
+
+
+@pytest.fixture
+def photos_unread(tmp_path, monkeypatch):
+    """Three photos in ``tmp_path/photos``, and the list of times SfM started reading them."""
+    for i in range(3):
+        save(tmp_path / "photos", f"IMG_{i}.png", skimage.data.astronaut()[::4, ::4])
+    calls = []
+    monkeypatch.setattr(mapping, "check_photos", lambda *a: calls.append(a) or pytest.fail("photos read"))
+    return tmp_path / "photos", calls
+
+
+def test_cli_overwrite_refuses_a_folder_of_other_files_before_any_work(tmp_path, photos_unread, caplog):
+    photos, calls = photos_unread
+    home = tmp_path / "home"
+    save(home / "Documents", "scan.png", skimage.data.astronaut()[::8, ::8])
+    (home / "thesis.tex").write_text("mine")
+    before = _tree(tmp_path)
+    assert main(["sfm", "--images", str(photos), "--out", str(home), "--overwrite"]) == 2
+    assert f"{home}: holds 2 entries `dmvsnet sfm` did not write (Documents/, thesis.tex)" in caplog.text
+    assert _tree(tmp_path) == before and calls == []
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["home", "photos"]  # no staging folder either
+
+
+@pytest.mark.parametrize("overwrite", [[], ["--overwrite"]], ids=["plain", "overwrite"])
+def test_cli_refuses_an_out_that_is_or_holds_the_photos(tmp_path, photos_unread, caplog, overwrite):
+    photos, calls = photos_unread
+    before = _tree(tmp_path)
+    for out, how in ((photos, "is"), (tmp_path, "holds")):
+        assert main(["sfm", "--images", str(photos), "--out", str(out), *overwrite]) == 2
+        assert f"{out}: --out {how} the --images input ({photos})" in caplog.text
+    assert _tree(tmp_path) == before and calls == []
 
 
 def test_list_images_sorts_and_filters(tmp_path):

@@ -26,7 +26,8 @@ def register(subparsers) -> None:
     p.add_argument("--median-depth", type=float, default=None,
                    help="scale the world so the views' median point depth is this (600: DTU-like "
                         "millimetres, for models in arbitrary units); default: keep the model's units")
-    p.add_argument("--overwrite", action="store_true", help="replace an existing scene folder")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace a scene folder import-colmap or sfm wrote (any other folder is refused)")
     p.set_defaults(func=run)
 
 

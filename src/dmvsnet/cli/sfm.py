@@ -19,7 +19,8 @@ def register(subparsers) -> None:
                    help="scene folder to write (must not exist unless --overwrite)")
     add_sfm_args(p)
     p.add_argument("--threads", type=int, default=-1, help="CPU threads for COLMAP (-1: all; default -1)")
-    p.add_argument("--overwrite", action="store_true", help="replace an existing scene folder")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace a scene folder sfm or import-colmap wrote (any other folder is refused)")
     p.set_defaults(func=run)
 
 

@@ -118,7 +118,9 @@ def atomic_dir(path: PathLike, overwrite: bool = False) -> Iterator[Path]:
     """Yield an empty temporary folder beside ``path`` that becomes ``path`` only on success.
 
     For outputs made of many files: a failure removes the temporary folder and leaves ``path`` as it
-    was. With ``overwrite`` an existing ``path`` is replaced after the new one is complete.
+    was. With ``overwrite`` an existing ``path`` is replaced as a whole after the new one is complete:
+    the caller decides that nothing in it is the user's (commands do so through
+    :mod:`dmvsnet.pipeline.whole_out`).
 
     Raises:
         DMVSNetError: before anything is written, when ``path`` exists and ``overwrite`` is False.

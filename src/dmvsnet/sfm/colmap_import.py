@@ -30,11 +30,12 @@ from dmvsnet.sfm.colmap_logging import colmap_logging
 from dmvsnet.sfm.image_set import Size, common_size, plain_jpeg
 from dmvsnet.errors import DMVSNetError, FormatError, PathLike
 from dmvsnet.geometry.view_selection import depth_range_from_depths, select_views, view_selection_scores
-from dmvsnet.io.atomic import atomic_dir
 from dmvsnet.io.cams import CamFile, write_cam
 from dmvsnet.io.image_names import check_image_names, write_image_names
 from dmvsnet.io.images import image_size, read_image_uint8, resize_rgb8, write_image
 from dmvsnet.io.pair import ViewPair, write_pair
+from dmvsnet.pipeline.whole_out import whole_out_folder
+from dmvsnet.sfm.scene_layout import IMPORTED_SCENE
 
 log = logging.getLogger(__name__)
 
@@ -379,11 +380,13 @@ def import_colmap(model_dir: PathLike, images_dir: PathLike, out_scene: PathLike
     Raises:
         DMVSNetError / FormatError: unreadable model, missing or wrongly sized images, cameras without a
             pinhole equivalent, images of different shapes, fewer than 2 registered images, an
-            existing output without ``options.overwrite``.
+            existing output without ``options.overwrite`` (with it, one that is not a scene folder:
+            :mod:`~dmvsnet.pipeline.whole_out`), an ``out_scene`` holding the images or the model.
     """
     options = options or ImportOptions()
-    rec = read_model(model_dir)
-    with atomic_dir(out_scene, overwrite=options.overwrite) as tmp:
+    with whole_out_folder(out_scene, IMPORTED_SCENE, options.overwrite,
+                          [("--images", images_dir), ("--model", model_dir)]) as tmp:
+        rec = read_model(model_dir)
         scale = (rescale_to_median_depth(rec, options.median_depth, options.min_view_points)
                  if options.median_depth else 1.0)
         result = write_scene(rec, images_dir, tmp, options)

@@ -27,8 +27,9 @@ from dmvsnet.sfm.two_view import two_view_model
 from dmvsnet.sfm.image_set import PhotoListing, common_size, exif_camera, scan_images, verify_images
 from dmvsnet.sfm.photo_prep import prepare_photos
 from dmvsnet.errors import DMVSNetError, PathLike
-from dmvsnet.io.atomic import atomic_dir
 from dmvsnet.io.image_names import check_image_names
+from dmvsnet.pipeline.whole_out import whole_out_folder
+from dmvsnet.sfm.scene_layout import SFM_SCENE
 
 log = logging.getLogger(__name__)
 
@@ -364,13 +365,17 @@ def run_sfm(images_dir: PathLike, out_scene: PathLike, options: Optional[SfmOpti
 
     Raises:
         DMVSNetError / FormatError: see :func:`check_photos`; too few photos registered (names them,
-            says what to do); an existing output without ``options.import_options.overwrite``.
+            says what to do); an existing output without ``options.import_options.overwrite``, and
+            with it one holding files that are not a scene's (:mod:`~dmvsnet.pipeline.whole_out`);
+            an ``out_scene`` that is ``images_dir`` or a folder above it.
     """
     options = options or SfmOptions()
     images_dir = Path(images_dir)
-    listing, shared = check_photos(images_dir, options)
-    names = listing.names
-    with atomic_dir(out_scene, overwrite=options.import_options.overwrite) as tmp:
+    with whole_out_folder(out_scene, SFM_SCENE, options.import_options.overwrite,
+                          inputs=[("--images", images_dir)]) as tmp:
+        # (after the checks of --out: an --out holding the photos is refused before they are read)
+        listing, shared = check_photos(images_dir, options)
+        names = listing.names
         work = tmp / "_sfm"
         photos = prepare_photos(images_dir, names, work / "photos", options.import_options.max_size)
         rec, matcher = sparse_reconstruction(photos, names, work, shared, options)
