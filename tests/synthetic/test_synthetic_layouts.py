@@ -177,9 +177,9 @@ def test_written_bytes_are_deterministic(tmp_path):
     b = write_dataset(tmp_path / "b", opts, "dtu-test", 1, seed=4)
     c = write_dataset(tmp_path / "c", opts, "dtu-test", 1, seed=5)
     files = sorted(p.relative_to(a) for p in a.rglob("*") if p.is_file())
-    assert len(files) == 3 * 3 + 2 + 3  # images, depths, cams; pair, list; stl, 2 mats
+    assert len(files) == 3 * 3 + 2 + 3 + 1  # images, depths, cams; pair, list; stl, 2 mats; the record
     assert files == sorted(p.relative_to(b) for p in b.rglob("*") if p.is_file())
     for f in files:
         assert (a / f).read_bytes() == (b / f).read_bytes(), f
     differ = [f for f in files if (a / f).read_bytes() != (c / f).read_bytes()]
-    assert len(differ) >= len(files) - 2  # everything but, at most, a list file
+    assert len(differ) >= len(files) - 1 - 2  # but the record (of the same names) and, at most, a list file

@@ -45,7 +45,8 @@ def register(subparsers) -> None:
     p.add_argument("--stl-spacing", type=float, default=None, metavar="MM",
                    help="spacing of the STL surface samples (default 0.2 mm)")
     p.add_argument("--no-eval-assets", action="store_true", help="skip Points/ and ObsMask/ (DTU layouts)")
-    p.add_argument("--overwrite", action="store_true", help="replace a non-empty --out")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace a dataset synth wrote (any other folder is refused); photo presets resume")
     p.add_argument("--workers", type=int, default=1, help="processes rendering photo scenes (default 1)")
     p.set_defaults(func=run)
 

@@ -16,13 +16,16 @@ from typing import Iterator, List, Optional, Sequence
 
 from tqdm import tqdm
 
-from dmvsnet.synthetic.layouts import make_writer
+from dmvsnet.synthetic.layouts import DATASET_FILES, DATASET_MARKERS, make_writer
 from dmvsnet.synthetic.options import LAYOUTS, SynthOptions
 from dmvsnet.synthetic.scene import generate_scene, load_user_parts, rig_for, scene_geometry
 from dmvsnet.io.atomic import default_permissions
 from dmvsnet.errors import DMVSNetError, PathLike
+from dmvsnet.pipeline.whole_out import FolderLayout, whole_out_folder
 
 logger = logging.getLogger(__name__)
+
+SYNTH_DATASET = FolderLayout("synth", DATASET_FILES, DATASET_MARKERS)
 
 
 def default_options(layout: str) -> SynthOptions:
@@ -151,14 +154,18 @@ def prepare(options: Optional[SynthOptions], layout: str, num_scenes: int, scan_
 def write_dataset(out: PathLike, options: Optional[SynthOptions] = None, layout: str = "dtu-test",
                   num_scenes: int = 1, seed: int = 0, scan_ids: Optional[Sequence[int]] = None,
                   overwrite: bool = False, progress: bool = False) -> Path:
-    """Write ``num_scenes`` scenes in ``layout`` under ``out`` (a new or empty folder; replaced as a
-    whole with ``overwrite``). DTU layouts name scans ``scan{id}`` for ids 1..N (or ``scan_ids``).
+    """Write ``num_scenes`` scenes in ``layout`` under ``out`` (a new or empty folder; with
+    ``overwrite``, replaced as a whole where it is a dataset ``synth`` wrote: nothing else is ever
+    deleted, :mod:`~dmvsnet.pipeline.whole_out`). DTU layouts name scans ``scan{id}`` for ids 1..N (or
+    ``scan_ids``).
 
-    Returns ``out``. Raises DMVSNetError/FormatError on bad input, before anything is written.
+    Returns ``out``. Raises DMVSNetError/FormatError on bad input (also a user mesh inside ``out``),
+    before anything is written.
     """
     options, ids, parts = prepare(options, layout, num_scenes, scan_ids)
     out = Path(out)
-    with staged_directory(out, overwrite) as tmp:
+    meshes = [("--mesh", mesh) for mesh in options.meshes]
+    with whole_out_folder(out, SYNTH_DATASET, overwrite, meshes, stage=staged_directory) as tmp:
         _write_scenes(make_writer(layout, tmp, options, seed), options, ids, seed, parts, progress)
     return out
 
@@ -189,4 +196,4 @@ def write_dtu_train_tree(root: PathLike, options: Optional[SynthOptions] = None,
 
 
 __all__ = ["write_dataset", "write_dtu_test_scene", "write_dtu_train_tree", "prepare", "default_options",
-           "staged_directory", "staged_merge"]
+           "staged_directory", "staged_merge", "SYNTH_DATASET"]

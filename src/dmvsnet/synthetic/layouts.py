@@ -233,6 +233,23 @@ class DtuTrainWriter(LayoutWriter):
 
 WRITERS = {"dtu-train": DtuTrainWriter, "dtu-test": DtuTestWriter, "blendedmvs": BlendedMVSWriter}
 
+# The files the writers above write (and the evaluation assets, dmvsnet.evaluation.dtu_assets), as
+# paths of regular expressions: ``synth --overwrite`` replaces a dataset of an earlier version (no
+# record) only where every file is one of them (dmvsnet.pipeline.whole_out).
+_SCAN, _BLENDED = r"scan\d+", r"[0-9a-f]{24}"
+DATASET_FILES = (
+    rf"{_SCAN}/images/\d{{8,}}\.jpg", rf"{_SCAN}/cams/\d{{8,}}_cam\.txt", rf"{_SCAN}/pair\.txt",
+    rf"{_SCAN}/depth_gt/\d{{8,}}\.pfm", r"test\.txt",
+    rf"{_BLENDED}/blended_images/\d{{8,}}\.jpg", rf"{_BLENDED}/cams/(\d{{8,}}_cam|pair)\.txt",
+    rf"{_BLENDED}/rendered_depth_maps/\d{{8,}}\.pfm", r"(training|validation|all)_list\.txt",
+    rf"Rectified/{_SCAN}_train/rect_\d{{3,}}_\d+_r5000\.png", rf"Depths_raw/{_SCAN}/depth_map_\d{{4,}}\.pfm",
+    rf"Depths_raw/{_SCAN}/depth_visual_\d{{4,}}\.png", r"Cameras/train/\d{8,}_cam\.txt", r"Cameras/pair\.txt",
+    r"(train|val)\.txt",
+    r"Points/stl/stl\d{3,}_total\.ply", r"ObsMask/ObsMask\d+_\d+\.mat", r"ObsMask/Plane\d+\.mat",
+)
+# the list each layout's finish() writes last: a complete dataset of any layout has one
+DATASET_MARKERS = (r"test\.txt", r"all_list\.txt", r"train\.txt")
+
 
 def make_writer(layout: str, root: Path, options: SynthOptions, seed: int) -> LayoutWriter:
     return WRITERS[layout](root, options, seed)
@@ -241,4 +258,4 @@ def make_writer(layout: str, root: Path, options: SynthOptions, seed: int) -> La
 __all__ = ["LayoutWriter", "DtuTrainWriter", "DtuTestWriter", "BlendedMVSWriter", "WRITERS", "make_writer",
            "scan_name", "blendedmvs_id", "dtu_train_image_path", "dtu_train_depth_path",
            "dtu_train_mask_path", "dtu_train_cam_path", "dtu_test_paths", "blendedmvs_paths",
-           "split_train_val"]
+           "split_train_val", "DATASET_FILES", "DATASET_MARKERS"]
