@@ -84,6 +84,19 @@ def test_dataset_is_read_by_the_trainer_and_resumes(tmp_path):
     assert counts <= {2, 3, 4} and len(counts) >= 2
 
 
+def test_only_an_interrupted_runs_staging_folder_is_removed(tmp_path):
+    out = tmp_path / "photo"
+    mine = out / ".photos.partial" / "holiday.jpg"  # hidden entries are let be, and kept
+    mine.parent.mkdir(parents=True)
+    mine.write_text("mine")
+    leftover = out / ".photo000000.k2x_9abc.partial"
+    leftover.mkdir()
+    (leftover / "half-written.jpg").write_text("x")
+    write_photo_dataset(out, PhotoOptions.tiny(installed_photos=False), 1, seed=5, progress=False)
+    assert mine.read_text() == "mine" and not leftover.exists()
+    assert (out / scene_name(0) / "cams" / "pair.txt").is_file()
+
+
 def test_dataset_records_its_photographs_and_refuses_another_set(tmp_path):
     options = PhotoOptions.tiny(installed_photos=False)
     out = write_photo_dataset(tmp_path / "photo", options, 1, seed=5, progress=False)

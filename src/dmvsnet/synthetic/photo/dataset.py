@@ -18,6 +18,7 @@ from __future__ import annotations
 import json
 import logging
 import os
+import re
 import shutil
 import tempfile
 from dataclasses import asdict
@@ -40,6 +41,9 @@ from dmvsnet.io.cams import CamFile
 logger = logging.getLogger(__name__)
 
 SETTINGS = "photo_settings.json"
+# _write_one's staging folder: mkdtemp(prefix=".photoNNNNNN.", suffix=".partial"), 8 random characters
+# (a hidden folder of the user's beside the scenes, say .photos.partial, is not one)
+LEFTOVER = re.compile(r"\.photo\d{6,}\.[a-z0-9_]{8}\.partial")
 VAL_EVERY = 20  # every 20th scene is a validation scene
 
 
@@ -175,8 +179,9 @@ def write_photo_dataset(out: PathLike, options: PhotoOptions, num_scenes: int, s
         raise DMVSNetError(f"{out}: exists and is not empty; choose a new folder")
     out.mkdir(parents=True, exist_ok=True)
     stamp.write_text(json.dumps(settings, indent=1))
-    for leftover in out.glob(".photo*.partial"):  # an interrupted run's unfinished scene
-        shutil.rmtree(leftover, ignore_errors=True)
+    for leftover in out.iterdir():  # an interrupted run's unfinished scene, by the exact name it has
+        if LEFTOVER.fullmatch(leftover.name) and leftover.is_dir() and not leftover.is_symlink():
+            shutil.rmtree(leftover, ignore_errors=True)
     todo = [i for i in range(num_scenes) if not (out / scene_name(i)).is_dir()]
     views = 0
     jobs = [(out, options, seed, i) for i in todo]
