@@ -41,11 +41,13 @@ from dmvsnet.data.mvs_folder import ViewSample
 from dmvsnet.data.preprocess import resize_view
 from dmvsnet.synthetic.photo.dataset import write_photo_dataset
 from dmvsnet.synthetic.photo.options import PhotoOptions
-from dmvsnet.evaluation.depth_metrics import cell_geometry
+from dmvsnet.evaluation.depth_metrics import DepthStats, depth_stats
 from dmvsnet.model.dual_depth import branch_interval
 from dmvsnet.inference import PredictOptions
 from dmvsnet.inference.model import build_model
 from dmvsnet.model.fast import prepare_for_inference
+
+THRESHOLDS = (0.005, 0.02)  # shares within 0.5 % and 2 % of the true depth
 
 
 def pixel_interval(stage) -> "tuple | None":
@@ -108,8 +110,8 @@ def scene_models(model, data: BlendedMVSDataset, infer_scale: float, adapt: Adap
 
 def evaluate(model, data: BlendedMVSDataset, infer_scale: float = 1.0,
              adapt: AdaptOptions = AdaptOptions.off()) -> dict:
-    err, n, w05, w2, cells, saddle, one = 0.0, 0, 0, 0, 0, 0, 0
-    covered, ratios, bad = 0, [], 0
+    stats = DepthStats(THRESHOLDS, relative=True)
+    covered, ratios = 0, []
     for model_i, indices in scene_models(model, data, infer_scale, adapt):
         for i in indices:
             s = data[i]
@@ -123,25 +125,20 @@ def evaluate(model, data: BlendedMVSDataset, infer_scale: float = 1.0,
             if depth.shape != truth.shape:
                 depth = to_grid(depth, truth.shape)
             # a non-finite depth (an unstable checkpoint) is a miss, kept out of the mean error
-            bad += int((valid & ~np.isfinite(depth)).sum())
-            n += int(valid.sum())
-            valid = valid & np.isfinite(depth)
-            e = np.where(valid, depth.astype(np.float64) - truth, 0.0)
-            rel = np.abs(e[valid]) / truth[valid]
-            err += float(np.abs(e[valid]).sum())
-            w05 += int((rel < 0.005).sum())
-            w2 += int((rel < 0.02).sum())
-            c = cell_geometry(e, valid)
-            cells, saddle, one = cells + c.cells, saddle + c.saddle, one + c.one_sided
+            finite = np.isfinite(depth)
+            stats = stats.merge(depth_stats(depth, truth, valid, THRESHOLDS, relative=True, estimated=finite))
             interval = pixel_interval(out.stages[-1]) if infer_scale == 1.0 else None
             if interval is not None:
+                valid = valid & finite
                 lo, hi = interval[0][valid], interval[1][valid]
+                error = np.abs(depth[valid].astype(np.float64) - truth[valid])
                 covered += int(((lo <= truth[valid]) & (truth[valid] <= hi)).sum())
-                ratios.append((hi - lo) / np.maximum(np.abs(e[valid]), 1e-6))
+                ratios.append((hi - lo) / np.maximum(error, 1e-6))
     has_interval = bool(ratios)
-    return {"abs_error": err / (n - bad), "non_finite": bad / n, "within_0.5%": w05 / n, "within_2%": w2 / n,
-            "saddle": saddle / cells, "one_sided": one / cells, "samples": len(data),
-            "covered": covered / n if has_interval else float("nan"),
+    return {"abs_error": stats.mean_abs_error, "non_finite": stats.missing_share,
+            "within_0.5%": stats.share_under(0.005), "within_2%": stats.share_under(0.02),
+            "saddle": stats.saddle_ratio, "one_sided": stats.one_sided_ratio, "samples": len(data),
+            "covered": covered / stats.pixels if has_interval else float("nan"),
             "interval_over_error": float(np.median(np.concatenate(ratios))) if has_interval else float("nan")}
 
 

@@ -1,8 +1,9 @@
 import numpy as np
 import pytest
+import torch
 
 from dmvsnet.errors import DMVSNetError
-from dmvsnet.evaluation.depth_metrics import cell_geometry, depth_stats
+from dmvsnet.evaluation.depth_metrics import cell_geometry, depth_stats, within
 
 
 def checker(h, w, phase=1):
@@ -66,3 +67,30 @@ def test_nan_never_averaged():
     assert depth_stats(est, gt, ok).pixels == 8  # an invalid NaN pixel is simply not used
     with pytest.raises(DMVSNetError, match="size"):
         depth_stats(est[:2], gt, ok)
+
+
+def test_within_is_strictly_below_the_threshold_for_arrays_and_tensors():
+    errors = [1.0, 2.0, 3.0, float("nan")]
+    assert within(np.array(errors), 2.0).tolist() == [True, False, False, False]
+    assert within(torch.tensor(errors), 2.0).tolist() == [True, False, False, False]
+
+
+def test_relative_shares_count_a_missing_estimate_as_a_miss():
+    truth = np.full((4, 4), 500.0)
+    est = truth * (1 + np.array([0.001, 0.01, 0.03, 0.0]))  # per column: 0.5 %, 2 %, neither, exact
+    est[:2, 3] = np.nan  # two pixels without an estimate
+    s = depth_stats(est, truth, np.ones((4, 4), bool), (0.005, 0.02), relative=True,
+                    estimated=np.isfinite(est))
+    assert (s.pixels, s.missing, s.missing_share) == (16, 2, 2 / 16)
+    assert s.share_under(0.005) == 6 / 16 and s.share_under(0.02) == 10 / 16
+    assert s.mean_abs_error == pytest.approx((4 * 0.5 + 4 * 5 + 4 * 15) / 14)
+    assert (s.cells.cells, s.cells.one_sided, s.cells.saddle) == (7, 6, 0)  # no cell holds a missing pixel
+    merged = s.merge(s)
+    assert (merged.pixels, merged.missing, merged.relative) == (32, 4, True)
+    assert merged.share_under(0.02) == s.share_under(0.02)
+    with pytest.raises(ValueError):
+        s.merge(depth_stats(truth, truth, np.ones((4, 4), bool), (0.005, 0.02)))  # absolute with relative
+    with pytest.raises(DMVSNetError, match="non-finite"):
+        depth_stats(est, truth, np.ones((4, 4), bool), (0.02,), relative=True)  # no estimate mask given
+    with pytest.raises(DMVSNetError, match="positive true depth"):
+        depth_stats(truth, truth * 0, np.ones((4, 4), bool), (0.02,), relative=True)

@@ -16,7 +16,7 @@ from typing import Dict, Tuple
 import cv2
 import numpy as np
 
-from dmvsnet.evaluation.depth_metrics import cell_geometry
+from dmvsnet.evaluation.depth_metrics import depth_stats
 from dmvsnet.io import write_cam, write_pair
 from dmvsnet.io.cams import CamFile
 from dmvsnet.io.pair import ViewPair
@@ -94,16 +94,22 @@ def scaled(calib: StereoCalibration, sx: float, sy: float) -> StereoCalibration:
 
 def pair_metrics(estimate: np.ndarray, truth: np.ndarray, tolerance: float = 0.02) -> Dict[str, float]:
     """Share of true pixels within ``tolerance`` relative error (a missing estimate is a miss),
-    median relative error over all true pixels (a miss counts as error 1), saddle-cell and one-sided
-    ratios over the cells where both maps are valid."""
+    median relative error over all true pixels (a miss counts as error 1), coverage, and the
+    saddle-cell and one-sided ratios over the cells where both maps are valid
+    (:func:`~dmvsnet.evaluation.depth_metrics.depth_stats`).
+
+    Args:
+        estimate, truth: ``(H, W)`` depth; an estimate that is not finite or not positive is none, a
+            true depth of 0 is unknown.
+    """
     valid = truth > 0
-    est = np.where(np.isfinite(estimate) & (estimate > 0), estimate, 0.0)
-    rel = np.where(est[valid] > 0, np.abs(est[valid] - truth[valid]) / truth[valid], 1.0)
-    cells = cell_geometry(est.astype(np.float64) - truth, valid & (est > 0))
-    return {"within": float((rel < tolerance).mean()), "median_rel": float(np.median(rel)),
-            "coverage": float((est[valid] > 0).mean()),
-            "saddle_ratio": cells.saddle / cells.cells if cells.cells else float("nan"),
-            "one_sided_ratio": cells.one_sided / cells.cells if cells.cells else float("nan")}
+    estimated = np.isfinite(estimate) & (estimate > 0)
+    stats = depth_stats(estimate, truth, valid, (tolerance,), relative=True, estimated=estimated)
+    with np.errstate(invalid="ignore"):  # (a missing estimate's error is replaced by 1)
+        rel = np.where(estimated[valid], np.abs(estimate[valid] - truth[valid]) / truth[valid], 1.0)
+    return {"within": stats.share_under(tolerance), "median_rel": float(np.median(rel)),
+            "coverage": (stats.pixels - stats.missing) / stats.pixels, "saddle_ratio": stats.saddle_ratio,
+            "one_sided_ratio": stats.one_sided_ratio}
 
 
 __all__ = ["StereoCalibration", "MOTORCYCLE", "motorcycle", "write_pair_scene", "sgbm_depth", "scaled",

@@ -1,13 +1,17 @@
 """Depth metrics logged during training and validation (DTU units: millimetres).
 
 Each is computed per image over its valid pixels (an image without valid pixels counts 0, as the
-release counts it) and summed over the batch; :class:`MetricSum` turns the sums into means.
+release counts it) and summed over the batch; :class:`MetricSum` turns the sums into means. The
+shares follow :func:`dmvsnet.evaluation.depth_metrics.within`; they are logged under the released
+names (``thres2mm_error``: the share *not* within 2 mm), which the TensorBoard tags of every run keep.
 """
 from __future__ import annotations
 
 from typing import Dict, Sequence
 
 import torch
+
+from dmvsnet.evaluation.depth_metrics import within
 
 THRESHOLDS: Sequence[float] = (2.0, 4.0, 8.0)
 
@@ -17,7 +21,8 @@ def depth_metric_sums(depth: torch.Tensor, gt: torch.Tensor, valid: torch.Tensor
                       thresholds: Sequence[float] = THRESHOLDS) -> Dict[str, torch.Tensor]:
     """Per-image metrics summed over the batch.
 
-    ``abs_depth_error``: mean |depth - gt|; ``thres{t}mm_error``: share of pixels with error > t.
+    ``abs_depth_error``: mean |depth - gt|; ``thres{t}mm_error``: share of pixels not within t
+    (1 - the share :func:`~dmvsnet.evaluation.depth_metrics.within` t).
 
     Args:
         depth, gt: ``(B, H, W)``; valid ``(B, H, W)`` bool.
@@ -30,8 +35,8 @@ def depth_metric_sums(depth: torch.Tensor, gt: torch.Tensor, valid: torch.Tensor
     denom = count.clamp(min=1).float()
     out = {"abs_depth_error": torch.where(has, (err * valid).flatten(1).sum(1) / denom, 0.0).sum()}
     for t in thresholds:
-        share = ((err > t) & valid).flatten(1).sum(1).float() / denom
-        out[f"thres{t:g}mm_error"] = torch.where(has, share, 0.0).sum()
+        inside = (within(err, t) & valid).flatten(1).sum(1)
+        out[f"thres{t:g}mm_error"] = torch.where(has, (count - inside).float() / denom, 0.0).sum()
     out["images"] = torch.tensor(float(depth.shape[0]), device=depth.device)
     return out
 
