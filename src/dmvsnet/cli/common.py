@@ -3,18 +3,17 @@ from __future__ import annotations
 
 import argparse
 import logging
-import re
 
 import torch
 
 from dmvsnet.cli.argtypes import non_negative_int
-from dmvsnet.errors import DMVSNetError
+from dmvsnet.device import DEVICE_CHOICES, torch_device
 
 logger = logging.getLogger(__name__)
 
 
 def add_device_arg(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--device", default="cpu", help="cpu, cuda or cuda:N (default: cpu)")
+    parser.add_argument("--device", default="cpu", help=f"{DEVICE_CHOICES} (default: cpu)")
     parser.add_argument("--threads", type=non_negative_int, default=0,
                         help="CPU threads for torch (default 0: all cores)")
 
@@ -22,13 +21,7 @@ def add_device_arg(parser: argparse.ArgumentParser) -> None:
 def resolve_device(args) -> torch.device:
     if getattr(args, "threads", 0):
         torch.set_num_threads(args.threads)
-    if not re.fullmatch(r"cpu|cuda(:\d+)?", str(args.device)):
-        raise DMVSNetError(f"--device must be cpu, cuda or cuda:N, got {args.device!r}")
-    dev = torch.device(args.device)
-    if dev.type == "cuda" and not torch.cuda.is_available():
-        raise DMVSNetError(f"--device {args.device}: CUDA is not available in this PyTorch build "
-                           "(install a CUDA build of PyTorch, or use --device cpu)")
-    return dev
+    return torch_device(args.device, "--device")
 
 
 def add_adapt_args(parser: argparse.ArgumentParser, default_steps: int = 0) -> None:

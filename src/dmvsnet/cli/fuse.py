@@ -6,6 +6,7 @@ import glob
 import logging
 from pathlib import Path
 
+from dmvsnet.device import DEVICE_CHOICES, torch_device
 from dmvsnet.errors import DMVSNetError
 from dmvsnet.fusion import FUSION_PRESETS, fuse_scene
 from dmvsnet.fusion.fuse import check_scene
@@ -28,7 +29,7 @@ def register(sub) -> None:
     p.add_argument("--conf", type=float, nargs="+", metavar="C",
                    help="confidence threshold, or three (stage 1, stage 2, final)")
     p.add_argument("--min-views", type=int, help="consistent source views needed (vanilla; preset: 5)")
-    p.add_argument("--device", default="cpu", help="cpu or cuda for the torch backend (default: cpu)")
+    p.add_argument("--device", default="cpu", help=f"{DEVICE_CHOICES} for the torch backend (default: cpu)")
     p.add_argument("--backend", choices=list(BACKENDS), default="auto",
                    help="auto: the compiled loop on CPU, torch on other devices")
     p.set_defaults(func=run)
@@ -42,6 +43,7 @@ def _pair_path(data: Path, scene: str) -> Path:
 
 
 def run(args: argparse.Namespace) -> int:
+    torch_device(args.device, "--device")  # a device this machine lacks is refused before any scene is read
     opts = FUSION_PRESETS[args.preset](device=args.device, backend=args.backend)
     if args.method:
         opts = opts.with_(method=args.method)

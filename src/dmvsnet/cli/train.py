@@ -11,6 +11,7 @@ import logging
 import os
 
 from dmvsnet.cli.argtypes import non_negative_int, positive_int
+from dmvsnet.device import DEVICE_CHOICES
 from dmvsnet.errors import DMVSNetError
 
 log = logging.getLogger(__name__)
@@ -95,7 +96,8 @@ def register(subparsers) -> None:
     p.add_argument("--compiled-correlation", action=argparse.BooleanOptionalAction, default=None,
                    help="CPU: warp and correlate with the compiled kernel and its own backward instead of "
                         "grid_sample (15-30%% faster steps; resume is then exact only to rounding)")
-    p.add_argument("--device", choices=("cpu", "cuda"), help="default: CUDA when available")
+    p.add_argument("--device", help=f"{DEVICE_CHOICES} (default: CUDA when available; under torchrun each "
+                                    "process takes the GPU of its LOCAL_RANK)")
     p.add_argument("--threads", type=positive_int, help="CPU threads per process (torch.set_num_threads)")
     p.set_defaults(func=run)
 

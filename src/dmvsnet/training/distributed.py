@@ -11,6 +11,7 @@ import torch
 import torch.distributed as dist
 import torch.nn as nn
 
+from dmvsnet.device import torch_device
 from dmvsnet.errors import DMVSNetError
 
 logger = logging.getLogger(__name__)
@@ -49,19 +50,24 @@ def init_distributed(device: Optional[str] = None) -> DistEnv:
     MASTER_ADDR, MASTER_PORT); without WORLD_SIZE > 1, a single process.
 
     Args:
-        device: ``cpu``, ``cuda`` or None (CUDA when available). NCCL is used on CUDA, Gloo on CPU.
+        device: ``cpu``, ``cuda``, ``cuda:N`` (one process on GPU N) or None (CUDA when available).
+            NCCL is used on CUDA, Gloo on CPU.
     """
-    use_cuda = torch.cuda.is_available() if device is None else device.startswith("cuda")
-    if use_cuda and not torch.cuda.is_available():
-        raise DMVSNetError("device 'cuda' requested but CUDA is not available")
+    chosen = None if device is None else torch_device(device, "device")
+    use_cuda = torch.cuda.is_available() if chosen is None else chosen.type == "cuda"
     world = _env_int("WORLD_SIZE", 1)
     rank, local_rank = _env_int("RANK", 0), _env_int("LOCAL_RANK", 0)
     if use_cuda:
-        if local_rank >= torch.cuda.device_count():
+        index = None if chosen is None else chosen.index
+        if index is not None and world > 1:
+            raise DMVSNetError(f"device {device} names one GPU, but under torchrun each of the {world} "
+                               "processes takes the GPU of its LOCAL_RANK: give cuda")
+        gpu = local_rank if index is None else index
+        if gpu >= torch.cuda.device_count():
             raise DMVSNetError(f"local rank {local_rank} but only {torch.cuda.device_count()} GPUs are "
                                "visible")
-        torch.cuda.set_device(local_rank)
-        dev = torch.device("cuda", local_rank)
+        torch.cuda.set_device(gpu)
+        dev = torch.device("cuda", gpu)
     else:
         dev = torch.device("cpu")
     if world > 1 and not dist.is_initialized():
