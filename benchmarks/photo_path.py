@@ -19,8 +19,10 @@ Per scene and variant: the first view's depth within 2 % of the truth after scal
 (``first<2%``; a hole is a miss), the same over all views (``all<2%``), the share of depth-map pixels
 kept in the cloud (``kept``), and the cloud against the truth (the true depth maps lifted to points)
 after mapping it into the truth's frame with the similarity of its cameras
-(:func:`~dmvsnet.evaluation.alignment.similarity_from_cameras`): precision, recall and F-score at
-tau = 0.5 % of the median true depth, the Tanks and Temples measure. Then the mean over scenes.
+(:func:`~dmvsnet.evaluation.alignment.similarity_from_cameras`; F-score ``F(cams)``), then with that
+similarity refined on the surface by ICP (:func:`~dmvsnet.evaluation.alignment.refine_similarity`, as
+Tanks and Temples refines its alignment): precision, recall and F-score at tau = 0.5 % of the median
+true depth, the Tanks and Temples measure. Then the mean over scenes.
 """
 from __future__ import annotations
 
@@ -37,7 +39,7 @@ import numpy as np
 import torch
 
 from dmvsnet.adaptation import AdaptOptions
-from dmvsnet.evaluation.alignment import similarity_from_cameras
+from dmvsnet.evaluation.alignment import refine_similarity, similarity_from_cameras
 from dmvsnet.evaluation.tanks import TanksOptions, evaluate_tanks
 from dmvsnet.fusion import FusionOptions, fuse_scene
 from dmvsnet.geometry.backproject import depth_to_world
@@ -149,10 +151,14 @@ def cloud_scores(truth: Path, out: Path) -> Dict[str, float]:
         medians.append(float(np.median(depth[depth > 0])))
         gt_points.append(depth_to_world(depth, cam.intrinsic, cam.extrinsic, stride=2))
     tau = TAU * float(np.median(medians))
-    cloud = read_ply(out / "scene.ply")
-    r = evaluate_tanks(np.asarray(cloud.points), np.concatenate(gt_points), TanksOptions(tau),
-                       alignment=align)
-    return {"precision": r.precision, "recall": r.recall, "F": r.fscore, "points": len(cloud.points)}
+    cloud = np.asarray(read_ply(out / "scene.ply").points)
+    truth_points = np.concatenate(gt_points)
+    by_cameras = evaluate_tanks(cloud, truth_points, TanksOptions(tau), alignment=align)
+    # then refined on the surface, as Tanks and Temples' evaluation refines its alignment
+    refined = refine_similarity(cloud, truth_points, align, max_distance=10 * tau)
+    r = evaluate_tanks(cloud, truth_points, TanksOptions(tau), alignment=refined)
+    return {"F(cams)": by_cameras.fscore, "precision": r.precision, "recall": r.recall, "F": r.fscore,
+            "points": len(cloud)}
 
 
 def kept_share(out: Path) -> float:
@@ -213,7 +219,7 @@ def main() -> int:
                   flush=True)
     print(f"\nmeans over {args.scenes} scenes ({args.size[1]}x{args.size[0]}, {args.views} photos, baseline "
           f"{args.baseline[0]}-{args.baseline[1]} of the distance), data in {work}")
-    keys = ("first<2%", "all<2%", "kept", "precision", "recall", "F", "points", "seconds")
+    keys = ("first<2%", "all<2%", "kept", "F(cams)", "precision", "recall", "F", "points", "seconds")
     print(f"{'variant':<24}" + "".join(f"{k:>11}" for k in keys))
     for name, _ in variants:
         mine = [r for r in rows if r["variant"] == name]

@@ -70,3 +70,31 @@ def test_refuses_one_centre_and_mismatched_lists():
     with pytest.raises(DMVSNetError, match="same 2 or more"):
         similarity_from_cameras([e], [e])
     np.testing.assert_allclose(camera_center(e), np.ones(3))
+
+
+def test_umeyama_recovers_a_similarity_and_icp_refines_a_rough_one():
+    from dmvsnet.evaluation.alignment import refine_similarity, umeyama
+
+    rng = np.random.default_rng(2)
+    # a surface: a wavy sheet, so ICP has shape to lock onto
+    u, v = rng.uniform(-1, 1, (2, 20000))
+    surface = np.stack([u, v, 0.2 * np.sin(3 * u) * np.cos(2 * v)], 1)
+    s, r, t = 2.5, _rotation(rng), np.array([1.0, -2.0, 0.5])
+    truth = np.eye(4)
+    truth[:3, :3], truth[:3, 3] = s * r, t
+    moved = surface @ truth[:3, :3].T + t
+    np.testing.assert_allclose(umeyama(surface[:100], moved[:100]), truth, atol=1e-9)
+    rough = truth.copy()
+    rough[:3, :3] *= 1.02  # a 2 % scale error, as a few close camera centres leave
+    rough[:3, 3] += 0.01
+    refined = refine_similarity(surface[::2], moved[1::2], rough, max_distance=0.1, iterations=50)
+
+    def scale(m):
+        return np.cbrt(np.linalg.det(m[:3, :3]))
+
+    # the 2 % scale error drops below 0.3 % (the points are about 0.014 apart: ICP's floor), and the
+    # surface lands on itself
+    assert abs(scale(refined) / s - 1) < 3e-3
+    residual = np.linalg.norm(surface @ refined[:3, :3].T + refined[:3, 3] - moved, axis=1)
+    assert np.median(residual) < 0.01 < np.median(np.linalg.norm(surface @ rough[:3, :3].T + rough[:3, 3]
+                                                                  - moved, axis=1))

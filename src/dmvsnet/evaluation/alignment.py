@@ -57,4 +57,50 @@ def similarity_from_cameras(source: Sequence[np.ndarray], target: Sequence[np.nd
     return out
 
 
-__all__ = ["camera_center", "similarity_from_cameras"]
+
+
+def umeyama(source: np.ndarray, target: np.ndarray) -> np.ndarray:
+    """``(4, 4)`` least-squares similarity with ``target ~ s R source + t`` for corresponding points
+    ``(N, 3)``, N >= 3 not on a line (Umeyama 1991, eqs. 40-42; reflections excluded)."""
+    src, dst = np.asarray(source, np.float64), np.asarray(target, np.float64)
+    mu_s, mu_d = src.mean(0), dst.mean(0)
+    a, b = src - mu_s, dst - mu_d
+    u, d, vt = np.linalg.svd(b.T @ a / len(src))
+    flip = np.diag([1.0, 1.0, np.sign(np.linalg.det(u) * np.linalg.det(vt))])
+    rotation = u @ flip @ vt
+    scale = float(np.trace(np.diag(d) @ flip) / ((a * a).sum() / len(src)))
+    out = np.eye(4)
+    out[:3, :3] = scale * rotation
+    out[:3, 3] = mu_d - scale * rotation @ mu_s
+    return out
+
+
+def refine_similarity(points: np.ndarray, reference: np.ndarray, initial: np.ndarray, max_distance: float,
+                      iterations: int = 20, samples: int = 100_000, seed: int = 0) -> np.ndarray:
+    """``initial`` (4, 4) refined by trimmed point-to-point ICP with a similarity: ``points`` (N, 3) are
+    mapped, matched to their nearest ``reference`` (M, 3) point, pairs farther than ``max_distance``
+    dropped, and the similarity of the pairs (:func:`umeyama`) composed in, ``iterations`` times.
+    Camera poses fix an SfM model only as well as its few centres are placed; this is the refinement
+    Tanks and Temples' evaluation applies before it scores a cloud."""
+    from scipy.spatial import cKDTree
+
+    rng = np.random.default_rng(seed)
+    pts = np.asarray(points, np.float64)
+    if len(pts) > samples:
+        pts = pts[rng.choice(len(pts), samples, replace=False)]
+    tree = cKDTree(np.asarray(reference, np.float64))
+    current = np.asarray(initial, np.float64).copy()
+    for _ in range(iterations):
+        moved = pts @ current[:3, :3].T + current[:3, 3]
+        dist, idx = tree.query(moved, k=1, distance_upper_bound=max_distance, workers=-1)
+        near = np.isfinite(dist)
+        if near.sum() < 3:
+            break
+        step = umeyama(moved[near], tree.data[idx[near]])
+        current = step @ current
+        if np.abs(step - np.eye(4)).max() < 1e-9:
+            break
+    return current
+
+
+__all__ = ["camera_center", "similarity_from_cameras", "umeyama", "refine_similarity"]
