@@ -46,7 +46,7 @@ def add_sfm_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--init-min-angle", type=float, default=None, metavar="DEGREES",
                    help="triangulation angle the first photo pair needs (default 16, COLMAP's)")
     p.add_argument("--no-relax", action="store_true",
-                   help="do not map again with a 2-degree first-pair angle when too few photos are placed")
+                   help="do not map again with 2- and 0.5-degree first-pair angles if few photos are placed")
 
 
 def options_from_args(args: argparse.Namespace):
