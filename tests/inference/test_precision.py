@@ -44,7 +44,8 @@ def test_amx_flag_read_from_cpuinfo(tmp_path, monkeypatch):
         prec.cpu_has_amx_bf16.cache_clear()
 
 
-def test_manifest_of_fp32_is_unchanged_and_bf16_is_its_own_setting():
+def test_manifest_of_fp32_is_unchanged_and_bf16_is_its_own_setting(monkeypatch):
+    monkeypatch.setattr(prec, "cpu_has_amx_bf16", lambda: True)  # (options refuse bf16 where it cannot run)
     fp32 = settings_of(PredictOptions(), (64, 64))
     assert fp32["amp"] is False and "precision" not in fp32  # folders of earlier versions stay current
     bf16 = settings_of(PredictOptions(precision="bf16"), (64, 64))

@@ -2,14 +2,14 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import Optional, Tuple
 
-from dmvsnet.errors import DMVSNetError
+from dmvsnet.options import Options
 
 
 @dataclass(frozen=True)
-class AdaptOptions:
+class AdaptOptions(Options):
     """steps: Adam steps on the scene's views (0: no adaptation), one reference view and its sources
     per step, the views in a seeded shuffled order; lr: Adam's learning rate; ssim_weight: the share of
     the SSIM term in the photometric error (the rest is L1); stage_weights: weight of each cascade
@@ -20,6 +20,8 @@ class AdaptOptions:
     as ``predict`` sizes its inputs); None: the inference size. A step costs a forward and backward
     pass, so adapting at the size the weights were trained for and predicting larger keeps the cost
     of adaptation fixed while the depth maps grow."""
+
+    PREFIX = "adapt"
 
     steps: int = 0
     lr: float = 5e-5
@@ -38,40 +40,29 @@ class AdaptOptions:
     def photos(cls, **changes) -> "AdaptOptions":
         """The setting measured on held-out photographic scenes (docs/adaptation.md)."""
         changes.setdefault("steps", 30)
-        return cls(**changes).check()
+        return cls(**changes)
 
     @property
     def enabled(self) -> bool:
         return self.steps > 0
 
-    def with_(self, **changes) -> "AdaptOptions":
-        return replace(self, **changes).check()
-
     def check(self) -> "AdaptOptions":
         """Raise one :class:`DMVSNetError` naming the first bad setting; return self."""
-        if isinstance(self.steps, bool) or not isinstance(self.steps, int) or self.steps < 0:
-            raise DMVSNetError(f"adapt: steps must be an integer of at least 0, got {self.steps!r}")
+        self.require_int("steps", at_least=0)
         if not (isinstance(self.lr, (int, float)) and math.isfinite(self.lr) and self.lr > 0):
-            raise DMVSNetError(f"adapt: lr must be a positive number, got {self.lr!r}")
-        if not (isinstance(self.ssim_weight, (int, float)) and 0 <= self.ssim_weight <= 1):
-            raise DMVSNetError(f"adapt: ssim_weight must be within [0, 1], got {self.ssim_weight!r}")
+            self.fail(f"lr must be a positive number, got {self.lr!r}")
+        self.require_in_range("ssim_weight", 0, 1)
         weights = tuple(self.stage_weights)
         numbers = all(isinstance(w, (int, float)) and math.isfinite(w) and w >= 0 for w in weights)
         if not weights or not numbers or not any(w > 0 for w in weights):
-            raise DMVSNetError(f"adapt: stage_weights must be non-negative numbers, one per cascade stage, "
-                               f"not all 0; got {self.stage_weights!r}")
-        if not (isinstance(self.smooth_weight, (int, float)) and math.isfinite(self.smooth_weight)
-                and self.smooth_weight >= 0):
-            raise DMVSNetError(f"adapt: smooth_weight must be a number of at least 0, got "
-                               f"{self.smooth_weight!r}")
-        if isinstance(self.seed, bool) or not isinstance(self.seed, int):
-            raise DMVSNetError(f"adapt: seed must be an integer, got {self.seed!r}")
+            self.fail(f"stage_weights must be non-negative numbers, one per cascade stage, not all 0; "
+                      f"got {self.stage_weights!r}")
+        self.require_non_negative("smooth_weight")
+        self.require_int("seed")
         for name in ("max_h", "max_w"):
-            value = getattr(self, name)
-            if value is not None and (isinstance(value, bool) or not isinstance(value, int) or value < 32):
-                raise DMVSNetError(f"adapt: {name} must be None or an integer of at least 32, got {value!r}")
+            self.require_int(name, at_least=32, optional=True)
         if (self.max_h is None) != (self.max_w is None):
-            raise DMVSNetError("adapt: give both max_h and max_w, or neither")
+            self.fail("give both max_h and max_w, or neither")
         return self
 
 

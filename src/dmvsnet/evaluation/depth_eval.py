@@ -26,13 +26,16 @@ from dmvsnet.errors import DMVSNetError, FormatError, PathLike
 from dmvsnet.report import visualize
 from dmvsnet.evaluation.depth_metrics import DEFAULT_THRESHOLDS, DepthStats, depth_stats
 from dmvsnet.io.pfm import check_depth, read_pfm
+from dmvsnet.options import Options
 
 logger = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
-class DepthEvalOptions:
+class DepthEvalOptions(Options):
     """Error thresholds (scene units), optional confidence filter and the DTU mask threshold."""
+
+    PREFIX = "evaluate depth"
 
     thresholds: Tuple[float, ...] = DEFAULT_THRESHOLDS
     min_confidence: float = 0.0   # pixels with confidence below are left out (needs confidence maps)
@@ -40,18 +43,17 @@ class DepthEvalOptions:
 
     @classmethod
     def dtu(cls) -> "DepthEvalOptions":
-        return cls().check()
+        return cls()
 
     def check(self) -> "DepthEvalOptions":
         """Raise one :class:`DMVSNetError` naming the first bad setting; return self."""
         if not self.thresholds or not all(np.isfinite(t) and t > 0 for t in self.thresholds):
-            raise DMVSNetError(f"evaluate depth: thresholds must be positive, got {list(self.thresholds)}")
+            self.fail(f"thresholds must be positive, got {list(self.thresholds)}")
         if not 0.0 <= self.min_confidence <= 1.0:
-            raise DMVSNetError(f"evaluate depth: min_confidence is a probability in [0, 1], got "
-                               f"{self.min_confidence} (confidence maps are in [0, 1])")
+            self.fail(f"min_confidence is a probability in [0, 1], got {self.min_confidence} (confidence "
+                      f"maps are in [0, 1])")
         if not 0 <= self.visual_threshold <= 255:
-            raise DMVSNetError(f"evaluate depth: visual_threshold must be in 0..255, got "
-                               f"{self.visual_threshold}")
+            self.fail(f"visual_threshold must be in 0..255, got {self.visual_threshold}")
         return self
 
 

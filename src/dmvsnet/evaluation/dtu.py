@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import logging
 import re
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Dict, List, Optional, Sequence
 
@@ -33,14 +33,17 @@ from dmvsnet.evaluation.downsample import reduce_points, visiting_order
 from dmvsnet.evaluation.dtu_assets import DTUAssets, dtu_asset_files, load_dtu_assets
 from dmvsnet.evaluation.reference_index import ReferenceIndex, cached_reference_index
 from dmvsnet.io.ply import read_ply, write_ply
+from dmvsnet.options import Options
 from dmvsnet.parallel import compiled_threads
 
 logger = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
-class DTUEvalOptions:
+class DTUEvalOptions(Options):
     """Settings of the DTU protocol; :meth:`dtu` is the official one (the defaults)."""
+
+    PREFIX = "evaluate dtu"
 
     min_dist: float = 0.2     # reduction spacing (mm)
     patch: float = 60.0       # block size and distance cap of the NN search (mm)
@@ -50,22 +53,17 @@ class DTUEvalOptions:
 
     @classmethod
     def dtu(cls, **changes) -> "DTUEvalOptions":
-        return cls(**changes).check()
-
-    def with_(self, **changes) -> "DTUEvalOptions":
-        return replace(self, **changes).check()
+        return cls(**changes)
 
     def check(self) -> "DTUEvalOptions":
         """Raise one :class:`DMVSNetError` naming the first bad setting; return self."""
         for name in ("min_dist", "patch", "max_dist"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and np.isfinite(value) and value > 0):
-                raise DMVSNetError(f"evaluate dtu: {name} must be a positive distance in mm, got {value!r}")
+                self.fail(f"{name} must be a positive distance in mm, got {value!r}")
         if self.max_dist > self.patch:
-            raise DMVSNetError(f"evaluate dtu: max_dist ({self.max_dist}) cannot exceed patch ({self.patch})")
-        if self.seed is not None and (not isinstance(self.seed, int) or self.seed < 0):
-            raise DMVSNetError(f"evaluate dtu: seed must be a non-negative integer or None, got "
-                               f"{self.seed!r}")
+            self.fail(f"max_dist ({self.max_dist}) cannot exceed patch ({self.patch})")
+        self.require_int("seed", at_least=0, optional=True)
         return self
 
 

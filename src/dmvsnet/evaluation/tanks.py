@@ -27,6 +27,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from dmvsnet.errors import DMVSNetError, FormatError, PathLike
+from dmvsnet.options import Options
 
 logger = logging.getLogger(__name__)
 
@@ -141,16 +142,15 @@ def f_score(precision, recall):
 
 
 @dataclass(frozen=True)
-class TanksOptions:
+class TanksOptions(Options):
     """``tau`` (scene units, e.g. metres); ``voxel_size`` defaults to tau / 2 as in the toolkit;
     curves run from 0 to ``plot_stretch`` * tau."""
+
+    PREFIX = "evaluate tanks"
 
     tau: float
     voxel_size: Optional[float] = None
     plot_stretch: float = 5.0
-
-    def __post_init__(self):
-        self.check()
 
     @classmethod
     def tanks(cls, tau: float) -> "TanksOptions":
@@ -158,12 +158,9 @@ class TanksOptions:
 
     def check(self) -> "TanksOptions":
         """Raise one :class:`DMVSNetError` naming the first bad setting; return self."""
-        for name in ("tau", "voxel_size", "plot_stretch"):
-            value = getattr(self, name)
-            if value is None and name == "voxel_size":
-                continue
-            if not (isinstance(value, (int, float)) and np.isfinite(value) and value > 0):
-                raise DMVSNetError(f"evaluate tanks: {name} must be positive, got {value!r}")
+        self.require_positive("tau", "plot_stretch")
+        if self.voxel_size is not None:  # (None: tau / 2)
+            self.require_positive("voxel_size")
         return self
 
     @property

@@ -27,6 +27,7 @@ from dmvsnet.evaluation.depth_metrics import DEFAULT_THRESHOLDS, DepthStats, dep
 from dmvsnet.evaluation.dtu import DTUEvalOptions, DTUScanResult, evaluate_dtu_points
 from dmvsnet.evaluation.dtu_assets import DTUAssets
 from dmvsnet.io import ViewPair, read_cam, read_image, read_pair, read_pfm, write_ply
+from dmvsnet.options import Options
 
 if TYPE_CHECKING:  # fusion pulls in torch; imported when the experiment runs
     from dmvsnet.fusion import FusionOptions
@@ -150,24 +151,23 @@ def load_geometry_scene(scene_dir: PathLike, depth_root: Optional[PathLike] = No
 
 
 @dataclass(frozen=True)
-class DepthGeometryOptions:
+class DepthGeometryOptions(Options):
     """Fusion settings (identical for all variants), DTU protocol and the saddle phase (the sign of the
     error where x%2 == y%2: -1 below the truth, as the checkerboard selection of eq. 6 gives)."""
+
+    PREFIX = "depth-geometry"
 
     fusion: Optional["FusionOptions"] = None  # None = FusionOptions.dtu()
     protocol: DTUEvalOptions = field(default_factory=DTUEvalOptions.dtu)
     saddle_phase: int = -1
     thresholds: Tuple[float, ...] = DEFAULT_THRESHOLDS
 
-    def __post_init__(self):
-        self.check()
-
     def check(self) -> "DepthGeometryOptions":
         """Raise one :class:`DMVSNetError` naming the first bad setting and what it allows; return self."""
         if self.saddle_phase not in (-1, 1):
-            raise DMVSNetError(f"depth-geometry: saddle_phase must be -1 or 1, got {self.saddle_phase}")
+            self.fail(f"saddle_phase must be -1 or 1, got {self.saddle_phase}")
         if not self.thresholds or any(t <= 0 for t in self.thresholds):
-            raise DMVSNetError(f"depth-geometry: thresholds must be positive, got {list(self.thresholds)}")
+            self.fail(f"thresholds must be positive, got {list(self.thresholds)}")
         return self
 
     @classmethod

@@ -1,12 +1,11 @@
 """Settings of ``dmvsnet fuse``."""
 from __future__ import annotations
 
-import re
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import Optional, Tuple
 
 from dmvsnet.data.tanks import tanks_scene
-from dmvsnet.errors import DMVSNetError
+from dmvsnet.options import Options
 
 METHODS = ("vanilla", "dynamic")
 PHOTO_DISPARITY_PX = 0.5  # FusionOptions.photos: the matching error the depth check allows, in pixels
@@ -14,7 +13,7 @@ BACKENDS = ("auto", "torch", "compiled")
 
 
 @dataclass(frozen=True)
-class FusionOptions:
+class FusionOptions(Options):
     """method: 'vanilla' (MVSNet geometric check) or 'dynamic' (D2HC-RMVSNet's dynamic check).
 
     conf: confidence thresholds (stage 1, stage 2, final); a pixel needs confidence above each (the
@@ -29,6 +28,8 @@ class FusionOptions:
     src_batch: source views processed together by the torch backend (bounds memory).
     backend: 'auto' (the compiled loop on a CPU device, torch elsewhere), 'torch' or 'compiled' (CPU).
     """
+
+    PREFIX = "fusion"
 
     method: str = "vanilla"
     conf: Tuple[float, float, float] = (0.0, 0.0, 0.3)
@@ -45,42 +46,28 @@ class FusionOptions:
     backend: str = "auto"
     per_scene_conf: bool = False
 
-    def __post_init__(self):
-        self.check()
-
     def check(self) -> "FusionOptions":
         """Raise one :class:`DMVSNetError` naming the first bad setting and what it allows; return self."""
-        def fail(message: str) -> None:
-            raise DMVSNetError(f"fusion: {message}")
-
-        if self.method not in METHODS:
-            fail(f"unknown method {self.method!r}; choose from {', '.join(METHODS)}")
-        if self.backend not in BACKENDS:
-            fail(f"unknown backend {self.backend!r}; choose from {', '.join(BACKENDS)}")
+        self.require_one_of("method", METHODS)
+        self.require_one_of("backend", BACKENDS)
         if len(self.conf) != 3:
-            fail("conf takes three thresholds (stage 1, stage 2, final)")
-        if not all(0.0 <= c <= 1.0 for c in self.conf):
-            fail(f"confidence thresholds must be in [0, 1] (confidence is a probability), "
-                 f"got {list(self.conf)}")
-        if isinstance(self.min_views, bool) or not isinstance(self.min_views, int) or self.min_views < 1:
-            fail(f"min_views must be an integer of at least 1 (0 would switch the consistency check off), "
-                 f"got {self.min_views!r}")
-        for name in ("pix_thresh", "rel_depth_thresh", "dist_base", "rel_diff_base", "max_rel_depth_thresh"):
-            if not getattr(self, name) > 0:
-                fail(f"{name} must be positive, got {getattr(self, name)}")
+            self.fail("conf takes three thresholds (stage 1, stage 2, final)")
+        self.require_in_range("conf", 0, 1, values=self.conf, unit=" (confidence is a probability)")
+        self.require_int("min_views", at_least=1, why=" (0 would switch the consistency check off)")
+        self.require_positive("pix_thresh", "rel_depth_thresh", "dist_base", "rel_diff_base",
+                              "max_rel_depth_thresh")
         if self.disparity_px is not None:
             if self.method != "vanilla":
-                fail("disparity_px sets the vanilla check's depth tolerance; the dynamic check has its own")
+                self.fail("disparity_px sets the vanilla check's depth tolerance; the dynamic check has "
+                          "its own")
             if not (isinstance(self.disparity_px, (int, float)) and 0 < self.disparity_px < 100):
-                fail(f"disparity_px must be a number of pixels in (0, 100), got {self.disparity_px!r}")
+                self.fail(f"disparity_px must be a number of pixels in (0, 100), got {self.disparity_px!r}")
         if self.max_rel_depth_thresh < self.rel_depth_thresh:
-            fail(f"max_rel_depth_thresh ({self.max_rel_depth_thresh}) must be at least rel_depth_thresh "
-                 f"({self.rel_depth_thresh})")
-        if self.src_batch < 1 or (self.max_src_views is not None and self.max_src_views < 1):
-            fail(f"src_batch and max_src_views must be at least 1, "
-                 f"got {self.src_batch}, {self.max_src_views}")
-        if not re.fullmatch(r"cpu|cuda(:\d+)?", str(self.device)):
-            fail(f"device must be cpu, cuda or cuda:N, got {self.device!r}")
+            self.fail(f"max_rel_depth_thresh ({self.max_rel_depth_thresh}) must be at least rel_depth_thresh "
+                      f"({self.rel_depth_thresh})")
+        self.require_int("src_batch", at_least=1)
+        self.require_int("max_src_views", at_least=1, optional=True)
+        self.require_device()
         return self
 
     @classmethod
@@ -110,10 +97,7 @@ class FusionOptions:
 
     def for_scene(self, name: str) -> "FusionOptions":
         scene = tanks_scene(name) if self.per_scene_conf else None
-        return self if scene is None else replace(self, conf=scene.conf)
-
-    def with_(self, **changes) -> "FusionOptions":
-        return replace(self, **changes)
+        return self if scene is None else self.with_(conf=scene.conf)
 
 
 FUSION_PRESETS = {"dtu": FusionOptions.dtu, "dtu-dynamic": FusionOptions.dtu_dynamic,

@@ -1,18 +1,17 @@
 """Settings of ``dmvsnet predict``."""
 from __future__ import annotations
 
-import re
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 from dmvsnet.adaptation.options import AdaptOptions
 from dmvsnet.data.tanks import tanks_scene
-from dmvsnet.errors import DMVSNetError
 from dmvsnet.inference.precision import check_precision
 from dmvsnet.model.options import ModelOptions
+from dmvsnet.options import Options
 
 
 @dataclass(frozen=True)
-class PredictOptions:
+class PredictOptions(Options):
     """num_views: reference + sources per prediction; max_h/max_w: the image is shrunk to fit, then
     floored to multiples of 32; fast: exact-math inference optimisations (BN folding, oneDNN-friendly
     layouts); precision: ``fp32`` (default, exact) or an opt-in reduced precision, NOT exact
@@ -24,6 +23,8 @@ class PredictOptions:
 
     adapt: self-supervised fine-tuning of a copy of the network on each scene's own views before it is
     predicted (:mod:`dmvsnet.adaptation`; off by default)."""
+
+    PREFIX = "predict"
 
     model: ModelOptions = field(default_factory=ModelOptions.dtu)
     num_views: int = 5
@@ -72,23 +73,16 @@ class PredictOptions:
         scene = tanks_scene(name) if self.per_scene_size else None
         if scene is None:
             return self
-        return replace(self, max_h=scene.max_h, max_w=scene.max_w)
-
-    def with_(self, **changes) -> "PredictOptions":
-        return replace(self, **changes)
+        return self.with_(max_h=scene.max_h, max_w=scene.max_w)
 
     def check(self) -> "PredictOptions":
         """Raise one :class:`DMVSNetError` naming the first bad setting and what it allows; return self."""
         for name, low in (("num_views", 2), ("max_h", 32), ("max_w", 32)):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value < low:
-                raise DMVSNetError(f"predict: {name} must be an integer of at least {low}, got {value!r}")
-        if not re.fullmatch(r"cpu|cuda(:\d+)?", str(self.device)):
-            raise DMVSNetError(f"predict: device must be cpu, cuda or cuda:N, got {self.device!r}")
+            self.require_int(name, at_least=low)
+        self.require_device()
         check_precision(self.precision, self.device, self.fast)
-        if not isinstance(self.adapt, AdaptOptions):
-            raise DMVSNetError(f"predict: adapt must be an AdaptOptions, got {type(self.adapt).__name__}")
-        self.adapt.check()
+        self.require_type("model", ModelOptions)
+        self.require_type("adapt", AdaptOptions)  # (each checked itself when it was made)
         return self
 
 

@@ -1,18 +1,18 @@
 """Network settings with the presets the released models were run with."""
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import Tuple
 
-from dmvsnet.errors import DMVSNetError
 from dmvsnet.model.variants import VARIANT_SPECS, VariantSpec
+from dmvsnet.options import Options
 
 VARIANTS = tuple(VARIANT_SPECS)
 SELECTIONS = ("checkerboard", "min")
 
 
 @dataclass(frozen=True)
-class ModelOptions:
+class ModelOptions(Options):
     """Architecture and depth-sampling settings.
 
     ndepths: hypotheses per stage; interval_ratios: stage step in units of the plane-sweep interval;
@@ -20,6 +20,8 @@ class ModelOptions:
     inverse_depth: sample uniformly in inverse depth; refine_temperature: logit scale (alpha) of the
     cascade dual-depth softmax; selection: how the final depth is taken from the dual depths.
     """
+
+    PREFIX = "model"
 
     ndepths: Tuple[int, ...] = (48, 32, 8)
     interval_ratios: Tuple[float, ...] = (4.0, 2.0, 1.0)
@@ -32,21 +34,14 @@ class ModelOptions:
     variant: str = "full"
     selection: str = "checkerboard"
 
-    def __post_init__(self):
-        self.check()
-
     def check(self) -> "ModelOptions":
         """Raise one :class:`DMVSNetError` naming the first bad setting and what it allows; return self."""
         if len(self.ndepths) != 3 or len(self.interval_ratios) != 3:
-            raise DMVSNetError("model: the cascade has 3 stages: give 3 ndepths and 3 interval_ratios")
+            self.fail("the cascade has 3 stages: give 3 ndepths and 3 interval_ratios")
         if any(n % 8 for n in self.ndepths):
-            raise DMVSNetError(f"model: each stage's hypothesis count (ndepths) must be a multiple of 8, "
-                               f"got {self.ndepths}")
-        if self.variant not in VARIANTS:
-            raise DMVSNetError(f"model: unknown variant {self.variant!r}; choose from {', '.join(VARIANTS)}")
-        if self.selection not in SELECTIONS:
-            raise DMVSNetError(f"model: unknown selection {self.selection!r}; choose from "
-                               f"{', '.join(SELECTIONS)}")
+            self.fail(f"each stage's hypothesis count (ndepths) must be a multiple of 8, got {self.ndepths}")
+        self.require_one_of("variant", VARIANTS)
+        self.require_one_of("selection", SELECTIONS)
         return self
 
     @property
@@ -72,9 +67,6 @@ class ModelOptions:
     @classmethod
     def synthetic(cls) -> "ModelOptions":
         return cls()
-
-    def with_(self, **changes) -> "ModelOptions":
-        return replace(self, **changes)
 
 
 PRESETS = {"dtu": ModelOptions.dtu, "tanks": ModelOptions.tanks, "blendedmvs": ModelOptions.blendedmvs,

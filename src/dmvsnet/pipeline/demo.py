@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import logging
-import re
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -12,7 +11,6 @@ from typing import Dict, List, Optional
 
 import torch
 
-from dmvsnet.errors import DMVSNetError
 from dmvsnet.synthetic import SynthOptions, write_dtu_test_scene
 from dmvsnet.evaluation.depth_metrics import DepthStats, depth_stats
 from dmvsnet.evaluation.dtu import evaluate_dtu_points
@@ -24,6 +22,7 @@ from dmvsnet.inference.precision import check_precision
 from dmvsnet.inference.runner import open_scene
 from dmvsnet.inference.model import build_model
 from dmvsnet.io import read_pfm
+from dmvsnet.options import Options
 from dmvsnet.pipeline.out_folder import OutFolder, claim_out_folder
 from dmvsnet.report.pages import ORANGE_BLUE_LEGEND, cloud_section, view_section
 from dmvsnet.report import HtmlReport
@@ -33,9 +32,11 @@ logger = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
-class DemoOptions:
+class DemoOptions(Options):
     """views/height/width: the synthetic scene; num_views: views per prediction; precision: of the
     prediction (``fp32``, or an opt-in reduced one, see :mod:`dmvsnet.inference.precision`)."""
+
+    PREFIX = "demo"
 
     views: int = 16
     height: int = 256
@@ -48,25 +49,19 @@ class DemoOptions:
     fusion: FusionOptions = field(default_factory=lambda: FusionOptions.dtu(min_views=3))
     stl_spacing: float = 0.5
 
-    def __post_init__(self):
-        self.check()
-
     def check(self) -> "DemoOptions":
         """Raise one :class:`DMVSNetError` naming the first bad setting and what it allows; return self."""
-        def fail(message: str) -> None:
-            raise DMVSNetError(f"demo: {message}")
-
         if self.views < 2 or self.num_views < 2:
-            fail(f"views ({self.views}) and num_views ({self.num_views}) must be at least 2")
+            self.fail(f"views ({self.views}) and num_views ({self.num_views}) must be at least 2")
         for name in ("height", "width"):
             value = getattr(self, name)
             if value < 64 or value % 32:
-                fail(f"{name} must be a multiple of 32 of at least 64 (the network's scales), got {value}")
-        if not self.stl_spacing > 0:
-            fail(f"stl_spacing must be positive, got {self.stl_spacing}")
-        if not re.fullmatch(r"cpu|cuda(:\d+)?", str(self.device)):
-            fail(f"device must be cpu, cuda or cuda:N, got {self.device!r}")
+                self.fail(f"{name} must be a multiple of 32 of at least 64 (the network's scales), "
+                          f"got {value}")
+        self.require_positive("stl_spacing")
+        self.require_device()
         check_precision(self.precision, self.device, fast=True)  # before the scene is rendered
+        self.require_type("fusion", FusionOptions)
         return self
 
     @classmethod

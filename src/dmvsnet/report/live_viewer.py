@@ -24,6 +24,7 @@ from dmvsnet.errors import DMVSNetError
 from dmvsnet.geometry.backproject import depth_to_world
 from dmvsnet.io import read_pfm, read_ply
 from dmvsnet.io.images import read_image_uint8
+from dmvsnet.options import Options
 from dmvsnet.report.cloud_viewer import ViewerCamera, cameras_up, decimate, scene_cameras
 from dmvsnet.report.view_sources import ViewSources
 from dmvsnet.report.viewer_access import ViewerAccess
@@ -38,7 +39,7 @@ DEFAULT_PORT = 8080
 
 
 @dataclass(frozen=True)
-class ViewOptions:
+class ViewOptions(Options):
     """``port``: that port exactly (0: one the system picks), or None: :data:`DEFAULT_PORT` or the
     next free one; ``max_points``: cloud points sent to the browser; ``depth_points``: points per
     depth map; ``min_confidence``: depth-map pixels shown; ``thumbnail``: longest side of the photos
@@ -51,17 +52,13 @@ class ViewOptions:
     min_confidence: float = 0.3
     thumbnail: int = 256
 
-    def __post_init__(self):
-        self.check()
-
     def check(self) -> "ViewOptions":
+        """Raise one :class:`DMVSNetError` naming the first bad setting; return self."""
         if self.port is not None and not 0 <= self.port <= 65535:
-            raise DMVSNetError(f"port must be in 0..65535, got {self.port}")
+            self.fail(f"port must be in 0..65535, got {self.port}")
         for name in ("max_points", "depth_points", "thumbnail"):
-            if getattr(self, name) < 1:
-                raise DMVSNetError(f"{name} must be at least 1, got {getattr(self, name)}")
-        if not 0.0 <= self.min_confidence <= 1.0:
-            raise DMVSNetError(f"min_confidence must be in [0, 1], got {self.min_confidence}")
+            self.require_int(name, at_least=1)
+        self.require_in_range("min_confidence", 0, 1)
         return self
 
 

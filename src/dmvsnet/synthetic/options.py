@@ -4,11 +4,11 @@ Units are millimetres throughout (DTU's scale), so DTU depth ranges and evaluati
 """
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
-from typing import Tuple
+from typing import Optional, Tuple
 
 from dmvsnet.errors import DMVSNetError
+from dmvsnet.options import Options
 
 LAYOUTS = ("dtu-train", "dtu-test", "blendedmvs")
 RIGS = ("cap", "ring", "dome")
@@ -20,7 +20,7 @@ MAX_DTU_TRAIN_VIEWS = 999
 
 
 @dataclass(frozen=True)
-class SynthOptions:
+class SynthOptions(Options):
     """How scenes are built, rendered and written.
 
     Camera rig: ``rig`` is ``"cap"`` (DTU: views on a spherical cap in serpentine rows, looking at the
@@ -37,6 +37,8 @@ class SynthOptions:
     ``obs_margin`` mm behind the visible surface, and a ground plane lifted by ``plane_offset`` mm so the
     ground itself is below it.
     """
+
+    PREFIX = "synth"
 
     height: int = 512
     width: int = 640
@@ -106,8 +108,7 @@ class SynthOptions:
             raise DMVSNetError(f"unknown synth preset {name!r}; choose one of {', '.join(SYNTH_PRESETS)}")
         return getattr(cls, name)(**overrides)
 
-    def replace(self, **changes) -> "SynthOptions":
-        return dataclasses.replace(self, **changes)
+    replace = Options.with_  # (the name callers of this struct have used)
 
     # ---- validation ----------------------------------------------------------------------------
     @property
@@ -115,58 +116,53 @@ class SynthOptions:
         """The light condition used where a layout has one image per view (dtu-test, blendedmvs)."""
         return min(self.test_light, self.num_lights - 1)
 
-    def check(self, layout: str = "dtu-test") -> "SynthOptions":
-        """Raise one :class:`DMVSNetError` naming the first impossible setting for ``layout``; return self.
-        (Checked when scenes are made, not at construction: what is possible depends on the layout.)"""
-        def fail(message: str) -> None:
-            raise DMVSNetError(f"synth: {message}")
-
-        if layout not in LAYOUTS:
-            fail(f"unknown layout {layout!r}; choose one of {', '.join(LAYOUTS)}")
+    def check(self, layout: Optional[str] = None) -> "SynthOptions":
+        """Raise one :class:`DMVSNetError` naming the first impossible setting; return self. At
+        construction every rule but the layout's; when scenes are made, with ``layout`` (one of
+        :data:`LAYOUTS`), also what that layout allows."""
+        if layout is not None and layout not in LAYOUTS:
+            self.fail(f"unknown layout {layout!r}; choose one of {', '.join(LAYOUTS)}")
         for name in ("height", "width", "num_views", "num_lights", "num_depth", "num_src", "view_points"):
-            value = getattr(self, name)
-            if not isinstance(value, int) or isinstance(value, bool):
-                fail(f"{name} must be an integer, got {value!r}")
+            self.require_int(name)
         if self.height <= 0 or self.width <= 0:
-            fail(f"image size must be positive, got {self.height}x{self.width}")
+            self.fail(f"image size must be positive, got {self.height}x{self.width}")
         if self.height % 32 or self.width % 32:
-            fail(f"image size {self.height}x{self.width} is not a multiple of 32 (the cascade network and "
-                 f"the reference loaders need height and width divisible by 32)")
+            self.fail(f"image size {self.height}x{self.width} is not a multiple of 32 (the cascade network "
+                      f"and the reference loaders need height and width divisible by 32)")
         if max(self.height, self.width) > MAX_SIDE:
-            fail(f"image size {self.height}x{self.width} exceeds the {MAX_SIDE} pixel limit per side")
+            self.fail(f"image size {self.height}x{self.width} exceeds the {MAX_SIDE} pixel limit per side")
         if self.num_views < 2:
-            fail(f"need at least 2 views for multi-view stereo, got {self.num_views}")
+            self.fail(f"need at least 2 views for multi-view stereo, got {self.num_views}")
         if layout == "dtu-train" and self.num_views > MAX_DTU_TRAIN_VIEWS:
-            fail(f"the dtu-train layout numbers views with three digits (at most {MAX_DTU_TRAIN_VIEWS}), "
-                 f"got {self.num_views}")
+            self.fail(f"the dtu-train layout numbers views with three digits "
+                      f"(at most {MAX_DTU_TRAIN_VIEWS}), got {self.num_views}")
         if self.num_lights < 1:
-            fail(f"need at least 1 light condition, got {self.num_lights}")
+            self.fail(f"need at least 1 light condition, got {self.num_lights}")
         if not 0 <= self.test_light:
-            fail(f"test_light must not be negative, got {self.test_light}")
+            self.fail(f"test_light must not be negative, got {self.test_light}")
         if self.rig not in RIGS:
-            fail(f"unknown camera rig {self.rig!r}; choose one of {', '.join(RIGS)}")
+            self.fail(f"unknown camera rig {self.rig!r}; choose one of {', '.join(RIGS)}")
         if self.num_depth < 2:
-            fail(f"num_depth must be at least 2, got {self.num_depth}")
+            self.fail(f"num_depth must be at least 2, got {self.num_depth}")
         lo, hi = self.num_objects
         if not (0 <= lo <= hi) or (hi == 0 and not self.meshes):
-            fail(f"num_objects must be a range 0 <= min <= max with at least one object, "
-                 f"got {self.num_objects}")
+            self.fail(f"num_objects must be a range 0 <= min <= max with at least one object, "
+                      f"got {self.num_objects}")
         if not (0 < self.object_size[0] <= self.object_size[1]):
-            fail(f"object_size must be a positive range, got {self.object_size}")
-        positive = ("focal_scale", "distance", "ground_size", "stl_spacing", "obs_res", "placement_radius")
-        for name in positive:
-            if not getattr(self, name) > 0:
-                fail(f"{name} must be positive, got {getattr(self, name)}")
+            self.fail(f"object_size must be a positive range, got {self.object_size}")
+        self.require_positive("focal_scale", "distance", "ground_size", "stl_spacing", "obs_res",
+                              "placement_radius")
         if self.stl_spacing < 0.05:
-            fail(f"stl_spacing {self.stl_spacing} mm is too fine (at least 0.05 mm; DTU uses 0.2)")
+            self.fail(f"stl_spacing {self.stl_spacing} mm is too fine (at least 0.05 mm; DTU uses 0.2)")
         if self.distance <= self.object_size[1]:
-            fail(f"cameras at {self.distance} mm would sit inside objects of up to {self.object_size[1]} mm")
+            self.fail(f"cameras at {self.distance} mm would sit inside objects of up to "
+                      f"{self.object_size[1]} mm")
         if not (0 <= self.elevation[0] <= self.elevation[1] < 90):
-            fail(f"elevation must be a range within [0, 90) degrees, got {self.elevation}")
+            self.fail(f"elevation must be a range within [0, 90) degrees, got {self.elevation}")
         if not 0 <= self.depth_margin < 0.5:
-            fail(f"depth_margin must be in [0, 0.5), got {self.depth_margin}")
+            self.fail(f"depth_margin must be in [0, 0.5), got {self.depth_margin}")
         if not 1 <= self.jpeg_quality <= 100:
-            fail(f"jpeg_quality must be in 1..100, got {self.jpeg_quality}")
+            self.fail(f"jpeg_quality must be in 1..100, got {self.jpeg_quality}")
         return self
 
 

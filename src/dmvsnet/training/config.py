@@ -11,6 +11,7 @@ from dmvsnet.data.crop import check_crop_size
 from dmvsnet.errors import DMVSNetError
 from dmvsnet.losses import INTERVAL_TARGETS
 from dmvsnet.model.options import ModelOptions
+from dmvsnet.options import Options
 
 logger = logging.getLogger(__name__)
 
@@ -18,7 +19,7 @@ DATASETS = ("dtu", "blendedmvs")
 
 
 @dataclass(frozen=True)
-class TrainConfig:
+class TrainConfig(Options):
     """Everything a training run depends on; stored in its checkpoints so ``--resume`` continues it.
 
     dataset: training layout (``dtu`` also reads synthetic dtu-train folders); data: its root folder;
@@ -92,9 +93,6 @@ class TrainConfig:
     keep_step_checkpoints: bool = False
     device: Optional[str] = None
 
-    def __post_init__(self):
-        self.check()
-
     def check(self) -> "TrainConfig":
         """Raise one :class:`DMVSNetError` naming the first bad setting and what it allows; return self."""
         if self.dataset not in DATASETS:
@@ -134,6 +132,8 @@ class TrainConfig:
         if self.workers < 0 or self.checkpoint_every < 0 or self.summary_every < 0 or self.max_bad_steps < 0:
             raise DMVSNetError("workers, checkpoint_every, summary_every and max_bad_steps must not be "
                                "negative")
+        if self.device is not None:  # (None: CUDA when available)
+            self.require_device()
         return self
 
     # --- presets --------------------------------------------------------------------------------
@@ -174,9 +174,6 @@ class TrainConfig:
                    batch_size=1, epochs=40, lr=1e-4, warmup=0.02, milestones=(30, 36), workers=0,
                    checkpoint_every=100, summary_every=20)
         return replace(base, **changes)
-
-    def with_(self, **changes) -> "TrainConfig":
-        return replace(self, **changes)
 
     # --- (de)serialisation ----------------------------------------------------------------------
     def to_dict(self) -> Dict[str, Any]:

@@ -1,17 +1,16 @@
 """Options of the photographic scene generator, with a check that names the first bad setting."""
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 from typing import Tuple
 
-from dmvsnet.errors import DMVSNetError
+from dmvsnet.options import Options
 
 CAMERA_LAYOUTS = ("orbit", "forward", "pair")
 
 
 @dataclass(frozen=True)
-class PhotoOptions:
+class PhotoOptions(Options):
     """How photographic training scenes are built, rendered and degraded.
 
     Scenes are closed rooms (floor, walls, ceiling) holding ``num_objects`` objects, every surface
@@ -24,6 +23,8 @@ class PhotoOptions:
     strength range, ``jpeg_quality`` range; per scene: a key light with cast shadows, ambient light and
     Blinn-Phong highlights of up to ``specular`` strength.
     """
+
+    PREFIX = "photo scenes"
 
     height: int = 128
     width: int = 160
@@ -61,44 +62,35 @@ class PhotoOptions:
         """For tests: 64x96 images, few objects."""
         return cls(**{"height": 64, "width": 96, "num_objects": (3, 5), **overrides})
 
-    def replace(self, **changes) -> "PhotoOptions":
-        return dataclasses.replace(self, **changes)
+    replace = Options.with_  # (the name callers of this struct have used)
 
     def check(self) -> "PhotoOptions":
         """Raise one :class:`DMVSNetError` naming the first impossible setting; return self."""
-        def fail(message: str) -> None:
-            raise DMVSNetError(f"photo scenes: {message}")
-
-        for name in ("height", "width", "num_depth"):
-            value = getattr(self, name)
-            if not isinstance(value, int) or isinstance(value, bool) or value <= 0:
-                fail(f"{name} must be a positive integer, got {value!r}")
+        for name, low in (("height", 32), ("width", 32), ("num_depth", 2)):
+            self.require_int(name, at_least=low)
         if self.height % 32 or self.width % 32:
-            fail(f"image size {self.height}x{self.width} is not a multiple of 32")
+            self.fail(f"image size {self.height}x{self.width} is not a multiple of 32")
         lo, hi = self.views
         if not 2 <= lo <= hi <= 49:
-            fail(f"views must be a range within 2..49, got {self.views}")
+            self.fail(f"views must be a range within 2..49, got {self.views}")
         if not self.layouts or any(k not in CAMERA_LAYOUTS for k in self.layouts):
-            fail(f"layouts must be some of {', '.join(CAMERA_LAYOUTS)}, got {self.layouts}")
+            self.fail(f"layouts must be some of {', '.join(CAMERA_LAYOUTS)}, got {self.layouts}")
         if len(self.layout_weights) != len(self.layouts) or min(self.layout_weights) < 0 \
                 or sum(self.layout_weights) <= 0:
-            fail(f"layout_weights {self.layout_weights} must be one non-negative weight per layout")
+            self.fail(f"layout_weights {self.layout_weights} must be one non-negative weight per layout")
         ranges = {"num_objects": (0, None), "scale": (1e-6, None), "focal": (0.1, 10.0),
                   "exposure": (0.05, 20.0), "noise": (0.0, 0.5), "blur": (0.0, 10.0),
                   "vignetting": (0.0, 1.0), "jpeg_quality": (1, 100), "baseline": (1e-4, 1.0)}
         for name, (low, high) in ranges.items():
             a, b = getattr(self, name)
             if not (a <= b and a >= low and (high is None or b <= high)):
-                fail(f"{name} must be a range min <= max within "
-                     f"[{low}, {high if high is not None else 'inf'}]"
-                     f", got {(a, b)}")
-        if self.num_depth < 2:
-            fail(f"num_depth must be at least 2, got {self.num_depth}")
+                self.fail(f"{name} must be a range min <= max within "
+                          f"[{low}, {high if high is not None else 'inf'}], got {(a, b)}")
         if not 0 <= self.depth_margin < 0.5:
-            fail(f"depth_margin must be in [0, 0.5), got {self.depth_margin}")
+            self.fail(f"depth_margin must be in [0, 0.5), got {self.depth_margin}")
         if not 0 <= self.white_balance < 0.5 or not 0 <= self.specular <= 1:
-            fail(f"white_balance must be in [0, 0.5) and specular in [0, 1], got {self.white_balance}, "
-                 f"{self.specular}")
+            self.fail(f"white_balance must be in [0, 0.5) and specular in [0, 1], got {self.white_balance}, "
+                      f"{self.specular}")
         return self
 
 
