@@ -7,7 +7,7 @@ from support.tiny_model import TINY
 
 from dmvsnet.cli.main import build_parser
 from dmvsnet.cli.predict import options_from_args
-from dmvsnet.errors import FormatError
+from dmvsnet.errors import DMVSNetError, FormatError
 from dmvsnet.inference import PredictOptions
 from dmvsnet.inference.model import build_model
 from dmvsnet.model import DMVSNet
@@ -62,6 +62,12 @@ def test_a_malformed_declaration_names_the_file(weights, tmp_path):
     torch.save(state, tmp_path / "bad.pt")
     with pytest.raises(FormatError, match="bad.pt.*inference_size"):
         build_model(tmp_path / "bad.pt", PredictOptions(model=TINY), "cpu")
-    with pytest.raises(ValueError, match="inference_size"):
+    state["inference_size"] = [16, 96]  # read back as the export refuses to write it
+    torch.save(state, tmp_path / "small.pt")
+    with pytest.raises(FormatError, match="small.pt: inference_size must be .* at least 32"):
+        build_model(tmp_path / "small.pt", PredictOptions(model=TINY), "cpu")
+    with pytest.raises(FormatError, match="small.pt: inference_size"):
+        export_weights(tmp_path / "small.pt", tmp_path / "x.pt")  # (a re-export keeps the declaration)
+    with pytest.raises(DMVSNetError, match="inference_size must be"):
         export_weights(weights / "last.ckpt", tmp_path / "x.pt", inference_size=(16, 96))
     assert not (tmp_path / "x.pt").exists()

@@ -190,8 +190,6 @@ def run_export(args: argparse.Namespace) -> int:
         torch.set_num_threads(args.threads)
     sources = args.checkpoint[0] if len(args.checkpoint) == 1 else args.checkpoint
     batchnorm = _batchnorm_recompute(args) if args.recompute_bn else None
-    if args.inference_size and min(args.inference_size) < 32:
-        raise DMVSNetError(f"--inference-size must be at least 32x32, got {args.inference_size}")
     state = export_weights(sources, args.out, half=not args.fp32, training=training, batchnorm=batchnorm,
                            inference_size=args.inference_size)
     print(f"wrote {args.out}: variant {state['variant']}, {len(state['model'])} tensors, "

@@ -7,12 +7,13 @@ from typing import Optional, Tuple
 
 import torch
 
-from dmvsnet.errors import FormatError, PathLike
+from dmvsnet.errors import PathLike
 from dmvsnet.inference.manifest import file_digest
 from dmvsnet.inference.options import PredictOptions
 from dmvsnet.model.checkpoint import load_model
 from dmvsnet.model.fast import prepare_for_inference
 from dmvsnet.weights import checkpoint_or_shipped
+from dmvsnet.weights.declared_size import check_inference_size
 
 logger = logging.getLogger(__name__)
 
@@ -57,10 +58,7 @@ def _size_for_weights(options: PredictOptions, declared, path) -> PredictOptions
     the user set the size (``size_from_weights`` off)."""
     if not options.size_from_weights or declared is None:
         return options
-    try:
-        h, w = (int(v) for v in declared)
-    except (TypeError, ValueError):
-        raise FormatError(path, f"inference_size must be [height, width], got {declared!r}") from None
+    h, w = check_inference_size(declared, source=path)
     if h >= options.max_h and w >= options.max_w:
         return options
     capped = options.with_(max_h=min(h, options.max_h), max_w=min(w, options.max_w), per_scene_size=False)

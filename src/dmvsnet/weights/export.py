@@ -11,6 +11,7 @@ import torch
 from dmvsnet.errors import FormatError, PathLike
 from dmvsnet.io.atomic import atomic_path
 from dmvsnet.model.checkpoint import extract_state_dict, options_from_checkpoint, read_checkpoint
+from dmvsnet.weights.declared_size import check_inference_size
 
 logger = logging.getLogger(__name__)
 
@@ -58,6 +59,8 @@ def export_weights(checkpoint: Union[PathLike, Sequence[PathLike]], out: PathLik
     ``inference_size`` ``(H, W)``: the largest images the weights are meant to predict at (``predict``
     and ``reconstruct`` shrink their default size to it); default: what the last source declares.
     """
+    if inference_size is not None:  # (refused before any checkpoint is read)
+        inference_size = check_inference_size(inference_size)
     sources = [checkpoint] if isinstance(checkpoint, (str, Path)) else list(checkpoint)
     ckpts = [read_checkpoint(c) for c in sources]
     sds = [extract_state_dict(c, name) for c, name in zip(ckpts, sources)]
@@ -66,11 +69,8 @@ def export_weights(checkpoint: Union[PathLike, Sequence[PathLike]], out: PathLik
         if o != options[0]:
             raise FormatError(name, f"its network options differ from {sources[0]}'s: cannot average them")
     ckpt, options = ckpts[-1], options[0]
-    inference_size = ckpt.get("inference_size") if inference_size is None else inference_size
-    if inference_size is not None:
-        inference_size = [int(v) for v in inference_size]
-        if len(inference_size) != 2 or min(inference_size) < 32:
-            raise ValueError(f"inference_size must be (height, width) of at least 32, got {inference_size}")
+    if inference_size is None and ckpt.get("inference_size") is not None:  # what the last source declares
+        inference_size = check_inference_size(ckpt["inference_size"], source=sources[-1])
     sd = sds[0] if len(sds) == 1 else average_state_dicts(sds, sources)
     training = dict(training or {})
     if batchnorm is not None:
