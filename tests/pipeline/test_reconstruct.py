@@ -31,6 +31,7 @@ def test_photos_to_cloud_and_report(tmp_path, page):
     assert "SfM units (median depth 600)" in html and "sfm (s)" in html
     assert "kept in the cloud (share)" in html
     assert "Spacing of the photos: neighbouring photos see the scene under a median angle of" in html
+    assert "Cameras: no focal length in the photos" in html and "principal point" in html
     assert "as trained, on synthetic scenes only (--adapt 0)" in html
     page.goto((out / "report" / "index.html").as_uri())
     page.wait_for_selector(".dmvsnet-viewer[data-state]", timeout=30_000)

@@ -92,12 +92,15 @@ def _reconstruct(folder: OutFolder, images: Path, options: ReconstructOptions,
         photos = registered = len(list((scene / "images").iterdir()))
         unregistered: List[str] = []
         skipped: List[str] = []
+        cameras = f"Cameras: the poses {scene} holds (reused)."
     else:
         logger.info("1/4 camera poses from %s (SfM)", images)
         sfm = run_sfm(images, scene, options.sfm)
         photos, registered = len(sfm.photos), len(sfm.photos) - len(sfm.unregistered)
         unregistered = list(sfm.unregistered)
         skipped = [f"{name} ({why})" for name, why in sfm.skipped]
+        cameras = sfm.cameras_text()
+        logger.info("%s", cameras)
         if sfm.unregistered:
             logger.warning("%d photo(s) did not register: %s", len(sfm.unregistered),
                            ", ".join(sfm.unregistered[:10]))
@@ -136,6 +139,7 @@ def _reconstruct(folder: OutFolder, images: Path, options: ReconstructOptions,
                "the same spot); see the README on taking photos.", note=True)
     if skipped:
         r.text(f"Not read as photos ({len(skipped)}): {'; '.join(skipped)}.", note=True)
+    r.text(cameras)
     spacing = baseline_summary(scene, _depth_width(out / "depths" / "scene"))
     if spacing is not None:
         r.text(f"Spacing of the photos: neighbouring photos see the scene under a median angle of "

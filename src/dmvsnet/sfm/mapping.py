@@ -22,7 +22,8 @@ from tqdm import tqdm
 from dmvsnet.sfm.colmap_import import (ImportOptions, ImportResult, registered_images,
                                         rescale_to_median_depth, write_scene)
 from dmvsnet.sfm.colmap_logging import colmap_logging
-from dmvsnet.sfm.intrinsics import DISTORTION_GAIN, MAX_OFFSET as PRINCIPAL_MAX_OFFSET, refine_intrinsics
+from dmvsnet.sfm.intrinsics import (DISTORTION_GAIN, MAX_OFFSET as PRINCIPAL_MAX_OFFSET, IntrinsicsFit,
+                                    refine_intrinsics)
 from dmvsnet.sfm.two_view import two_view_model
 from dmvsnet.sfm.image_set import PhotoListing, common_size, exif_camera, scan_images, verify_images
 from dmvsnet.sfm.photo_prep import prepare_photos
@@ -163,6 +164,9 @@ class SfmResult:
         mean_reprojection_error: pixels.
         scene_import: what the scene writer wrote (view ids follow ``scene_import.image_names``).
         skipped: ``(name, why)`` of the folder's files that are not photos read (other formats).
+        intrinsics: what the check of the cameras' intrinsics kept (None for two photos).
+        exif_focal: whether every camera started from a focal length in the photos' EXIF (else
+            from COLMAP's guess, 1.2 times the longer side, which SfM then estimates).
     """
 
     scene: Path
@@ -173,6 +177,16 @@ class SfmResult:
     mean_reprojection_error: float
     scene_import: ImportResult
     skipped: List[Tuple[str, str]] = field(default_factory=list)
+    intrinsics: Optional[IntrinsicsFit] = None
+    exif_focal: bool = False
+
+    def cameras_text(self) -> str:
+        """A sentence for the report on how well the photos determine the cameras."""
+        focal = ("focal length from the photos' EXIF, refined" if self.exif_focal else
+                 "no focal length in the photos' EXIF: estimated from the photos alone (photos a small "
+                 "step apart determine it least)")
+        fit = f"; {self.intrinsics.describe()}" if self.intrinsics is not None else ""
+        return f"Cameras: {focal}{fit}; mean reprojection error {self.mean_reprojection_error:.2f} px."
 
     @property
     def sparse_dir(self) -> Path:
@@ -389,9 +403,10 @@ def run_sfm(images_dir: PathLike, out_scene: PathLike, options: Optional[SfmOpti
             log.warning("%d photo(s) could not be placed and are left out: %s", len(unregistered),
                         ", ".join(unregistered))
         # (two views leave the intrinsics free to trade against their relative pose)
+        intrinsics = None
         if len(registered) > 2:
             max_offset = 0.0 if options.refine_principal_point else options.principal_point_max_offset
-            rec, _ = refine_intrinsics(rec, max_offset, options.distortion_min_gain)
+            rec, intrinsics = refine_intrinsics(rec, max_offset, options.distortion_min_gain)
         log.info("model: %d photos, %d points, mean reprojection error %.2f px", len(registered),
                  rec.num_points3D(), rec.compute_mean_reprojection_error())
         imp = options.import_options
@@ -405,7 +420,8 @@ def run_sfm(images_dir: PathLike, out_scene: PathLike, options: Optional[SfmOpti
     return SfmResult(scene=Path(out_scene), photos=names, unregistered=unregistered, matcher=matcher,
                      num_points=rec.num_points3D(),
                      mean_reprojection_error=rec.compute_mean_reprojection_error(),
-                     scene_import=scene_import, skipped=list(listing.skipped))
+                     scene_import=scene_import, skipped=list(listing.skipped), intrinsics=intrinsics,
+                     exif_focal=all(cam.has_prior_focal_length for cam in rec.cameras.values()))
 
 
 __all__ = ["SfmOptions", "SFM_PRESETS", "SfmResult", "MATCHERS", "MIN_PHOTOS", "RELAXED_INIT_ANGLE",
