@@ -2,7 +2,8 @@
 
 For each reference view of the pair file: keep pixels whose confidence passes the thresholds and
 that are geometrically consistent with enough source views, average the depth over the consistent
-views, and lift the pixels to world points coloured from the reference image.
+views, and lift the pixels to world points coloured from the reference image, with normals from the
+reference's depth around them (:mod:`dmvsnet.fusion.normals`).
 """
 from __future__ import annotations
 
@@ -19,6 +20,7 @@ from dmvsnet.errors import DMVSNetError, PathLike
 from dmvsnet.fusion.compiled import PaddedDepths, lift_pixels, round_trip
 from dmvsnet.fusion.consistency import (depth_tolerance, dynamic_levels, pixel_grid, reprojection_errors,
                                          reproject, round_trip_matrices, vanilla_consistency)
+from dmvsnet.fusion.normals import depth_normals
 from dmvsnet.fusion.options import FusionOptions
 from dmvsnet.fusion.views import FusionView, ViewStore, check_view_files
 from dmvsnet.io import PointCloud, ViewPair, read_pair, write_ply
@@ -163,19 +165,31 @@ def fuse_reference(ref: FusionView, srcs: List[FusionView], options: FusionOptio
     return ViewFusion(photo, candidates, geo, averaged)
 
 
-def lift(view: FusionView, fused: ViewFusion):
-    """World points ``(M, 3)`` float32 and colours ``(M, 3)`` uint8 of the kept pixels."""
+def lift(view: FusionView, fused: ViewFusion) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """World points ``(M, 3)`` float32, colours ``(M, 3)`` uint8 and unit normals ``(M, 3)`` float32
+    (facing this view's camera, :mod:`.normals`) of the kept pixels."""
     kept = fused.kept
     cam_to_world = np.linalg.inv(np.asarray(view.extrinsic, dtype=np.float64))
-    m = cam_to_world[:3, :3] @ np.linalg.inv(np.asarray(view.intrinsic, dtype=np.float64))
-    world = lift_pixels(kept, fused.photo.shape[1], fused.depth[fused.geo], np.c_[m, cam_to_world[:3, 3]])
-    return world, view.colors_uint8().reshape(-1, 3)[kept]
+    m = np.c_[cam_to_world[:3, :3] @ np.linalg.inv(np.asarray(view.intrinsic, dtype=np.float64)),
+              cam_to_world[:3, 3]]
+    world = lift_pixels(kept, fused.photo.shape[1], fused.depth[fused.geo], m)
+    normals = depth_normals(kept, normal_depth(view, fused), m, cam_to_world[:3, 3], world)
+    return world, view.colors_uint8().reshape(-1, 3)[kept], normals
+
+
+def normal_depth(view: FusionView, fused: ViewFusion) -> np.ndarray:
+    """``(H, W)`` float32 depth the normals are taken from: the averaged depth at the candidate pixels
+    (less noisy than one view's), 0 elsewhere (pixels that failed the confidence test are not
+    trusted as neighbours)."""
+    depth = np.zeros(view.depth.size, np.float32)
+    depth[fused.candidates] = fused.depth
+    return depth.reshape(view.depth.shape)
 
 
 def fuse_views(views: Mapping[int, FusionView], pairs: List[ViewPair], options: FusionOptions,
                progress: bool = False, desc: str = "fuse") -> FusionResult:
     """Fuse the reference views of ``pairs`` whose depth is available in ``views``."""
-    points, colors, stats = [], [], {}
+    points, colors, normals, stats = [], [], [], {}
     pool = PaddedDepths() if use_compiled(options) else None
     for pair in tqdm(pairs, desc=desc, unit="view", disable=not progress):
         if not pair.srcs:
@@ -189,9 +203,10 @@ def fuse_views(views: Mapping[int, FusionView], pairs: List[ViewPair], options: 
                                    f"{pair.ref} is {ref.depth.shape[::-1]}; all views must share one size")
         with torch.no_grad():
             fused = fuse_reference(ref, srcs, options, pool)
-        p, c = lift(ref, fused)
+        p, c, n = lift(ref, fused)
         points.append(p)
         colors.append(c)
+        normals.append(n)
         pixels = fused.photo.size
         # candidates lie inside the photometric mask, so the kept pixels are the consistent candidates
         stats[pair.ref] = {"photo": float(fused.photo.sum()) / pixels, "geo": float(fused.geo.sum()) / pixels,
@@ -199,7 +214,7 @@ def fuse_views(views: Mapping[int, FusionView], pairs: List[ViewPair], options: 
         logger.debug("view %d: photo %.3f geo %.3f final %.3f", pair.ref, *stats[pair.ref].values())
     if not points:
         raise DMVSNetError("no reference view with source views to fuse")
-    cloud = PointCloud(np.concatenate(points), np.concatenate(colors))
+    cloud = PointCloud(np.concatenate(points), np.concatenate(colors), np.concatenate(normals))
     return FusionResult(cloud, stats)
 
 
@@ -238,7 +253,7 @@ def fuse_scene(pair_path: PathLike, depth_scene: PathLike, out_ply: Optional[Pat
         raise DMVSNetError(f"{depth_scene.name}: fusion kept no point (confidence thresholds {opts.conf}, "
                            f"method {opts.method}); lower --conf or --min-views")
     if out_ply is not None:
-        write_ply(out_ply, result.cloud.points, result.cloud.colors)
+        write_ply(out_ply, result.cloud.points, result.cloud.colors, result.cloud.normals)
     logger.info("%s: %d points", depth_scene.name, len(result.cloud))
     return result
 
