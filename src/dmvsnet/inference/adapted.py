@@ -21,6 +21,13 @@ def adapted_model(model: torch.nn.Module, scene: MVSFolderScene, options: Predic
     sources it is predicted with, at the inference size or the smaller one ``options.adapt`` names),
     ready to predict them. ``model`` is left as it is. The steps visit the views in an order fixed by
     ``options.adapt.seed``, so a scene's adapted network, and its outputs, are the same in every run."""
+    return prepared_for(adapted_copy(model, scene, options, device, progress), options, device)
+
+
+def adapted_copy(model: torch.nn.Module, scene: MVSFolderScene, options: PredictOptions,
+                 device: torch.device, progress: bool = True) -> torch.nn.Module:
+    """The fine-tuned copy of :func:`adapted_model` in eval mode, before its preparation for
+    prediction (whose rewrite changes its parameters, so this is the form whose weights are shared)."""
     adapt = options.adapt
     if adapt.max_h is not None and (adapt.max_h < scene.max_h or adapt.max_w < scene.max_w):
         scene = MVSFolderScene(scene.dir, scene.num_views, min(adapt.max_h, scene.max_h),
@@ -31,7 +38,7 @@ def adapted_model(model: torch.nn.Module, scene: MVSFolderScene, options: Predic
     result = adapt_to_views(own, samples, options.adapt, device, progress=progress)
     logger.info("%s: adapted to its %d views in %d steps (%.0f s)", scene.name, len(samples),
                 len(result.losses), result.seconds)
-    return prepared_for(own.eval(), options, device)
+    return own.eval()
 
 
-__all__ = ["adapted_model"]
+__all__ = ["adapted_model", "adapted_copy"]

@@ -7,7 +7,7 @@ import logging
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import List, Optional
+from typing import List, Optional, Sequence, Tuple
 
 import numpy as np
 import torch
@@ -20,7 +20,7 @@ from dmvsnet.inference.manifest import (check_current, pfm_complete, remove_left
                                         settings_of, write_manifest)
 from dmvsnet.inference.options import PredictOptions
 from dmvsnet.inference.precision import autocast_for
-from dmvsnet.io import CamFile, write_cam, write_image, write_pfm
+from dmvsnet.io import CamFile, ViewPair, write_cam, write_image, write_pfm
 
 logger = logging.getLogger(__name__)
 
@@ -104,6 +104,57 @@ def view_done(out_scene: Path, view: int) -> bool:
             and pfm_complete(paths["depth"]) and pfm_complete(paths["confidence"]))
 
 
+def plan_scene(scene: MVSFolderScene, out_scene: Path, options: PredictOptions) -> Tuple[List[ViewPair], int]:
+    """``(pairs to predict, views kept)`` of ``scene`` into ``out_scene``; call it holding the scene's
+    lock, before any view is written.
+
+    Views already written with the same settings and complete are kept unless ``options.overwrite``
+    (``options``: the scene's own, :meth:`PredictOptions.for_scene`). Temporary files an interrupted run
+    left are removed and the manifest is (re)written, so it names the settings of what follows.
+
+    Raises:
+        DMVSNetError: ``out_scene`` holds outputs of other settings and ``options.overwrite`` is off.
+    """
+    settings = settings_of(options, scene.size)
+    keep = check_current(out_scene, settings, options.overwrite) and not options.overwrite
+    removed = remove_leftovers(out_scene)
+    if removed:
+        logger.info("%s: removed %d temporary files of an interrupted run", out_scene, removed)
+    todo = [p for p in scene.pairs if not (keep and view_done(out_scene, p.ref))]
+    skipped = len(scene.pairs) - len(todo)
+    write_manifest(out_scene, settings)
+    logger.info("%s: %d views at %dx%d (%d already done)", scene.name, len(todo), scene.size[1],
+                scene.size[0], skipped)
+    return todo, skipped
+
+
+def predict_views(model, scene: MVSFolderScene, pairs: Sequence[ViewPair], out_scene: Path,
+                  options: PredictOptions, device: torch.device, progress: bool = True) -> None:
+    """Predict and write the reference views of ``pairs`` (each atomically: a view's files are whole
+    or absent). ``model`` is the network that predicts this scene, adapted already if it is to be.
+
+    Raises:
+        DMVSNetError: the network produced non-finite depth or confidence.
+    """
+    for pair in tqdm(pairs, desc=scene.name, unit="view", disable=not progress):
+        sample = scene.load(pair)
+        depth, conf = predict_view(model, sample, device, options.precision)
+        if not (np.isfinite(depth).all() and np.isfinite(conf).all()):
+            raise DMVSNetError(f"{scene.name} view {pair.ref}: the network produced non-finite depth "
+                               "(check the cam file's depth range and the checkpoint)")
+        depth, conf, behind = drop_depths_behind_camera(depth, conf)
+        if behind:
+            logger.info("%s view %d: %d pixel(s) with depth <= 0 written as no depth", scene.name,
+                        pair.ref, behind)
+        write_view(out_scene, sample, depth, conf)
+
+
+def check_adaptable(model) -> None:
+    """Refuse adaptation of a model that is not the torch network."""
+    if not isinstance(model, torch.nn.Module):
+        raise DMVSNetError("adaptation fine-tunes the torch network; it cannot run with an exported model")
+
+
 def predict_scene(model, scene_dir: PathLike, out_root: PathLike, options: PredictOptions,
                   device: Optional[torch.device] = None, progress: bool = True) -> SceneResult:
     """Predict every reference view of one scene.
@@ -118,34 +169,13 @@ def predict_scene(model, scene_dir: PathLike, out_root: PathLike, options: Predi
     opts = options.for_scene(scene_dir.name)
     scene = open_scene(scene_dir, options)
     out_scene = Path(out_root) / scene.name
-    settings = settings_of(opts, scene.size)
     with scene_lock(out_scene):
-        keep = check_current(out_scene, settings, opts.overwrite) and not opts.overwrite
-        removed = remove_leftovers(out_scene)
-        if removed:
-            logger.info("%s: removed %d temporary files of an interrupted run", out_scene, removed)
-        todo = [p for p in scene.pairs if not (keep and view_done(out_scene, p.ref))]
-        skipped = len(scene.pairs) - len(todo)
-        write_manifest(out_scene, settings)
-        logger.info("%s: %d views at %dx%d (%d already done)", scene.name, len(todo), scene.size[1],
-                    scene.size[0], skipped)
+        todo, skipped = plan_scene(scene, out_scene, opts)
         start = time.perf_counter()
         if opts.adapt.enabled and todo:
-            if not isinstance(model, torch.nn.Module):
-                raise DMVSNetError("adaptation fine-tunes the torch network; it cannot run with an exported "
-                                   "model")
+            check_adaptable(model)
             model = adapted_model(model, scene, opts, device, progress)
-        for pair in tqdm(todo, desc=scene.name, unit="view", disable=not progress):
-            sample = scene.load(pair)
-            depth, conf = predict_view(model, sample, device, opts.precision)
-            if not (np.isfinite(depth).all() and np.isfinite(conf).all()):
-                raise DMVSNetError(f"{scene.name} view {pair.ref}: the network produced non-finite depth "
-                                   "(check the cam file's depth range and the checkpoint)")
-            depth, conf, behind = drop_depths_behind_camera(depth, conf)
-            if behind:
-                logger.info("%s view %d: %d pixel(s) with depth <= 0 written as no depth", scene.name,
-                            pair.ref, behind)
-            write_view(out_scene, sample, depth, conf)
+        predict_views(model, scene, todo, out_scene, opts, device, progress)
     return SceneResult(scene.name, len(todo), skipped, time.perf_counter() - start, scene.size)
 
 
@@ -169,5 +199,5 @@ def list_scenes(data_root: PathLike, scenes: Optional[List[str]] = None) -> List
 
 
 __all__ = ["SceneResult", "output_paths", "predict_view", "drop_depths_behind_camera", "write_view",
-           "open_scene", "view_done",
+           "open_scene", "view_done", "plan_scene", "predict_views", "check_adaptable",
            "predict_scene", "list_scenes"]
