@@ -30,9 +30,6 @@ from dmvsnet.training.config import TrainConfig
 
 # Fields without a default, per struct (a new struct with one fails below until it is named here).
 REQUIRED = {"TanksOptions": {"tau": 0.01}}
-# Structs that check themselves but do not derive from Options yet: their files are being changed by
-# other work at the moment (sfm/, pipeline/reconstruct.py). Nothing new may join this list.
-NOT_YET_DERIVED = {"ImportOptions", "SfmOptions", "ReconstructOptions"}
 
 
 def _option_structs():
@@ -57,16 +54,16 @@ def _default(cls):
 def test_the_walk_finds_the_structs():
     names = {cls.__name__ for cls in STRUCTS}
     assert {"PredictOptions", "FusionOptions", "SynthOptions", "PhotoOptions", "AdaptOptions", "TrainConfig",
-            "DepthEvalOptions", "DTUEvalOptions", *NOT_YET_DERIVED} <= names
+            "DepthEvalOptions", "DTUEvalOptions", "ImportOptions", "SfmOptions",
+            "ReconstructOptions"} <= names
     assert len(names) >= 16
 
 
 @pytest.mark.parametrize("cls", STRUCTS, ids=lambda c: c.__name__)
 def test_frozen_and_derived_from_options(cls):
     assert cls.__dataclass_params__.frozen
-    if cls.__name__ not in NOT_YET_DERIVED:
-        assert issubclass(cls, Options), f"{cls.__name__} must derive from dmvsnet.options.Options"
-        assert "__post_init__" not in vars(cls), "Options.__post_init__ runs check(); do not replace it"
+    assert issubclass(cls, Options), f"{cls.__name__} must derive from dmvsnet.options.Options"
+    assert "__post_init__" not in vars(cls), "Options.__post_init__ runs check(); do not replace it"
     default = _default(cls)
     field = dataclasses.fields(cls)[0]
     with pytest.raises(dataclasses.FrozenInstanceError):

@@ -10,6 +10,7 @@ from typing import Dict, List, Optional
 import torch
 
 from dmvsnet.sfm.mapping import SfmOptions, run_sfm
+from dmvsnet.options import Options
 from dmvsnet.errors import DMVSNetError
 from dmvsnet.fusion import FusionOptions, fuse_scene
 from dmvsnet.inference import PredictOptions, predict_scene
@@ -26,20 +27,20 @@ logger = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
-class ReconstructOptions:
+class ReconstructOptions(Options):
     """The settings of each step; ``checkpoint``: weights (None: the shipped ones). By default the photo
     presets: :meth:`PredictOptions.photos` (the network adapted to the photos first: the shipped
     weights saw synthetic scenes only, docs/adaptation.md) and
     :meth:`FusionOptions.photos` (3 consistent views, a depth check that follows each pair's
     parallax)."""
 
+    PREFIX = "reconstruct"
+
     sfm: SfmOptions = field(default_factory=SfmOptions.photos)
     predict: PredictOptions = field(default_factory=PredictOptions.photos)
     fusion: FusionOptions = field(default_factory=FusionOptions.photos)
     checkpoint: Optional[str] = None
 
-    def __post_init__(self):
-        self.check()
 
     def check(self) -> "ReconstructOptions":
         """That each step's options are the right kind, and the prediction's are valid (before SfM)."""

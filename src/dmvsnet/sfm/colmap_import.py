@@ -28,6 +28,7 @@ from tqdm import tqdm
 
 from dmvsnet.sfm.colmap_logging import colmap_logging
 from dmvsnet.sfm.image_set import Size, common_size, plain_jpeg
+from dmvsnet.options import Options
 from dmvsnet.errors import DMVSNetError, FormatError, PathLike
 from dmvsnet.geometry.view_selection import depth_range_from_depths, select_views, view_selection_scores
 from dmvsnet.io.cams import CamFile, write_cam
@@ -49,7 +50,7 @@ _MIN_RECORD_BYTES = {"cameras": 4 + 4 + 8 + 8, "images": 4 + 32 + 24 + 4 + 1 + 8
 
 
 @dataclass(frozen=True)
-class ImportOptions:
+class ImportOptions(Options):
     """How a COLMAP model becomes a scene.
 
     Attributes:
@@ -70,6 +71,8 @@ class ImportOptions:
         num_threads: threads for COLMAP's undistorter (-1: all).
     """
 
+    PREFIX = "import"
+
     num_depth: int = 192
     num_src: int = 10
     max_size: Optional[int] = None
@@ -81,14 +84,10 @@ class ImportOptions:
     overwrite: bool = False
     num_threads: int = -1
 
-    def __post_init__(self):
-        self.check()
 
     def check(self) -> "ImportOptions":
         """Raise one :class:`DMVSNetError` naming the first bad setting and what it allows; return self."""
-        def fail(message: str) -> None:
-            raise DMVSNetError(f"import: {message}")
-
+        fail = self.fail
         for name, low in (("num_depth", 2), ("num_src", 1), ("min_view_points", 1), ("max_pair_elements", 1)):
             if getattr(self, name) < low:
                 fail(f"{name} must be at least {low}, got {getattr(self, name)}")

@@ -7,6 +7,7 @@ from typing import Optional
 
 import pycolmap
 
+from dmvsnet.options import Options
 from dmvsnet.errors import DMVSNetError
 from dmvsnet.sfm.colmap_import import ImportOptions
 from dmvsnet.sfm.intrinsics import DISTORTION_GAIN, MAX_OFFSET as PRINCIPAL_MAX_OFFSET
@@ -25,7 +26,7 @@ SFM_MEDIAN_DEPTH = 600.0
 
 
 @dataclass(frozen=True)
-class SfmOptions:
+class SfmOptions(Options):
     """How photos become a sparse model.
 
     Attributes:
@@ -58,6 +59,8 @@ class SfmOptions:
             see :data:`SFM_MEDIAN_DEPTH`; the written ``sparse/`` model is scaled the same way).
     """
 
+    PREFIX = "sfm"
+
     matcher: str = "auto"
     exhaustive_max_images: int = 50
     sequential_overlap: int = 10
@@ -77,14 +80,10 @@ class SfmOptions:
     import_options: ImportOptions = field(
         default_factory=lambda: ImportOptions(median_depth=SFM_MEDIAN_DEPTH))
 
-    def __post_init__(self):
-        self.check()
 
     def check(self) -> "SfmOptions":
         """Raise one :class:`DMVSNetError` naming the first bad setting and what it allows; return self."""
-        def fail(message: str) -> None:
-            raise DMVSNetError(f"sfm: {message}")
-
+        fail = self.fail
         if self.matcher not in MATCHERS:
             fail(f"unknown matcher {self.matcher!r}; choose from {', '.join(MATCHERS)}")
         check_camera_model(self.camera_model)
