@@ -50,3 +50,10 @@ def test_a_distortion_the_lens_does_not_have_is_dropped_and_one_it_has_is_kept()
     out, fit = refine_intrinsics(_model("SIMPLE_RADIAL", -0.1, 0.0))
     assert fit.distortion and fit.error_no_distortion > 10 * fit.error_refined
     assert next(iter(out.cameras.values())).params[3] == pytest.approx(-0.1, abs=1e-3)
+
+
+def test_zero_settings_switch_each_check_off():
+    rec = _model("SIMPLE_RADIAL", 0.0, 0.01)
+    out, fit = refine_intrinsics(rec, max_offset=0.0, distortion_gain=0.0)
+    assert out is rec and not fit.principal_point and fit.distortion
+    assert list(next(iter(out.cameras.values())).params) == [F, W / 2, H / 2, 0.01]

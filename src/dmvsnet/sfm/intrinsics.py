@@ -87,7 +87,8 @@ def refine_intrinsics(rec: pycolmap.Reconstruction, max_offset: float = MAX_OFFS
                       distortion_gain: float = DISTORTION_GAIN
                       ) -> Tuple[pycolmap.Reconstruction, IntrinsicsFit]:
     """``(the model with what holds of the refinements, the fit)``; ``rec`` itself is not changed
-    (module doc). ``max_offset`` 0 keeps the principal points at the centre."""
+    (module doc). ``max_offset`` 0 keeps the principal points at the centre, ``distortion_gain`` 0
+    the distortion as estimated."""
     rec.update_point_3d_errors()  # (the stored errors are those of the last adjustment)
     built = rec.compute_mean_reprojection_error()
     refined, error = rec, built
@@ -101,6 +102,10 @@ def refine_intrinsics(rec: pycolmap.Reconstruction, max_offset: float = MAX_OFFS
         if keep_pp:
             refined, error = trial, trial_error
     has_distortion = any(len(list(cam.extra_params_idxs())) for cam in rec.cameras.values())
+    if distortion_gain <= 0:  # (0: the distortion is kept as estimated, unchecked)
+        fit = IntrinsicsFit(keep_pp, has_distortion, offsets, built, error, error)
+        log.info("%s", fit.describe())
+        return refined, fit
     plain, plain_error = (_adjusted(refined, principal_point=keep_pp, distortion=False) if has_distortion
                           else (refined, error))
     keep_distortion = has_distortion and plain_error > error * (1 + distortion_gain)

@@ -189,16 +189,19 @@ def sparse_reconstruction(images_dir: PathLike, names: Sequence[str], work: Path
         log.info("incremental mapping")
         best = _map(database, images_dir, work / "models", mapping, len(names))
         need = max(options.min_registered, options.min_registered_fraction * len(names))
+
+        def placed(rec) -> int:  # (as run_sfm counts them: posed and seeing enough points)
+            return 0 if rec is None else len(registered_images(rec, options.import_options.min_view_points))
+
         for angle in (RELAXED_INIT_ANGLE, CLOSE_INIT_ANGLE) if options.relax else ():
-            if (best is not None and best.num_reg_images() >= need) or angle >= options.init_min_tri_angle:
+            if placed(best) >= need or angle >= options.init_min_tri_angle:
                 continue
-            log.info("%s of %d photos placed; mapping again for nearby viewpoints (initial-pair angle %g "
-                     "degrees instead of %g)", 0 if best is None else best.num_reg_images(), len(names),
-                     angle, options.init_min_tri_angle)
+            log.info("%d of %d photos placed; mapping again for nearby viewpoints (initial-pair angle %g "
+                     "degrees instead of %g)", placed(best), len(names), angle, options.init_min_tri_angle)
             shutil.rmtree(work / "models")
             (work / "models").mkdir()
             retry = _map(database, images_dir, work / "models", relaxed(mapping, angle), len(names))
-            if retry is not None and (best is None or retry.num_reg_images() > best.num_reg_images()):
+            if placed(retry) > placed(best):
                 best = retry
     return best, matcher
 
