@@ -29,6 +29,7 @@ sys.path.insert(0, str(ROOT / "src"))
 
 
 def build_scene(dst: Path, scale: int) -> None:
+    from dmvsnet.geometry.camera import scaled_intrinsics
     from dmvsnet.io import read_cam, read_pfm, write_cam, write_pfm
     src = FIXTURE / "fusion" / "input"
     for sub in ("depth_est", "confidence", "cams", "images"):
@@ -44,7 +45,7 @@ def build_scene(dst: Path, scale: int) -> None:
         img = cv2.imread(str(src / f"images/{v:08d}.jpg"))
         cv2.imwrite(str(dst / f"images/{v:08d}.jpg"), cv2.resize(img, (w * scale, h * scale)))
         cam = read_cam(src / f"cams/{v:08d}_cam.txt")
-        cam.intrinsic[:2] *= scale
+        cam.intrinsic = scaled_intrinsics(cam.intrinsic, scale)
         write_cam(dst / f"cams/{v:08d}_cam.txt", cam)
 
 

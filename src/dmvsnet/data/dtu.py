@@ -23,6 +23,7 @@ from dmvsnet.data.augment import Augmentation
 from dmvsnet.data.train_sample import (ListSpec, TrainDataset, common_image_size, make_sample,
                                        read_mask_image, read_scan_list, require_files)
 from dmvsnet.errors import DMVSNetError, FormatError, PathLike
+from dmvsnet.geometry.camera import scaled_intrinsics
 from dmvsnet.io import read_cam, read_pair, read_pfm
 from dmvsnet.model.hypotheses import plane_sweep_depths
 
@@ -116,8 +117,7 @@ class DTUTrainDataset(TrainDataset):
             path = self.cam_path(vid)
             require_files([path], "camera file")
             cam = read_cam(path, require_depth_range=any(ref == vid for ref, _ in self.pairs))
-            k = cam.intrinsic.astype(np.float32).copy()
-            k[:2, :] *= TRAIN_CAM_SCALE
+            k = scaled_intrinsics(cam.intrinsic.astype(np.float32), TRAIN_CAM_SCALE)
             cams[vid] = (k, cam.extrinsic.astype(np.float32), cam.depth_min,
                          cam.depth_interval * self.interval_scale)
         return cams

@@ -14,6 +14,7 @@ from dmvsnet.errors import DMVSNetError, FormatError, PathLike
 from dmvsnet.io import CamFile, ViewPair, image_size, read_cam, read_image, read_pair
 from dmvsnet.io.images import check_image_complete
 from dmvsnet.data.preprocess import inference_size, resize_view
+from dmvsnet.geometry.camera import scaled_intrinsics
 from dmvsnet.model.hypotheses import plane_sweep_depths
 
 logger = logging.getLogger(__name__)
@@ -158,10 +159,10 @@ def view_sample(ref: int, ids: List[int], images: Sequence[np.ndarray], cams: Se
     resized, ks = [], []
     for image, cam in zip(images, cams):
         # intrinsics are handled at 1/4 scale like the release, so float32 rounding matches it
-        k = np.array(cam.intrinsic, np.float32)
-        k[:2, :] /= 4.0
+        # (x / 4 and x * 0.25 are the same float: a power of two)
+        k = scaled_intrinsics(np.array(cam.intrinsic, np.float32), 0.25)
         image, k = resize_view(image, k, new_h, new_w)
-        k[:2, :] *= 4.0
+        k = scaled_intrinsics(k, 4.0)
         resized.append(image.transpose(2, 0, 1))
         ks.append(k)
     ref_cam = cams[0]

@@ -7,6 +7,8 @@ from typing import Tuple
 import cv2
 import numpy as np
 
+from dmvsnet.geometry.camera import resized_intrinsics
+
 SIZE_BASE = 32
 
 
@@ -27,9 +29,7 @@ def resize_view(image: np.ndarray, intrinsic: np.ndarray, new_h: int, new_w: int
                 ) -> Tuple[np.ndarray, np.ndarray]:
     """Resize ``image`` (H, W, 3) float32 bilinearly and scale ``intrinsic`` (3, 3) float32 to match."""
     h, w = image.shape[:2]
-    k = intrinsic.copy()
-    k[0, :] *= 1.0 * new_w / w
-    k[1, :] *= 1.0 * new_h / h
+    k = resized_intrinsics(intrinsic, (h, w), (new_h, new_w))
     if (h, w) != (new_h, new_w):
         image = cv2.resize(image, (new_w, new_h))
     return image, k

@@ -17,6 +17,7 @@ import cv2
 import numpy as np
 
 from dmvsnet.evaluation.depth_metrics import depth_stats
+from dmvsnet.geometry.camera import scaled_intrinsics
 from dmvsnet.io import write_cam, write_pair
 from dmvsnet.io.cams import CamFile
 from dmvsnet.io.pair import ViewPair
@@ -41,9 +42,14 @@ class StereoCalibration:
         z[ok] = self.focal * self.baseline / (d[ok] + self.doffs)
         return z
 
+    @property
+    def left_intrinsic(self) -> np.ndarray:
+        """K (3, 3) float64 of the left view."""
+        return np.array([[self.focal, 0, self.cx], [0, self.focal, self.cy], [0, 0, 1.0]])
+
     def cams(self, depth_min: float, depth_max: float, num_depth: int = 192) -> Tuple[CamFile, CamFile]:
         """Cam files of the left (world frame) and right view with the given depth range."""
-        k0 = np.array([[self.focal, 0, self.cx], [0, self.focal, self.cy], [0, 0, 1.0]])
+        k0 = self.left_intrinsic
         k1 = k0.copy()
         k1[0, 2] += self.doffs
         e1 = np.eye(4)
@@ -88,8 +94,12 @@ def sgbm_depth(left: np.ndarray, right: np.ndarray, calib: StereoCalibration, bl
 
 
 def scaled(calib: StereoCalibration, sx: float, sy: float) -> StereoCalibration:
-    """The calibration of the pair resized by (sx, sy) with the intrinsics scaled as the predictor does."""
-    return StereoCalibration(calib.focal * sx, calib.cx * sx, calib.cy * sy, calib.doffs * sx, calib.baseline)
+    """The calibration of the pair resized by (sx, sy) with the intrinsics scaled as the predictor does
+    (:func:`~dmvsnet.geometry.camera.scaled_intrinsics`; the one focal length is fx, so it scales by sx)."""
+    k = scaled_intrinsics(calib.left_intrinsic, sx, sy)
+    # doffs is a difference of x coordinates, so it scales by sx as they do; taken as (cx + doffs) sx - cx sx
+    # it would round differently
+    return StereoCalibration(float(k[0, 0]), float(k[0, 2]), float(k[1, 2]), calib.doffs * sx, calib.baseline)
 
 
 def pair_metrics(estimate: np.ndarray, truth: np.ndarray, tolerance: float = 0.02) -> Dict[str, float]:

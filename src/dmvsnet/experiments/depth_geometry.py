@@ -26,6 +26,7 @@ from dmvsnet.evaluation.depth_eval import DepthEvalOptions, find_ground_truth, l
 from dmvsnet.evaluation.depth_metrics import DEFAULT_THRESHOLDS, DepthStats, depth_stats
 from dmvsnet.evaluation.dtu import DTUEvalOptions, DTUScanResult, evaluate_dtu_points
 from dmvsnet.evaluation.dtu_assets import DTUAssets
+from dmvsnet.geometry.camera import resized_intrinsics
 from dmvsnet.io import ViewPair, read_cam, read_image, read_pair, read_pfm, write_ply
 from dmvsnet.options import Options
 
@@ -111,8 +112,7 @@ def _fit_view(cam_path: Path, image_path: Path, size: Tuple[int, int]):
     k = np.array(cam.intrinsic, dtype=np.float64)
     image = read_image(image_path) if image_path.is_file() else None
     if image is not None and image.shape[:2] != size:
-        k[0] *= size[1] / image.shape[1]
-        k[1] *= size[0] / image.shape[0]
+        k = resized_intrinsics(k, image.shape[:2], size)
         image = cv2.resize(image, (size[1], size[0]), interpolation=cv2.INTER_AREA)
     return k, np.asarray(cam.extrinsic, dtype=np.float64), image
 

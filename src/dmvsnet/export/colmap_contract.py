@@ -21,6 +21,8 @@ from typing import Dict, Sequence
 
 import numpy as np
 
+from dmvsnet.geometry.camera import scaled_intrinsics
+
 INPUT_NAMES = ("images", "source_from_reference_stage1", "source_from_reference_stage2",
                "source_from_reference_stage3", "source_from_reference_stage4",
                "reference_inverse_intrinsics_stage1", "depth_values")
@@ -43,8 +45,7 @@ def padded_size(sizes: Sequence[Sequence[int]]) -> tuple:
 
 def scaled_projection(k: np.ndarray, extrinsic: np.ndarray, scale: float) -> np.ndarray:
     """``[K_s R | K_s t; 0 0 0 1]`` (float64 4x4) for a 3x3 K and a 4x4 (or 3x4) world-to-camera pose."""
-    ks = np.asarray(k, np.float64).copy()
-    ks[:2] *= scale
+    ks = scaled_intrinsics(np.asarray(k, np.float64), scale)
     p = np.eye(4)
     p[:3, :4] = ks @ np.asarray(extrinsic, np.float64)[:3, :4]
     return p
@@ -76,8 +77,7 @@ def colmap_inputs(images: Sequence[np.ndarray], intrinsics: Sequence[np.ndarray]
         ref_inv = np.linalg.inv(scaled_projection(intrinsics[0], extrinsics[0], scale))
         rel = [scaled_projection(k, e, scale) @ ref_inv for k, e in zip(intrinsics[1:], extrinsics[1:])]
         out[f"source_from_reference_stage{n}"] = np.stack(rel)[None].astype(np.float32)
-    k1 = np.asarray(intrinsics[0], np.float64).copy()
-    k1[:2] *= STAGE_SCALES[0]
+    k1 = scaled_intrinsics(np.asarray(intrinsics[0], np.float64), STAGE_SCALES[0])
     out["reference_inverse_intrinsics_stage1"] = np.linalg.inv(k1)[None].astype(np.float32)
     steps = np.arange(NUM_DEPTH_VALUES, dtype=np.float64) / (NUM_DEPTH_VALUES - 1)
     out["depth_values"] = (depth_min + (depth_max - depth_min) * steps)[None].astype(np.float32)

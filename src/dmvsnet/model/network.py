@@ -8,6 +8,7 @@ import torch
 import torch.nn as nn
 import torch.nn.functional as F
 
+from dmvsnet.geometry.camera import scaled_intrinsics
 from dmvsnet.geometry.homography import projection_matrix, source_from_reference
 from dmvsnet.model.banded import BAND_BYTES
 from dmvsnet.model.compiled_correlation import fused_correlation_volume
@@ -171,8 +172,8 @@ class DMVSNet(nn.Module):
         float32 even under autocast (a bfloat16 matrix product would move the warped pixels by whole
         pixels)."""
         with torch.autocast(intrinsics.device.type, enabled=False):
-            k = intrinsics.float().clone()
-            k[:, :, :2] = k[:, :, :2] / scale
+            # 1 / scale is a power of two, so the product is the quotient the release takes
+            k = scaled_intrinsics(intrinsics.float(), 1.0 / scale)
             e = extrinsics.float()
             projs = [projection_matrix(k[:, i], e[:, i]) for i in range(k.shape[1])]
             return [source_from_reference(p, projs[0]) for p in projs[1:]]

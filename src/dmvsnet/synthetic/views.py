@@ -14,6 +14,7 @@ import numpy as np
 
 from dmvsnet.synthetic.cameras import Camera
 from dmvsnet.errors import DMVSNetError
+from dmvsnet.geometry.camera import scaled_intrinsics
 from dmvsnet.geometry.view_selection import select_views, view_selection_scores
 from dmvsnet.io.cams import CamFile
 from dmvsnet.io.pair import ViewPair
@@ -50,8 +51,7 @@ def cam_file(camera: Camera, zmin: float, zmax: float, num_depth: int, margin: f
             ``depth_min depth_interval``.
     """
     lo, interval, hi = depth_range(zmin, zmax, num_depth, margin)
-    K = np.array(camera.intrinsic, dtype=np.float64)
-    K[:2] *= intrinsic_scale
+    K = scaled_intrinsics(np.array(camera.intrinsic, dtype=np.float64), intrinsic_scale)
     cam = CamFile(np.array(camera.extrinsic, dtype=np.float64), K, lo, interval)
     if full_depth_line:
         cam.num_depth, cam.depth_max = float(num_depth), hi
