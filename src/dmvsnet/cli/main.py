@@ -21,6 +21,7 @@ COMMANDS: Dict[str, Tuple[str, str]] = {
     "reconstruct": ("reconstruct", "photos -> SfM -> depth maps -> fused cloud -> HTML report"),
     "predict": ("predict", "predict depth maps (MVSNet test layout in, released layout out)"),
     "fuse": ("fuse", "fuse depth maps into point clouds (PLY_DIR/SCENE.ply)"),
+    "mesh": ("mesh", "a fused cloud -> a trimmed, coloured surface mesh (screened Poisson; PLY, glb)"),
     "evaluate": ("evaluate", "evaluate point clouds (DTU, Tanks and Temples) or depth maps"),
     "sfm": ("sfm", "photos -> camera poses (COLMAP, CPU) -> MVSNet scene"),
     "import-colmap": ("import_colmap",

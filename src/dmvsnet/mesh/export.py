@@ -1,0 +1,73 @@
+"""Writing meshes: binary PLY (vertex colours as ``red green blue alpha``) and binary glTF (``.glb``,
+vertex colours as ``COLOR_0``: browsers' glTF viewers and Blender open it), through trimesh.
+
+Every file is encoded in memory before the first is written, and each is written atomically, so a
+failure leaves no file half-written and no set of outputs half-made.
+"""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Dict, Sequence
+
+import numpy as np
+
+from dmvsnet.errors import DMVSNetError, PathLike
+from dmvsnet.io.atomic import atomic_open, check_name_length
+
+FORMATS = {".ply": "ply", ".glb": "glb"}
+
+
+def check_outputs(outputs: Sequence[PathLike], source: PathLike) -> list:
+    """The output paths, after refusing (one :class:`DMVSNetError`) an unknown suffix, a repeated path,
+    the input itself, a folder, or a parent folder that is missing or not writable."""
+    paths = [Path(p) for p in outputs]
+    if not paths:
+        raise DMVSNetError("no output: give --out MESH.ply and/or --out MESH.glb")
+    seen = set()
+    for path in paths:
+        if path.suffix.lower() not in FORMATS:
+            raise DMVSNetError(f"{path}: unknown mesh format {path.suffix or '(no suffix)'!r}; "
+                               f"use {' or '.join(FORMATS)}")
+        resolved = path.resolve()
+        if resolved in seen:
+            raise DMVSNetError(f"{path}: given twice as an output")
+        seen.add(resolved)
+        if resolved == Path(source).resolve():
+            raise DMVSNetError(f"{path}: is the input cloud; write the mesh elsewhere")
+        if path.is_dir():
+            raise DMVSNetError(f"{path}: is a folder")
+        parent = path.parent
+        if not parent.is_dir():
+            raise DMVSNetError(f"{parent}: no such folder for {path.name}")
+        if not os.access(parent, os.W_OK | os.X_OK):
+            raise DMVSNetError(f"{parent}: not writable")
+        check_name_length(path)
+    return paths
+
+
+def encode(fmt: str, vertices: np.ndarray, faces: np.ndarray, colors: np.ndarray) -> bytes:
+    """The bytes of a mesh file of format ``fmt`` ('ply' or 'glb'): ``vertices`` (V, 3), ``faces``
+    (F, 3) int, ``colors`` (V, 3) uint8 or None."""
+    import trimesh
+
+    rgba = None if colors is None else np.c_[colors, np.full(len(colors), 255, np.uint8)]
+    mesh = trimesh.Trimesh(np.asarray(vertices, np.float32), np.asarray(faces, np.int64),
+                           vertex_colors=rgba, process=False)
+    # glb: smooth vertex normals, or viewers shade every face flat; PLY readers compute their own
+    return mesh.export(file_type=fmt, include_normals=True) if fmt == "glb" else mesh.export(file_type=fmt)
+
+
+def write_meshes(paths: Sequence[Path], vertices: np.ndarray, faces: np.ndarray, colors: np.ndarray) -> None:
+    """Encode the mesh once per format, then write each of ``paths`` atomically."""
+    data: Dict[str, bytes] = {}
+    for path in paths:
+        fmt = FORMATS[path.suffix.lower()]
+        if fmt not in data:
+            data[fmt] = encode(fmt, vertices, faces, colors)
+    for path in paths:
+        with atomic_open(path) as f:
+            f.write(data[FORMATS[path.suffix.lower()]])
+
+
+__all__ = ["FORMATS", "check_outputs", "encode", "write_meshes"]

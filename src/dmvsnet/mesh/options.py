@@ -1,0 +1,50 @@
+"""Settings of ``dmvsnet mesh``: screened Poisson reconstruction, trimming, decimation."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Optional
+
+from dmvsnet.options import Options
+
+
+@dataclass(frozen=True)
+class MeshOptions(Options):
+    """``depth``: octree depth of the Poisson solve (a grid of at most 2^depth cells along the
+    bounding box); ``point_weight``: the screening, how strongly the surface is held to the points
+    (0: plain Poisson); ``trim_cells``: faces with a vertex farther than this many octree cells from
+    every point are removed (0: off); ``density_quantile``: vertices whose Poisson density (points
+    behind them) is below this quantile are removed too (0: off); ``faces``: decimate to at most this
+    many faces (None: as reconstructed); ``normal_neighbours``: points per normal when the cloud has
+    none; ``threads``: 0 for all cores.
+
+    Defaults measured on the demo's scene (docs/mesh.md): depth 9 meshes a million points in about
+    20 s on 2 cores, depth 10 in about 65 s for the same DTU overall error; screening 10 holds the
+    surface to the points better than Open3D's 2; trimming at 2 cells drops the extrapolated sheets
+    and keeps small filled holes; the density quantile cost more completeness than it gained
+    accuracy there.
+    """
+
+    PREFIX = "mesh"
+
+    depth: int = 9
+    point_weight: float = 10.0
+    trim_cells: float = 2.0
+    density_quantile: float = 0.0
+    faces: Optional[int] = None
+    normal_neighbours: int = 30
+    threads: int = 0
+
+    def check(self) -> "MeshOptions":
+        """Raise one :class:`DMVSNetError` naming the first bad setting; return self."""
+        self.require_int("depth", at_least=4)
+        if self.depth > 13:  # 2^13 cells a side: past that the solver's memory outgrows a workstation
+            self.fail(f"depth must be at most 13, got {self.depth}")
+        self.require_non_negative("point_weight", "trim_cells")
+        self.require_in_range("density_quantile", 0.0, 0.99)
+        self.require_int("faces", at_least=4, optional=True, why=" (a tetrahedron)")
+        self.require_int("normal_neighbours", at_least=3, why=" (a plane needs three points)")
+        self.require_int("threads", at_least=0)
+        return self
+
+
+__all__ = ["MeshOptions"]
