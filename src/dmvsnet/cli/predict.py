@@ -11,6 +11,8 @@ from dmvsnet.inference import PREDICT_PRESETS, list_scenes, predict_scene
 from dmvsnet.inference.options import PREDICT_BACKENDS
 from dmvsnet.inference.precision import PRECISIONS
 from dmvsnet.inference.runner import open_scene
+from dmvsnet.inference.sharded import join_job, predict_sharded, under_torchrun
+from dmvsnet.training.distributed import shutdown
 from dmvsnet.inference.model import build_model
 from dmvsnet.cli.argtypes import output_folder
 
@@ -70,14 +72,14 @@ def options_from_args(args):
     return opts.check()
 
 
-def onnx_model(args: argparse.Namespace, opts):
+def onnx_model(args: argparse.Namespace, opts, device):
     """The exported model of ``--checkpoint`` and ``opts`` with its view count and digest."""
     from dmvsnet.inference.onnx_backend import OnnxRuntimeModel
 
     if not args.checkpoint or not str(args.checkpoint).endswith(".onnx"):
         raise DMVSNetError("--backend onnxruntime runs an .onnx file: give it as --checkpoint (write one "
                            "with `dmvsnet export-onnx --out model.onnx`)")
-    model = OnnxRuntimeModel(args.checkpoint, args.device)
+    model = OnnxRuntimeModel(args.checkpoint, str(device))
     return model, model.with_options(opts, args.num_views)
 
 
@@ -87,7 +89,16 @@ def run(args: argparse.Namespace) -> int:
         raise DMVSNetError("--precision, --amp and --adapt apply to the torch backend only (ONNX Runtime "
                            "runs the exported float32 model)")
     opts = options_from_args(args)
-    onnx = onnx_model(args, opts) if args.backend == "onnxruntime" else None
+    env = join_job(args.device) if under_torchrun() else None  # (several processes: views split over them)
+    try:
+        return _predict(args, opts, device if env is None else env.device, env)
+    finally:
+        if env is not None:
+            shutdown(env)
+
+
+def _predict(args: argparse.Namespace, opts, device, env) -> int:
+    onnx = onnx_model(args, opts, device) if args.backend == "onnxruntime" else None
     scenes = list_scenes(args.data, args.scenes)
     if onnx is not None:
         model, opts = onnx
@@ -95,12 +106,29 @@ def run(args: argparse.Namespace) -> int:
         model, opts = build_model(args.checkpoint, opts, device, prefer_stored=args.preset is None)
     for scene in scenes:  # every scene's pair file, cams and images are checked before any is predicted
         open_scene(scene, opts)
+    if env is not None:
+        return _predict_sharded(args, model, opts, scenes, env)
     total_views, total_s = 0, 0.0
     for scene in scenes:
         r = predict_scene(model, scene, args.out, opts, device)
         total_views += r.predicted
         total_s += r.seconds
-        logger.info("%s: %d predicted, %d skipped, %.2f s/view at %dx%d", r.scene, r.predicted, r.skipped,
-                    r.seconds_per_view, r.size[1], r.size[0])
+        _log_scene(r)
     print(f"predicted {total_views} views of {len(scenes)} scene(s) in {total_s:.1f} s -> {args.out}")
+    return 0
+
+
+def _log_scene(r) -> None:
+    logger.info("%s: %d predicted, %d skipped, %.2f s/view at %dx%d", r.scene, r.predicted, r.skipped,
+                r.seconds_per_view, r.size[1], r.size[0])
+
+
+def _predict_sharded(args: argparse.Namespace, model, opts, scenes, env) -> int:
+    r = predict_sharded(model, scenes, args.out, opts, env)
+    if env.is_main:
+        for scene in r.scenes:
+            _log_scene(scene)
+        logger.info("views predicted by rank: %s", ", ".join(f"{i}: {n}" for i, n in enumerate(r.per_rank)))
+        print(f"predicted {sum(s.predicted for s in r.scenes)} views of {len(scenes)} scene(s) on "
+              f"{env.world_size} ranks in {r.seconds:.1f} s -> {args.out}")
     return 0
