@@ -188,13 +188,14 @@ def sparse_reconstruction(images_dir: PathLike, names: Sequence[str], work: Path
             return two_view_model(database, images_dir, work, pair_mapping), matcher
         log.info("incremental mapping")
         best = _map(database, images_dir, work / "models", mapping, len(names))
-        need = max(options.min_registered, options.min_registered_fraction * len(names))
 
         def placed(rec) -> int:  # (as run_sfm counts them: posed and seeing enough points)
             return 0 if rec is None else len(registered_images(rec, options.import_options.min_view_points))
 
+        # each relaxed attempt runs while photos are left out, and the model placing the most is kept:
+        # photos a small step apart place a few with a 2-degree first pair and all with 0.5 degrees
         for angle in (RELAXED_INIT_ANGLE, CLOSE_INIT_ANGLE) if options.relax else ():
-            if placed(best) >= need or angle >= options.init_min_tri_angle:
+            if placed(best) >= len(names) or angle >= options.init_min_tri_angle:
                 continue
             log.info("%d of %d photos placed; mapping again for nearby viewpoints (initial-pair angle %g "
                      "degrees instead of %g)", placed(best), len(names), angle, options.init_min_tri_angle)

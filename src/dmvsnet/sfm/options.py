@@ -49,9 +49,9 @@ class SfmOptions(Options):
             not taken from pixels the scene does not keep.
         max_num_features: SIFT features per photo.
         init_min_tri_angle: median triangulation angle (degrees) the initial pair needs (COLMAP: 16).
-        relax: when too few photos are placed, map once more with an initial-pair angle of
-            :data:`RELAXED_INIT_ANGLE` and lower inlier counts, then with :data:`CLOSE_INIT_ANGLE`, before
-            giving up.
+        relax: while photos are left out, map again with an initial-pair angle of
+            :data:`RELAXED_INIT_ANGLE` and lower inlier counts, then with :data:`CLOSE_INIT_ANGLE`, keeping
+            the model that places the most.
         min_registered, min_registered_fraction: fewer registered photos than either is a failure.
         num_threads: CPU threads for COLMAP (-1: all).
         seed: COLMAP's random seed, for repeatable models.
