@@ -58,11 +58,12 @@ TAU = 0.005  # of the median true depth
 
 
 def parse_variant(name: str) -> dict:
-    m = re.fullmatch(r"(true|sfm)(?:@(\d+)x(\d+))?((?:\+disp|\+adapt|\+pinhole|\+pp)*)", name)
+    flags = ("disp", "adapt", "pinhole", "pp", "raw")
+    m = re.fullmatch(r"(true|sfm)(?:@(\d+)x(\d+))?((?:\+(?:" + "|".join(flags) + "))*)", name)
     if not m:
-        raise SystemExit(f"unknown variant {name!r}: (true|sfm)[@WxH][+disp][+adapt][+pinhole][+pp]")
+        raise SystemExit(f"unknown variant {name!r}: (true|sfm)[@WxH]" + "".join(f"[+{f}]" for f in flags))
     return {"cameras": m.group(1), "size": (int(m.group(3)), int(m.group(2))) if m.group(2) else None,
-            **{flag: f"+{flag}" in m.group(4) for flag in ("disp", "adapt", "pinhole", "pp")}}
+            **{flag: f"+{flag}" in m.group(4) for flag in flags}}
 
 
 def options_for(variant: dict, disparity_px: float) -> ReconstructOptions:
@@ -70,8 +71,9 @@ def options_for(variant: dict, disparity_px: float) -> ReconstructOptions:
     predict = PredictOptions.dtu(num_views=5, max_h=h, max_w=w, size_from_weights=variant["size"] is None,
                                  adapt=AdaptOptions.photos() if variant["adapt"] else AdaptOptions.off())
     fusion = FusionOptions.dtu(min_views=3, **({"disparity_px": disparity_px} if variant["disp"] else {}))
+    raw = {"principal_point_max_offset": 0.0, "distortion_min_gain": 0.0} if variant["raw"] else {}
     sfm = SfmOptions(camera_model="SIMPLE_PINHOLE" if variant["pinhole"] else SfmOptions.camera_model,
-                     refine_principal_point=variant["pp"])
+                     refine_principal_point=variant["pp"], **raw)
     return ReconstructOptions(sfm=sfm, predict=predict, fusion=fusion)
 
 

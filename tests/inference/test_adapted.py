@@ -51,6 +51,9 @@ def test_adapted_outputs_differ_from_the_plain_ones_and_the_manifest_records_the
         _run(plain, parity_dir, tmp_path / "plain")  # never adapted views beside plain ones
     with pytest.raises(DMVSNetError, match="other settings"):
         _run(plain, parity_dir, tmp_path / "adapted", adapt=ADAPT.with_(steps=4))
+    # and the other way: a plain run is refused over adapted maps (it was taken as current: "0 views")
+    with pytest.raises(DMVSNetError, match="adapt: .* there, not set now"):
+        _run(plain, parity_dir, tmp_path / "adapted", adapt=AdaptOptions.off())
 
 
 def test_a_rerun_skips_without_adapting_and_a_resumed_run_gives_the_same_maps(

@@ -76,13 +76,16 @@ def check_current(out_scene: Path, settings: Dict, overwrite: bool) -> bool:
     stored = read_manifest(out_scene)
     if stored is None:
         return False
-    differ = [k for k in settings if stored.get(k) != settings[k]]
+    # both ways: a setting only the stored outputs name (adapted, reduced precision) differs as much as one
+    # only these settings name; settings at their defaults are left out of both (settings_of)
+    differ = [k for k in {**stored, **settings} if stored.get(k) != settings.get(k)]
     if not differ:
         return True
     if overwrite:
         logger.info("%s: settings changed (%s); every view is redone", out_scene, ", ".join(differ))
         return False
-    shown = "; ".join(f"{k}: {stored.get(k)} there, {settings[k]} now" for k in differ)
+    shown = "; ".join(f"{k}: {stored.get(k, 'not set')} there, {settings.get(k, 'not set')} now"
+                      for k in differ)
     raise DMVSNetError(f"{out_scene}: holds depth maps made with other settings ({shown}); use another --out "
                        f"or --overwrite to redo them")
 
