@@ -1,11 +1,12 @@
 """Writing meshes: binary PLY (vertex colours as ``red green blue alpha``) and binary glTF (``.glb``,
 vertex colours as ``COLOR_0``: browsers' glTF viewers and Blender open it), through trimesh.
 
-Every file is encoded in memory before the first is written, and each is written atomically, so a
-failure leaves no file half-written and no set of outputs half-made.
+Every file is encoded in memory, then written beside its target, and only when all are complete are
+they renamed into place: a failure (a full disk) leaves no file half-written and replaces none.
 """
 from __future__ import annotations
 
+import contextlib
 import os
 from pathlib import Path
 from typing import Dict, Sequence
@@ -13,7 +14,7 @@ from typing import Dict, Sequence
 import numpy as np
 
 from dmvsnet.errors import DMVSNetError, PathLike
-from dmvsnet.io.atomic import atomic_open, check_name_length
+from dmvsnet.io.atomic import atomic_path, check_name_length
 
 FORMATS = {".ply": "ply", ".glb": "glb"}
 
@@ -59,15 +60,16 @@ def encode(fmt: str, vertices: np.ndarray, faces: np.ndarray, colors: np.ndarray
 
 
 def write_meshes(paths: Sequence[Path], vertices: np.ndarray, faces: np.ndarray, colors: np.ndarray) -> None:
-    """Encode the mesh once per format, then write each of ``paths`` atomically."""
+    """Encode the mesh once per format, write every one of ``paths`` to a temporary file beside it,
+    then rename them all into place (none if any write failed)."""
     data: Dict[str, bytes] = {}
     for path in paths:
         fmt = FORMATS[path.suffix.lower()]
         if fmt not in data:
             data[fmt] = encode(fmt, vertices, faces, colors)
-    for path in paths:
-        with atomic_open(path) as f:
-            f.write(data[FORMATS[path.suffix.lower()]])
+    with contextlib.ExitStack() as stack:
+        for path in paths:
+            stack.enter_context(atomic_path(path)).write_bytes(data[FORMATS[path.suffix.lower()]])
 
 
 __all__ = ["FORMATS", "check_outputs", "encode", "write_meshes"]
