@@ -1,12 +1,16 @@
 """The Poisson mesh of a sampled sphere: closed, on the sphere, coloured from its points; trimming,
-decimation, estimated normals and the refusals of clouds that cannot be meshed."""
+estimated normals, the solver's prints kept off the terminal, and the refusals of clouds that cannot be
+meshed (decimation: tests/cli/test_mesh_cli.py)."""
+import logging
+import os
+
 import numpy as np
 import pytest
 
 from dmvsnet.errors import DMVSNetError, FormatError
 from dmvsnet.io.ply import PointCloud
 from dmvsnet.mesh import MeshOptions, mesh_cloud, surface
-from dmvsnet.mesh.poisson import PoissonSurface
+from dmvsnet.mesh.poisson import PoissonSurface, manifold_edges
 from dmvsnet.mesh.support import keep_faces, supported_vertices
 from dmvsnet.mesh.topology import topology
 from support.spheres import sphere_cloud
@@ -24,7 +28,8 @@ def test_sphere_mesh_is_closed_and_on_thesphere_cloud():
     # vertex is 2 cells from every point and nothing is trimmed
     assert _radial_error(mesh).max() < 0.02
     top = topology(mesh.vertices, mesh.faces)
-    assert top == {"watertight": True, "edge_manifold": True, "vertex_manifold": True, "boundary_edges": 0}
+    assert top == {"watertight": True, "edge_manifold": True, "vertex_manifold": True, "boundary_edges": 0,
+                   "non_manifold_edges": 0}
     assert mesh.stats["faces"] == mesh.stats["poisson_faces"]  # nothing unsupported to trim
     z = mesh.vertices[:, 2]
     assert (mesh.colors[z > 0.1] == [255, 0, 0]).all() and (mesh.colors[z < -0.1] == [0, 0, 255]).all()
@@ -34,7 +39,7 @@ def test_trimming_removes_the_surface_no_point_supports():
     cap = sphere_cloud(4000)
     half = cap.points[:, 2] > 0  # only the upper half seen: Poisson closes it with an invented lid
     cap = PointCloud(cap.points[half], cap.colors[half], cap.normals[half])
-    trimmed = mesh_cloud(cap, FAST)
+    trimmed = mesh_cloud(cap, FAST.with_(trim_cells=2))
     # the cap (area 2 pi) closed by a lid (pi, in the solve's box), then the cap alone
     assert trimmed.stats["poisson_faces"] > 1.25 * trimmed.stats["faces"]
     assert trimmed.vertices[:, 2].min() > -2 * trimmed.stats["cell"]  # within the 2 cells of the rim
@@ -92,3 +97,22 @@ def test_options_refuse_bad_values(bad, setting):
     with pytest.raises(DMVSNetError, match=setting):
         MeshOptions(**bad)
     MeshOptions(**{k: type(v)(4) if not isinstance(v, float) else 0.5 for k, v in bad.items()})
+
+
+def test_the_solver_s_own_prints_go_to_the_debug_log(capfd, caplog):
+    from dmvsnet.mesh.poisson import _native_output_to_log
+
+    with caplog.at_level(logging.DEBUG, "dmvsnet.mesh.poisson"), _native_output_to_log():
+        os.write(1, b"[WARNING] bad average roots: 2\n")  # as PoissonRecon writes, past Python
+        os.write(2, b"Extract\n")
+    assert capfd.readouterr() == ("", "")
+    assert "PoissonRecon: [WARNING] bad average roots: 2 Extract" in caplog.text
+
+
+def test_faces_on_non_manifold_edges_are_removed():
+    # three fins on the edge (0, 1), the third the smallest: it goes, the other two stay
+    vertices = np.array([[0.0, 0, 0], [1, 0, 0], [0.5, 1, 0], [0.5, -1, 0], [0.5, 0, 0.1]])
+    faces = np.array([[0, 1, 2], [1, 0, 3], [0, 1, 4]])
+    assert topology(vertices, faces)["non_manifold_edges"] == 1
+    v, f = manifold_edges(vertices, faces)
+    assert topology(v, f)["edge_manifold"] and len(f) == 2 and 0.1 not in v[:, 2]

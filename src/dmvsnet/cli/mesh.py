@@ -9,7 +9,7 @@ from dmvsnet.cli.argtypes import non_negative_int, positive_int
 logger = logging.getLogger(__name__)
 
 # MeshOptions' defaults, spelled out so that --help loads neither it nor Open3D (a test compares them)
-DEFAULTS = {"depth": 9, "point_weight": 10.0, "trim_cells": 2.0, "density_quantile": 0.0}
+DEFAULTS = {"depth": 9, "point_weight": 100.0, "trim_cells": 4.0, "density_quantile": 0.0}
 
 
 def _number(text: str) -> float:

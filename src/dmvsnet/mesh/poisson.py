@@ -5,8 +5,10 @@ Why Open3D and not PyMeshLab (both wrap Kazhdan's PoissonRecon; measured on 2 co
 
 * licence: Open3D is MIT like dmvsnet; PyMeshLab is GPL-3, and an MIT package that requires it
   would hand every user a GPL obligation for the whole program they distribute;
-* speed: on the demo's 720,436-point cloud at depth 9, Open3D took 18.5 s and PyMeshLab 82 s, for
-  meshes of the same accuracy and completeness within 0.03 mm (DTU protocol);
+* speed: on the demo's 720,436-point cloud at depth 9, on 2 cores shared with other work, Open3D
+  took 5.3-18.5 s in five runs; PyMeshLab with 2 threads 8.1-258 s (82, 157 and 258 s in three of
+  five: its threads stall when another process holds a core), with 1 thread 13.7-15.0 s. The meshes
+  score alike (DTU protocol, trimmed 2 mm from the points: overall 1.696 and 1.721 mm);
 * size: both wheels are about 105 MB; Open3D brings 46 small pure-Python packages with it (dash,
   flask, ipywidgets: its web visualiser), 33 MB more to download.
 
@@ -14,8 +16,13 @@ The library is imported inside the functions: ``dmvsnet --help`` must not load i
 """
 from __future__ import annotations
 
+import contextlib
 import logging
+import os
+import sys
+import tempfile
 from dataclasses import dataclass
+from typing import Iterator
 
 import numpy as np
 
@@ -44,6 +51,30 @@ def _cloud(points: np.ndarray, normals: np.ndarray = None):
     return pcd
 
 
+@contextlib.contextmanager
+def _native_output_to_log() -> Iterator[None]:
+    """Run the block with the process's stdout and stderr (file descriptors 1 and 2) in a temporary
+    file, then log what it holds at debug level: PoissonRecon writes its warnings ("bad average
+    roots") straight to them, past Open3D's verbosity setting."""
+    sys.stdout.flush()
+    sys.stderr.flush()
+    saved = os.dup(1), os.dup(2)
+    with tempfile.TemporaryFile() as sink:
+        os.dup2(sink.fileno(), 1)
+        os.dup2(sink.fileno(), 2)
+        try:
+            yield
+        finally:
+            os.dup2(saved[0], 1)
+            os.dup2(saved[1], 2)
+            os.close(saved[0])
+            os.close(saved[1])
+            sink.seek(0)
+            text = sink.read().decode(errors="replace").strip()
+            if text:
+                logger.debug("PoissonRecon: %s", " ".join(text.split()))
+
+
 @dataclass
 class PoissonSurface:
     """``vertices`` (V, 3) float64, ``faces`` (F, 3) int64, ``densities`` (V,) (how many points
@@ -64,9 +95,11 @@ def cell_size(points: np.ndarray, depth: int) -> float:
 def poisson_surface(points: np.ndarray, normals: np.ndarray, options: MeshOptions) -> PoissonSurface:
     """Screened Poisson surface of ``points`` (N, 3) with oriented ``normals`` (N, 3)."""
     o3d = _open3d()
-    mesh, densities = o3d.geometry.TriangleMesh.create_from_point_cloud_poisson(
-        _cloud(points, normals), depth=options.depth, scale=_SCALE, point_weight=options.point_weight,
-        n_threads=options.threads or -1)
+    cloud = _cloud(points, normals)
+    with _native_output_to_log():
+        mesh, densities = o3d.geometry.TriangleMesh.create_from_point_cloud_poisson(
+            cloud, depth=options.depth, scale=_SCALE, point_weight=options.point_weight,
+            n_threads=options.threads or -1)
     faces = np.asarray(mesh.triangles, np.int64)
     if len(faces) == 0:
         raise DMVSNetError(f"Poisson reconstruction of {len(points)} points gave no surface (are they "
@@ -101,6 +134,19 @@ def open3d_mesh(vertices: np.ndarray, faces: np.ndarray):
                                      o3d.utility.Vector3iVector(np.asarray(faces, np.int32)))
 
 
+def manifold_edges(vertices: np.ndarray, faces: np.ndarray):
+    """The mesh without the faces that make an edge non-manifold (shared by three faces or more), the
+    smallest of each such edge's faces going first -> (vertices (V', 3), faces (F', 3)).
+
+    PoissonRecon's iso-surface leaves such edges where strong screening folds the surface (about 2,650
+    of 0.85 M edges on the demo's cloud at depth 9; removing their faces, 0.8 % of them, changed no
+    DTU figure by 0.001 mm), and decimation, viewers' normals and printing all assume two faces an edge.
+    """
+    mesh = open3d_mesh(vertices, faces).remove_non_manifold_edges()
+    mesh.remove_unreferenced_vertices()
+    return np.asarray(mesh.vertices), np.asarray(mesh.triangles, np.int64)
+
+
 def decimate(vertices: np.ndarray, faces: np.ndarray, target: int):
     """Quadric edge-collapse decimation (Garland and Heckbert) to at most ``target`` faces ->
     (vertices (V', 3), faces (F', 3))."""
@@ -109,4 +155,5 @@ def decimate(vertices: np.ndarray, faces: np.ndarray, target: int):
     return np.asarray(mesh.vertices), np.asarray(mesh.triangles, np.int64)
 
 
-__all__ = ["PoissonSurface", "cell_size", "poisson_surface", "estimate_normals", "decimate", "open3d_mesh"]
+__all__ = ["PoissonSurface", "cell_size", "poisson_surface", "estimate_normals", "manifold_edges", "decimate",
+           "open3d_mesh"]

@@ -1,8 +1,9 @@
 """A fused point cloud -> a trimmed, coloured triangle mesh (``dmvsnet mesh``).
 
 Steps: oriented normals (the cloud's own, from ``dmvsnet fuse``, or estimated); screened Poisson
-reconstruction (:mod:`.poisson`); trimming of the faces no point supports (:mod:`.support`);
-optional decimation to a face budget; vertex colours from the nearest point; PLY and/or glb.
+reconstruction (:mod:`.poisson`); trimming of the faces no point supports (:mod:`.support`) and of
+those on non-manifold edges; optional decimation to a face budget; vertex colours from the nearest
+point; PLY and/or glb.
 """
 from __future__ import annotations
 
@@ -17,7 +18,7 @@ from dmvsnet.errors import DMVSNetError, FormatError, PathLike
 from dmvsnet.io.ply import PointCloud, read_ply
 from dmvsnet.mesh.export import check_outputs, write_meshes
 from dmvsnet.mesh.options import MeshOptions
-from dmvsnet.mesh.poisson import decimate, estimate_normals, poisson_surface
+from dmvsnet.mesh.poisson import decimate, estimate_normals, manifold_edges, poisson_surface
 from dmvsnet.mesh.support import keep_faces, nearest_colors, nearest_points, supported_vertices
 
 logger = logging.getLogger(__name__)
@@ -81,6 +82,7 @@ def mesh_cloud(cloud: PointCloud, options: Optional[MeshOptions] = None,
     if len(faces) == 0:
         raise DMVSNetError(f"{source}: trimming removed every face (--trim-cells {options.trim_cells:g}, "
                            f"--density-quantile {options.density_quantile:g}); loosen or turn them off (0)")
+    vertices, faces = manifold_edges(vertices, faces)
     stats["trimmed_faces"] = len(faces)
     if options.faces is not None and len(faces) > options.faces:
         vertices, faces = decimate(vertices, faces, options.faces)
