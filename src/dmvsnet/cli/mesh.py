@@ -12,13 +12,6 @@ logger = logging.getLogger(__name__)
 DEFAULTS = {"depth": 9, "point_weight": 100.0, "trim_cells": 4.0, "density_quantile": 0.0}
 
 
-def _number(text: str) -> float:
-    try:
-        return float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-
-
 def register(sub) -> None:
     p = sub.add_parser(
         "mesh", help="a fused cloud -> a trimmed, coloured surface mesh (screened Poisson; PLY, glb)",
@@ -35,13 +28,13 @@ def register(sub) -> None:
     p.add_argument("--depth", type=positive_int, default=DEFAULTS["depth"],
                    help=f"Poisson octree depth: at most 2^depth cells along the cloud's extent "
                         f"(default {DEFAULTS['depth']}; each step up about 3x the time)")
-    p.add_argument("--point-weight", type=_number, default=DEFAULTS["point_weight"],
+    p.add_argument("--point-weight", type=float, default=DEFAULTS["point_weight"],
                    help=f"screening: how strongly the surface keeps to the points (default "
                         f"{DEFAULTS['point_weight']:g}; 0: plain Poisson)")
-    p.add_argument("--trim-cells", type=_number, default=DEFAULTS["trim_cells"],
+    p.add_argument("--trim-cells", type=float, default=DEFAULTS["trim_cells"],
                    help=f"remove faces farther than this many octree cells from every point (default "
                         f"{DEFAULTS['trim_cells']:g}; 0: off)")
-    p.add_argument("--density-quantile", type=_number, default=DEFAULTS["density_quantile"],
+    p.add_argument("--density-quantile", type=float, default=DEFAULTS["density_quantile"],
                    help="also remove vertices whose Poisson density is below this quantile, e.g. 0.05 "
                         "(default 0: off)")
     p.add_argument("--threads", type=non_negative_int, default=0, help="CPU threads (default 0: all cores)")

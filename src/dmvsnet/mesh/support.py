@@ -13,14 +13,11 @@ from typing import Optional, Tuple
 import numpy as np
 from scipy.spatial import cKDTree
 
-from dmvsnet.parallel import compiled_threads
-
 
 def nearest_points(tree: cKDTree, vertices: np.ndarray, threads: int = 0) -> Tuple[np.ndarray, np.ndarray]:
-    """Distance ``(V,)`` and index ``(V,)`` of the nearest point of ``tree`` to each vertex."""
-    with compiled_threads(threads or None) as n:  # the same thread rule as the compiled loops
-        distance, index = tree.query(vertices, workers=n)
-    return distance, index
+    """Distance ``(V,)`` and index ``(V,)`` of the nearest point of ``tree`` to each vertex (``threads``
+    0: all cores)."""
+    return tree.query(vertices, workers=threads or -1)
 
 
 def supported_vertices(distance: np.ndarray, max_distance: float, densities: Optional[np.ndarray] = None,
