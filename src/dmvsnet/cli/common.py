@@ -25,21 +25,26 @@ def resolve_device(args) -> torch.device:
 
 
 def add_adapt_args(parser: argparse.ArgumentParser, default_steps: int = 0) -> None:
-    """``--adapt STEPS`` (default ``default_steps``; 0: off) and ``--adapt-lr``."""
+    """``--adapt [STEPS]`` (default ``default_steps``; 0: off; with no number: what ``reconstruct``
+    does by default, :meth:`AdaptOptions.photos`) and ``--adapt-lr``."""
     from dmvsnet.adaptation import AdaptOptions
 
     default = "0: off" if default_steps == 0 else f"{default_steps}; 0 turns it off"
-    parser.add_argument("--adapt", type=non_negative_int, default=default_steps, metavar="STEPS",
+    parser.add_argument("--adapt", type=non_negative_int, nargs="?", const=None, default=default_steps,
+                        metavar="STEPS",
                         help="first fine-tune a copy of the network on each scene's own views for this many "
                              "steps, without ground truth (photometric consistency between the views; "
-                             f"default {default}; "
-                             f"{AdaptOptions.photos().steps} is the measured setting, docs/adaptation.md)")
+                             f"default {default}; --adapt alone: reconstruct's setting, "
+                             f"{AdaptOptions.photos().steps} steps, docs/adaptation.md)")
     parser.add_argument("--adapt-lr", type=float, default=AdaptOptions.lr,
                         help=f"Adam learning rate of --adapt (default {AdaptOptions.lr:g})")
 
 
 def adapt_from_args(args):
-    """The :class:`~dmvsnet.adaptation.AdaptOptions` of ``--adapt`` / ``--adapt-lr``, checked."""
+    """The :class:`~dmvsnet.adaptation.AdaptOptions` of ``--adapt`` / ``--adapt-lr``, checked
+    (``--adapt`` with no number: :meth:`AdaptOptions.photos`, what ``reconstruct`` does)."""
     from dmvsnet.adaptation import AdaptOptions
 
+    if args.adapt is None:
+        return AdaptOptions.photos(lr=args.adapt_lr)
     return AdaptOptions(steps=args.adapt, lr=args.adapt_lr).check()
