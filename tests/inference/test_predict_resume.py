@@ -30,10 +30,14 @@ def test_rerun_skips_complete_views_and_redoes_a_truncated_one(model, parity_dir
     depth = tmp_path / "scan1/depth_est/00000002.pfm"
     depth.write_bytes(depth.read_bytes()[:1000])  # a file cut short
     assert not pfm_complete(depth)
-    (tmp_path / "scan1/confidence/.00000001.abcd.tmp.pfm").write_bytes(b"partial")
+    (tmp_path / "scan1/confidence/.00000001.abcd1234.tmp.pfm").write_bytes(b"partial")
+    mine = [tmp_path / "scan1/confidence/.notes.tmp.txt", tmp_path / "scan1/.my.plan.tmp"]
+    for p in mine:  # a user's hidden files are not an interrupted run's
+        p.write_text("keep")
     again = _run(model, parity_dir, tmp_path)
     assert (again.predicted, again.skipped) == (1, 3) and pfm_complete(depth)
-    assert not list((tmp_path / "scan1").rglob(".*.tmp*"))
+    assert not list((tmp_path / "scan1").rglob(".*.????????.tmp.*"))
+    assert all(p.read_text() == "keep" for p in mine)
 
 
 def test_other_settings_are_refused_not_mixed_and_overwrite_redoes_all(model, parity_dir, tmp_path):

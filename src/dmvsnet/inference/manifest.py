@@ -15,6 +15,7 @@ import hashlib
 import json
 import logging
 import os
+import re
 from pathlib import Path
 from typing import Dict, Iterator, Optional
 
@@ -111,12 +112,23 @@ def pfm_complete(path: Path) -> bool:
     return channels is not None and os.path.getsize(path) == header + 4 * channels * width * height
 
 
+# The temporary files predict's atomic writes make (io/atomic.py: ".NAME.XXXXXXXX.tmp.EXT", tempfile's 8
+# random characters), in the folders predict writes, with the extensions it writes: only those are an
+# interrupted run's; a user's ".notes.tmp.txt" beside them is not, and is left alone.
+_LEFTOVER = re.compile(r"\..+\.[a-z0-9_]{8}\.tmp\.(pfm|txt|jpg|json)")
+_OUTPUT_DIRS = ("", "depth_est", "confidence", "cams", "images")
+
+
 def remove_leftovers(out_scene: Path) -> int:
-    """Delete the hidden temporary files (``.NAME.XXXX.tmp.EXT``) an interrupted run left; their count."""
+    """Delete the temporary files (``.NAME.XXXXXXXX.tmp.EXT``) an interrupted run of predict left in the
+    folders it writes; their count."""
     count = 0
-    if out_scene.is_dir():
-        for p in out_scene.rglob(".*.tmp*"):
-            if p.is_file():
+    for sub in _OUTPUT_DIRS:
+        folder = out_scene / sub
+        if not folder.is_dir():
+            continue
+        for p in folder.iterdir():
+            if _LEFTOVER.fullmatch(p.name) and p.is_file() and not p.is_symlink():
                 p.unlink()
                 count += 1
     return count
