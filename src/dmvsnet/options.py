@@ -75,6 +75,12 @@ class Options:
             bound = "" if at_least is None else f" of at least {at_least}"
             self.fail(f"{name} must be {'None or ' if optional else ''}an integer{bound}{why}, got {value!r}")
 
+    def require_threads(self, name: str = "num_threads") -> None:
+        """``name`` is a thread count in COLMAP's convention: -1 (all cores) or at least 1."""
+        value = getattr(self, name)
+        if not _is_int(value) or value == 0 or value < -1:
+            self.fail(f"{name} must be -1 (all cores) or at least 1, got {value!r}")
+
     def require_positive(self, *names: str) -> None:
         """Each of ``names`` is a finite number above 0."""
         for name in names:

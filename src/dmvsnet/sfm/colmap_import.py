@@ -99,8 +99,7 @@ class ImportOptions(Options):
             fail(f"jpeg_quality must be in 1..100, got {self.jpeg_quality}")
         if self.median_depth is not None and not self.median_depth > 0:
             fail(f"median_depth must be positive (None keeps the model's units), got {self.median_depth}")
-        if self.num_threads == 0 or self.num_threads < -1:
-            fail(f"num_threads must be -1 (all cores) or at least 1, got {self.num_threads}")
+        self.require_threads()
         return self
 
     @classmethod

@@ -99,10 +99,8 @@ class SfmOptions(Options):
             fail(f"distortion_min_gain must be in [0, 1), got {self.distortion_min_gain}")
         if not 0 < self.min_registered_fraction <= 1:
             fail(f"min_registered_fraction must be in (0, 1], got {self.min_registered_fraction}")
-        if self.num_threads == 0 or self.num_threads < -1:
-            fail(f"num_threads must be -1 (all cores) or at least 1, got {self.num_threads}")
-        if not isinstance(self.import_options, ImportOptions):
-            fail("import_options must be an ImportOptions")
+        self.require_threads()
+        self.require_type("import_options", ImportOptions)
         return self
 
     @classmethod
