@@ -26,7 +26,7 @@ import torch
 import torch.nn.functional as F
 
 from dmvsnet.evaluation.depth_metrics import cell_geometry
-from dmvsnet.losses import pass_loss
+from dmvsnet.losses import LossOptions, bilinear_in_cells, pass_loss
 from dmvsnet.model.dual_depth import branch_interval, dual_checkerboard_select
 
 log = logging.getLogger("interval_coverage")
@@ -47,7 +47,7 @@ def error_field(n: int, size: int, sigma: float, corr: float, generator: torch.G
     return e / e.std() * sigma
 
 
-def fit_offsets(sigma: float, corr: float, target: str, coverage_weight: float, steps: int, size: int,
+def fit_offsets(sigma: float, corr: float, terms: LossOptions, steps: int, size: int,
                 seed: int) -> torch.Tensor:
     """The four depth offsets ``(4,)`` (branch 1: 0-1, branch 2: 2-3) that minimise the loss when the
     truth is the network's guess plus an :func:`error_field`."""
@@ -59,7 +59,7 @@ def fit_offsets(sigma: float, corr: float, target: str, coverage_weight: float, 
     for _ in range(steps):
         truth = error_field(8, size, sigma, corr, g)  # the guess is 0: depths are the offsets
         depths = offsets.view(1, 4, 1, 1).expand(8, 4, size, size)
-        loss = pass_loss(depths, truth, valid, 1.0, True, target, coverage_weight).total
+        loss = pass_loss(depths, truth, valid, 1.0, terms).total
         opt.zero_grad()
         loss.backward()
         opt.step()
@@ -68,8 +68,8 @@ def fit_offsets(sigma: float, corr: float, target: str, coverage_weight: float, 
 
 
 def score(offsets: torch.Tensor, sigma: float, corr: float, size: int, seed: int) -> dict:
-    """Covered share, mean absolute error of the checkerboard depth, saddle and one-sided ratios on new
-    error fields."""
+    """Covered share, mean absolute error of the checkerboard depth at the pixels and between them
+    (bilinear, one random position per cell), saddle and one-sided ratios on new error fields."""
     g = torch.Generator().manual_seed(seed + 1_000_003)
     truth = error_field(32, size, sigma, corr, g)
     depths = offsets.view(1, 4, 1, 1).expand(32, 4, size, size)
@@ -79,7 +79,10 @@ def score(offsets: torch.Tensor, sigma: float, corr: float, size: int, seed: int
     err = (final - truth).numpy()
     cells = [cell_geometry(e, np.ones_like(e, dtype=bool)) for e in err]
     n = sum(c.cells for c in cells)
-    return {"covered": covered, "abs_error": float(np.abs(err).mean()),
+    # what fusion reads: both maps interpolated at one random position per 2x2 cell
+    u, v = torch.rand(2, 32, size - 1, size - 1, generator=g)
+    interp = (bilinear_in_cells(final, u, v) - bilinear_in_cells(truth, u, v)).abs().mean()
+    return {"covered": covered, "abs_error": float(np.abs(err).mean()), "interp_error": float(interp),
             "saddle": sum(c.saddle for c in cells) / n, "one_sided": sum(c.one_sided for c in cells) / n}
 
 
@@ -89,6 +92,8 @@ def main() -> int:
     p.add_argument("--corr", type=float, nargs="+", default=[0.0, 4.0],
                    help="error correlation lengths in pixels (0: independent per pixel)")
     p.add_argument("--coverage-weights", type=float, nargs="+", default=[0.0, 2.0, 4.0, 6.0, 8.0])
+    p.add_argument("--interp-weights", type=float, nargs="*", default=[1.0, 4.0])
+    p.add_argument("--quantiles", type=float, nargs="*", default=[0.1, 0.25])
     p.add_argument("--steps", type=int, default=400)
     p.add_argument("--size", type=int, default=32)
     p.add_argument("--seed", type=int, default=0)
@@ -96,17 +101,21 @@ def main() -> int:
     args = p.parse_args()
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     torch.set_num_threads(args.threads)
-    weighted = [("released", w) for w in args.coverage_weights if w > 0]
-    losses = [("released", 0.0), ("detached", 0.0)] + weighted
+    losses = [LossOptions(), LossOptions(interval_target="detached")]
+    losses += [LossOptions(coverage_weight=w) for w in args.coverage_weights if w > 0]
+    losses += [LossOptions(interp_weight=w) for w in args.interp_weights if w > 0]
+    losses += [LossOptions(interval_target="quantile", quantile=q) for q in args.quantiles]
     log.info("sigma %g; the error of the best single depth (the median) is %.2f", args.sigma,
              args.sigma * np.sqrt(2 / np.pi))
-    log.info(f"{'L_int':>9} {'L_cov w':>7} {'corr':>5} {'covered':>8} {'abs err':>8} {'saddle':>7} "
-             f"{'one-sided':>9}")
+    log.info(f"{'interval':>14} {'L_cov w':>7} {'L_interp w':>10} {'corr':>5} {'covered':>8} {'abs err':>8} "
+             f"{'interp err':>10} {'saddle':>7} {'one-sided':>9}")
     for corr in args.corr:
-        for target, w in losses:
-            off = fit_offsets(args.sigma, corr, target, w, args.steps, args.size, args.seed)
+        for terms in losses:
+            off = fit_offsets(args.sigma, corr, terms, args.steps, args.size, args.seed)
             r = score(off, args.sigma, corr, args.size, args.seed)
-            log.info(f"{target:>9} {w:>7g} {corr:>5g} {r['covered']:>8.3f} {r['abs_error']:>8.2f} "
+            target = terms.interval_target + (f" {terms.quantile:g}" if terms.interval_target == "quantile" else "")
+            log.info(f"{target:>14} {terms.coverage_weight:>7g} {terms.interp_weight:>10g} {corr:>5g} "
+                     f"{r['covered']:>8.3f} {r['abs_error']:>8.2f} {r['interp_error']:>10.2f} "
                      f"{r['saddle']:>7.3f} {r['one_sided']:>9.3f}")
     return 0
 

@@ -4,7 +4,7 @@ import torch
 from support.tiny_model import TINY, tiny_inputs
 
 from dmvsnet.errors import FormatError
-from dmvsnet.losses import dmvsnet_loss
+from dmvsnet.losses import LossOptions, dmvsnet_loss
 from dmvsnet.model import DMVSNet, ModelOptions, count_parameters, save_checkpoint
 from dmvsnet.model.checkpoint import infer_options, load_model
 from dmvsnet.model.options import VARIANTS
@@ -19,7 +19,7 @@ def test_variant_trains_every_parameter(variant):
     out = model(*tiny_inputs())
     gts = [torch.full(s.depth.shape, 600.0) for s in out.stages]
     loss = dmvsnet_loss(out.stages, gts, [torch.ones_like(g) for g in gts],
-                        geometry=model.options.spec.geometry_loss)
+                        options=LossOptions(geometry=model.options.spec.geometry_loss))
     loss.total.backward()
     assert torch.isfinite(loss.total)
     unused = [n for n, p in model.named_parameters() if p.grad is None or not torch.any(p.grad != 0)]

@@ -51,6 +51,23 @@ def test_coverage_weight_flag_reaches_the_config_and_is_checked():
         TrainConfig.photo(coverage_weight=1.0, model=ModelOptions(variant="single-depth"))
 
 
+def test_loss_flags_reach_the_loss_options_the_run_trains_with():
+    from dmvsnet.cli.main import build_parser
+    from dmvsnet.cli.train import _changes
+    from dmvsnet.model.options import ModelOptions
+    from dmvsnet.training.config import apply_overrides
+
+    args = build_parser("train").parse_args(["train", "--preset", "photo", "--interp-weight", "2",
+                                             "--interval-target", "quantile", "--interval-quantile", "0.2"])
+    loss = apply_overrides(TrainConfig.photo(), *_changes(args)).loss
+    assert (loss.interp_weight, loss.interval_target, loss.quantile, loss.geometry) == (2.0, "quantile", 0.2, True)
+    assert TrainConfig.photo().loss.interp_weight == 0.0
+    plain = TrainConfig.photo(model=ModelOptions(variant="no-geometry-loss"), interp_weight=1.0).loss
+    assert not plain.geometry and plain.interp_weight == 1.0
+    with pytest.raises(DMVSNetError, match="quantile must"):
+        TrainConfig.photo(interval_quantile=0.7)
+
+
 def test_crop_flag_reaches_the_config_as_a_tuple():
     from dmvsnet.cli.main import build_parser
     from dmvsnet.cli.train import _changes

@@ -21,7 +21,7 @@ _TRAIN_FLAGS = ("data", "output", "train_list", "val_list", "views", "val_views"
                 "lights", "batch_size", "accumulate", "epochs", "lr", "weight_decay", "warmup", "milestones",
                 "lr_decay", "seed", "workers", "augment", "sync_bn", "freeze_bn", "amp", "init",
                 "checkpoint_every", "summary_every", "val_every", "max_steps", "max_bad_steps",
-                "interval_target", "coverage_weight", "compiled_correlation", "keep_step_checkpoints",
+                "interval_target", "interval_quantile", "coverage_weight", "interp_weight", "compiled_correlation", "keep_step_checkpoints",
                 "device")
 _MODEL_FLAGS = ("variant", "ndepths", "num_depth", "interval_scale", "inverse_depth")
 
@@ -88,11 +88,18 @@ def register(subparsers) -> None:
                    help="skip up to this many steps whose loss is not finite (no update, BatchNorm "
                         "statistics restored; default 0: stop at the first, naming its samples)")
     p.add_argument("--interval-target", choices=INTERVAL_TARGETS,
-                   help="L_int's target: released (not detached, as the authors train; default) or "
-                        "detached (an interval that misses the truth is pushed wider)")
+                   help="L_int's target: released (not detached, as the authors train; default), "
+                        "detached (an interval that misses the truth is pushed wider), or quantile (L_int "
+                        "replaced by pinball losses: lower depth at --interval-quantile, upper at 1 - it)")
+    p.add_argument("--interval-quantile", type=float,
+                   help="tau of --interval-target quantile, in (0, 0.5) (default 0.25)")
     p.add_argument("--coverage-weight", type=float,
                    help="factor on L_cov, a term outside the paper that widens dual-depth intervals missing "
                         "the truth (more saddle cells, at a depth-error cost; default 0: the paper's loss)")
+    p.add_argument("--interp-weight", type=float,
+                   help="factor on L_interp, a term outside the paper: the output depth map interpolated "
+                        "bilinearly at random sub-pixel positions against the truth interpolated the same "
+                        "way, what fusion reads (default 0: the paper's loss)")
     p.add_argument("--compiled-correlation", action=argparse.BooleanOptionalAction, default=None,
                    help="CPU: warp and correlate with the compiled kernel and its own backward instead of "
                         "grid_sample (15-30%% faster steps; resume is then exact only to rounding)")

@@ -3,13 +3,12 @@ from __future__ import annotations
 
 import dataclasses
 import logging
-import math
 from dataclasses import dataclass, field, replace
 from typing import Any, Dict, Optional, Tuple
 
 from dmvsnet.data.crop import check_crop_size
 from dmvsnet.errors import DMVSNetError
-from dmvsnet.losses import INTERVAL_TARGETS
+from dmvsnet.losses import LossOptions
 from dmvsnet.model.options import ModelOptions
 from dmvsnet.options import Options
 
@@ -35,9 +34,9 @@ class TrainConfig(Options):
     Optimiser: Adam(lr, weight_decay); LR: warm-up over ``warmup`` epochs from lr/3, then x lr_decay at
     each milestone epoch. stage_weights: loss weight per stage. interval_target: L_int's target
     ``released`` (not detached, as the authors train) or ``detached``
-    (:func:`dmvsnet.losses.interval_loss`). coverage_weight: factor on L_cov, a term outside the paper
-    that widens intervals missing the truth (:func:`dmvsnet.losses.coverage_loss`; 0: the paper's
-    loss). augment: photometric augmentation of
+    (:func:`dmvsnet.losses.interval_loss`) or ``quantile`` (pinball losses at ``interval_quantile``);
+    coverage_weight, interp_weight: factors on L_cov and L_interp, terms outside the paper (0: the
+    paper's loss); all of them make :attr:`loss`, the :class:`~dmvsnet.losses.LossOptions`. augment: photometric augmentation of
     training images. sync_bn: SyncBatchNorm when distributed on GPUs; amp: mixed precision.
     init: weights to start from (fine-tuning; the optimiser starts fresh). checkpoint_every: also
     checkpoint every so many steps within an epoch (0: epoch ends only); summary_every: TensorBoard
@@ -76,7 +75,9 @@ class TrainConfig(Options):
     lr_decay: float = 0.5
     stage_weights: Tuple[float, ...] = (0.5, 1.0, 2.0)
     interval_target: str = "released"
+    interval_quantile: float = 0.25
     coverage_weight: float = 0.0
+    interp_weight: float = 0.0
     augment: bool = False
     seed: int = 0
     workers: int = 4
@@ -118,11 +119,7 @@ class TrainConfig(Options):
         if self.lr <= 0 or self.lr_decay <= 0 or self.warmup < 0:
             raise DMVSNetError(f"lr ({self.lr}) and lr_decay ({self.lr_decay}) must be positive, warmup "
                                f"({self.warmup}) not negative")
-        if self.interval_target not in INTERVAL_TARGETS:
-            raise DMVSNetError(f"interval_target must be one of {', '.join(INTERVAL_TARGETS)}, got "
-                               f"{self.interval_target!r}")
-        if not (self.coverage_weight >= 0 and math.isfinite(self.coverage_weight)):
-            raise DMVSNetError(f"coverage_weight must be a finite number >= 0, got {self.coverage_weight}")
+        self.loss  # (its own check names the bad loss setting)
         if self.coverage_weight > 0 and not (self.model.spec.geometry_loss and self.model.spec.dual_depth):
             raise DMVSNetError(f"coverage_weight needs a dual-depth variant with the geometry losses, not "
                                f"{self.model.variant!r}")
@@ -135,6 +132,13 @@ class TrainConfig(Options):
         if self.device is not None:  # (None: CUDA when available)
             self.require_device()
         return self
+
+    @property
+    def loss(self) -> LossOptions:
+        """The loss terms these settings train with."""
+        return LossOptions(geometry=self.model.spec.geometry_loss, interval_target=self.interval_target,
+                           quantile=self.interval_quantile, coverage_weight=self.coverage_weight,
+                           interp_weight=self.interp_weight)
 
     # --- presets --------------------------------------------------------------------------------
     @classmethod

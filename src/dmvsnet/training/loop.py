@@ -53,6 +53,7 @@ class Trainer:
     def __init__(self, config: TrainConfig, train_set=None, val_set=None, resume: Optional[Path] = None,
                  env: Optional[DistEnv] = None):
         self.config = c = config
+        self._loss_options = c.loss
         self.env = env or init_distributed(c.device)
         self.output = Path(c.output)
         torch.manual_seed(c.seed)
@@ -141,9 +142,7 @@ class Trainer:
         with self._autocast():
             out = self.model(batch["images"], batch["intrinsics"], batch["extrinsics"], batch["planes"])
         loss = dmvsnet_loss(out.stages, batch["depth"], batch["mask"], self.config.stage_weights,
-                            geometry=self.config.model.spec.geometry_loss,
-                            interval_target=self.config.interval_target,
-                            coverage_weight=self.config.coverage_weight)
+                            self._loss_options)
         return out, loss
 
     def _check_finite(self, loss: torch.Tensor, ids: List[str], epoch: int, step: int) -> bool:

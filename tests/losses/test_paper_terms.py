@@ -3,7 +3,7 @@ import pytest
 import torch
 import torch.nn.functional as F
 
-from dmvsnet.losses import (checkerboard_maps, coverage_loss, dmvsnet_loss, estimation_loss,
+from dmvsnet.losses import (LossOptions, checkerboard_maps, coverage_loss, dmvsnet_loss, estimation_loss,
                             half_pixel_average, interval_loss, pass_loss, regression_loss, subpixel_loss)
 from dmvsnet.model.network import StageOutput
 
@@ -83,7 +83,7 @@ def test_detached_interval_target_widens_a_missing_interval_and_narrows_a_coveri
     covering = torch.tensor([[[[-1.0]], [[4.0]]]], requires_grad=True)  # interval 5, larger deviation 4
     interval_loss(covering, gt, valid, 1.0, "detached").backward()
     assert covering.grad.flatten().tolist() == pytest.approx([-1.0, 1.0])  # a step narrows it
-    with pytest.raises(ValueError, match="interval target"):
+    with pytest.raises(ValueError, match="target must be one of"):
         interval_loss(missing, gt, valid, 1.0, "halfway")
 
 
@@ -126,7 +126,7 @@ def test_pass_loss_terms_and_geometry_switch():
     assert full.int.item() == pytest.approx(smooth_l1(1.0) + smooth_l1(2.0))
     # branch 1's checkerboard maps average to gt at every half pixel; branch 2's are gt + 2
     assert full.sub.item() == pytest.approx(2 * smooth_l1(0.0) + 2 * smooth_l1(2.0))
-    plain = pass_loss(depths, gt, valid, 1.0, geometry=False)
+    plain = pass_loss(depths, gt, valid, 1.0, LossOptions(geometry=False))
     assert plain.int.item() == 0 and plain.sub.item() == 0 and plain.est.item() == full.est.item()
     single = pass_loss(depths[:, :1], gt, valid, 1.0)
     assert single.est.item() == pytest.approx(smooth_l1(1)) and single.int.item() == 0
@@ -184,7 +184,7 @@ def test_pass_loss_adds_weighted_coverage_only_when_asked():
     valid = torch.ones(1, 6, 6, dtype=torch.bool)
     base = pass_loss(depths, gt, valid, 2.0)
     assert float(base.cover) == 0
-    with_cov = pass_loss(depths, gt, valid, 2.0, coverage_weight=3.0)
+    with_cov = pass_loss(depths, gt, valid, 2.0, LossOptions(coverage_weight=3.0))
     expected = sum(coverage_loss(p, gt, valid, 6.0) for p in depths.split(2, dim=1))
     assert float(with_cov.cover) == pytest.approx(float(expected)) and float(expected) > 0
     assert float(with_cov.total) == pytest.approx(float(base.total + expected))
@@ -199,8 +199,8 @@ def _fitted_coverage(coverage_weight: float, target: str = "released") -> float:
     valid = torch.ones(4, 16, 16, dtype=torch.bool)
     for _ in range(300):
         truth = torch.randn(4, 16, 16, generator=g) * 20
-        loss = pass_loss(offsets.view(1, 2, 1, 1).expand(4, 2, 16, 16), truth, valid, 1.0, True, target,
-                         coverage_weight).total
+        loss = pass_loss(offsets.view(1, 2, 1, 1).expand(4, 2, 16, 16), truth, valid, 1.0,
+                         LossOptions(interval_target=target, coverage_weight=coverage_weight)).total
         opt.zero_grad()
         loss.backward()
         opt.step()
