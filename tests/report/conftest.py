@@ -8,16 +8,11 @@ from dmvsnet.io.cams import CamFile, write_cam
 from dmvsnet.io.image_names import write_image_names
 from dmvsnet.report.cloud_render import look_at
 from dmvsnet.report.cloud_viewer import ViewerCamera
+from support.f_shape import f_grid_mesh, in_f
 
 K = np.array([[220.0, 0, 160], [0, 220, 120], [0, 0, 1]])
 SIZE = (240, 320)
 BLUE = (30, 90, 200)
-
-
-def in_f(x, y):
-    """Whether points (x, y) of the plane z = 5 belong to the F."""
-    return (x >= -1) & (x <= 1) & (y >= -1) & (y <= 1) & (
-        (x < -0.5) | (y > 0.5) | ((y > -0.2) & (y < 0.2) & (x < 0.4)))
 
 
 @pytest.fixture
@@ -34,6 +29,11 @@ def f_cloud():
     p = p[in_f(p[:, 0], p[:, 1])][:60_000]
     pts = np.column_stack([p, np.full(len(p), 5.0)])
     return pts, np.tile(np.array([BLUE], np.uint8), (len(pts), 1))
+
+
+@pytest.fixture
+def f_mesh():
+    return f_grid_mesh()
 
 
 @pytest.fixture

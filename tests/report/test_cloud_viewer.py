@@ -185,3 +185,58 @@ def test_report_with_hostile_names_draws_and_keeps_every_section_in_a_real_brows
     expected2 = _expected_mask(f_cloud[0], cameras[2], w, h)
     assert (_drawn(page) & ndimage.binary_dilation(expected2, iterations=3)).sum() / expected2.sum() > 0.8
     assert page.errors == []
+
+
+def _hue_mask(page, channel):
+    """Where the canvas is clearly of one hue: ``channel`` (0 red, 1 green, 2 blue) 40 above the others."""
+    canvas = page.query_selector(".dmvsnet-viewer canvas")
+    shot = np.asarray(Image.open(io.BytesIO(canvas.screenshot())).convert("RGB")).astype(int)
+    others = np.delete(shot, channel, axis=2)
+    return (shot[..., channel] > others.max(axis=2) + 40)
+
+
+def test_viewer_draws_the_mesh_first_and_switches_to_the_points_in_a_real_browser(page, tmp_path, f_cloud,
+                                                                                  f_mesh, cameras):
+    pts, cols = f_cloud
+    (tmp_path / "v.html").write_text(_page(pts, cols, cameras, mesh=f_mesh))
+    page.goto((tmp_path / "v.html").as_uri())
+    page.wait_for_selector(".dmvsnet-viewer[data-state]", timeout=30_000)
+    assert page.get_attribute(".dmvsnet-viewer", "data-state") == "ready"
+    assert page.get_attribute(".dmvsnet-viewer", "data-show") == "mesh"
+    green = _hue_mask(page, 1)
+    h, w = green.shape
+    expected = _expected_mask(pts, cameras[0], w, h)
+    grown = ndimage.binary_dilation(expected, iterations=3)
+    # the surface fills the F's silhouette (a closed surface: more of it than the points at size 2)
+    assert (green & grown).sum() / expected.sum() > 0.9
+    assert green[~grown].mean() < 0.005  # and nothing lies outside it
+    assert not _hue_mask(page, 2)[grown].any()  # the blue points are hidden
+    # shaded, not black: lit from the viewer, the plane facing it keeps most of its colour
+    canvas = page.query_selector(".dmvsnet-viewer canvas")
+    shot = np.asarray(Image.open(io.BytesIO(canvas.screenshot())).convert("RGB")).astype(int)
+    inner = ndimage.binary_erosion(expected, iterations=4)
+    assert np.median(shot[inner & green][:, 1]) > 0.6 * 170
+    assert "faces of the surface" in page.inner_text(".viewer-status")
+    # the choice shows the points instead: blue on the F, no green anywhere
+    page.select_option(".viewer-show", "points")
+    assert page.get_attribute(".dmvsnet-viewer", "data-show") == "points"
+    blue = _hue_mask(page, 2)
+    assert (blue & grown).sum() / expected.sum() > 0.5 and blue[~grown].mean() < 0.005
+    assert not _hue_mask(page, 1).any()
+    # and back; the camera buttons move the surface with the view
+    page.select_option(".viewer-show", "mesh")
+    assert (_hue_mask(page, 1) & grown).sum() / expected.sum() > 0.9
+    page.click("button[data-camera='2']")
+    expected2 = _expected_mask(pts, cameras[2], w, h)
+    green2 = _hue_mask(page, 1)
+    assert (green2 & ndimage.binary_dilation(expected2, iterations=3)).sum() / expected2.sum() > 0.9
+    assert page.errors == []
+
+
+def test_a_viewer_without_a_mesh_has_no_choice_and_shows_the_points(page, tmp_path, f_cloud, cameras):
+    (tmp_path / "v.html").write_text(_page(*f_cloud, cameras))
+    page.goto((tmp_path / "v.html").as_uri())
+    page.wait_for_selector(".dmvsnet-viewer[data-state='ready']", timeout=30_000)
+    assert page.query_selector(".viewer-show") is None
+    assert page.get_attribute(".dmvsnet-viewer", "data-show") == "points"
+    assert page.errors == []

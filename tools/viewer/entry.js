@@ -1,7 +1,9 @@
-// The parts of three.js the report's cloud viewer uses, bundled into one classic script that defines
-// the global `DMVSNetThree` (a self-contained HTML page cannot import ES modules from files).
+// The parts of three.js the report's viewer uses (the cloud, the surface mesh and its lights), bundled
+// into one classic script that defines the global `DMVSNetThree` (a self-contained HTML page cannot
+// import ES modules from files).
 export {
-  BufferAttribute, BufferGeometry, Color, Float32BufferAttribute, LineBasicMaterial, LineSegments,
-  Matrix4, PerspectiveCamera, Points, PointsMaterial, Scene, Vector3, WebGLRenderer,
+  AmbientLight, BufferAttribute, BufferGeometry, Color, DirectionalLight, DoubleSide, Float32BufferAttribute,
+  LineBasicMaterial, LineSegments, Matrix4, Mesh, MeshLambertMaterial, PerspectiveCamera, Points,
+  PointsMaterial, Scene, Vector3, WebGLRenderer,
 } from "three";
 export { OrbitControls } from "three/examples/jsm/controls/OrbitControls.js";

@@ -1,5 +1,5 @@
-"""Writing meshes: binary PLY (vertex colours as ``red green blue alpha``) and binary glTF (``.glb``,
-vertex colours as ``COLOR_0``: browsers' glTF viewers and Blender open it), through trimesh.
+"""Writing and reading meshes: binary PLY (vertex colours as ``red green blue alpha``) and binary glTF
+(``.glb``, vertex colours as ``COLOR_0``: browsers' glTF viewers and Blender open it), through trimesh.
 
 Every file is encoded in memory, then written beside its target, and only when all are complete are
 they renamed into place: a failure (a full disk) leaves no file half-written and replaces none.
@@ -13,7 +13,7 @@ from typing import Dict, Sequence
 
 import numpy as np
 
-from dmvsnet.errors import DMVSNetError, PathLike
+from dmvsnet.errors import DMVSNetError, FormatError, PathLike
 from dmvsnet.io.atomic import atomic_path, check_name_length
 
 FORMATS = {".ply": "ply", ".glb": "glb"}
@@ -72,4 +72,27 @@ def write_meshes(paths: Sequence[Path], vertices: np.ndarray, faces: np.ndarray,
             stack.enter_context(atomic_path(path)).write_bytes(data[FORMATS[path.suffix.lower()]])
 
 
-__all__ = ["FORMATS", "check_outputs", "encode", "write_meshes"]
+def read_mesh(path: PathLike):
+    """A mesh file written here (or any PLY / glb trimesh reads) -> :class:`~dmvsnet.mesh.surface.Mesh`
+    (vertices (V, 3) float64, faces (F, 3) int64, colours (V, 3) uint8 or None).
+
+    Raises:
+        FormatError: the file cannot be read as a mesh with faces.
+    """
+    import trimesh
+
+    from dmvsnet.mesh.surface import Mesh
+
+    try:
+        mesh = trimesh.load(Path(path), process=False, force="mesh")
+    except Exception as e:  # trimesh raises many kinds for a damaged file
+        raise FormatError(path, f"not a readable mesh ({e})") from None
+    if len(mesh.faces) == 0:
+        raise FormatError(path, "the mesh has no faces")
+    colors = None
+    if mesh.visual.kind == "vertex":
+        colors = np.asarray(mesh.visual.vertex_colors)[:, :3].astype(np.uint8)
+    return Mesh(np.asarray(mesh.vertices, np.float64), np.asarray(mesh.faces, np.int64), colors)
+
+
+__all__ = ["FORMATS", "check_outputs", "encode", "write_meshes", "read_mesh"]

@@ -1,6 +1,7 @@
-// The report's interactive cloud: reads the JSON beside it (see cloud_viewer.py) and draws it with
-// three.js (the global DMVSNetThree). Sets data-state on its element to "ready", "no-webgl" or "error"
-// so a reader (or a test) can tell whether the cloud was drawn.
+// The report's interactive cloud and surface: reads the JSON beside it (see cloud_viewer.py) and draws
+// it with three.js (the global DMVSNetThree). Sets data-state on its element to "ready", "no-webgl" or
+// "error" so a reader (or a test) can tell whether it was drawn, and data-show to what is shown
+// ("mesh" or "points").
 (function () {
   "use strict";
   var T = window.DMVSNetThree;
@@ -19,6 +20,31 @@
     var g = new T.BufferGeometry();
     g.setAttribute("position", new T.BufferAttribute(pos, 3));
     g.setAttribute("color", new T.BufferAttribute(bytes(data.colors), 3, true));
+    return g;
+  }
+
+  // The mesh's colours are sRGB bytes; three.js takes vertex colours as linear and encodes its output
+  // as sRGB, so they are decoded here (else every colour would come out paler than in the photos).
+  function linearColors(rgb) {
+    var out = new Float32Array(rgb.length);
+    for (var i = 0; i < rgb.length; i++) {
+      var c = rgb[i] / 255;
+      out[i] = c <= 0.04045 ? c / 12.92 : Math.pow((c + 0.055) / 1.055, 2.4);
+    }
+    return out;
+  }
+
+  function meshGeometry(data) {
+    var m = data.mesh, q = new Uint16Array(bytes(m.vertices).buffer);
+    var pos = new Float32Array(q.length);
+    for (var i = 0; i < q.length; i++) pos[i] = m.origin[i % 3] + q[i] * m.step[i % 3] - data.centre[i % 3];
+    var faces = bytes(m.faces);
+    var g = new T.BufferGeometry();
+    g.setAttribute("position", new T.BufferAttribute(pos, 3));
+    g.setAttribute("color", new T.BufferAttribute(linearColors(bytes(m.colors)), 3));
+    g.setIndex(new T.BufferAttribute(m.index_bits === 16 ? new Uint16Array(faces.buffer) :
+      new Uint32Array(faces.buffer), 1));
+    g.computeVertexNormals();
     return g;
   }
 
@@ -55,7 +81,20 @@
     renderer.setClearColor(0xfafafa, 1);
     var scene = new T.Scene();
     var material = new T.PointsMaterial({ size: 2, vertexColors: true, sizeAttenuation: false });
-    scene.add(new T.Points(cloudGeometry(data), material));
+    var points = new T.Points(cloudGeometry(data), material);
+    scene.add(points);
+    var surface = null, light = null;
+    if (data.mesh) {
+      // Lambert shading under an ambient share and a light that moves with the camera, from above
+      // and to the left of it (so the side looked at is lit, and its relief shows); both sides drawn,
+      // as a trimmed surface is seen from behind too. (three.js's lights carry a factor of pi: a
+      // surface facing the camera gets about its full colour.)
+      surface = new T.Mesh(meshGeometry(data), new T.MeshLambertMaterial({ vertexColors: true,
+        side: T.DoubleSide }));
+      scene.add(surface);
+      scene.add(new T.AmbientLight(0xffffff, 0.35 * Math.PI));
+      light = new T.DirectionalLight(0xffffff, 0.8 * Math.PI);
+    }
     var frusta = frustumLines(data), showFrusta = true, current = -1;
     frusta.forEach(function (l) { scene.add(l); });
 
@@ -70,9 +109,24 @@
     // OrbitControls turns about camera.up, so it must be set before the controls are made.
     camera.up.set(data.up[0], data.up[1], data.up[2]);
     var controls = new T.OrbitControls(camera, canvas);
+    if (light) {  // (in the camera's frame: the light and its target move with it)
+      light.position.set(-0.5, 0.7, 0);
+      light.target.position.set(0, 0, -1);
+      camera.add(light);
+      camera.add(light.target);
+      scene.add(camera);
+    }
     var aspect = first ? first.aspect : 4 / 3;
 
     function render() { renderer.render(scene, camera); }
+
+    function showWhat(what) {
+      var mesh = what === "mesh" && surface !== null;
+      if (surface) surface.visible = mesh;
+      points.visible = !mesh;
+      root.dataset.show = mesh ? "mesh" : "points";
+      render();
+    }
 
     function resize() {
       var w = Math.max(canvas.parentElement.clientWidth, 100);
@@ -109,12 +163,20 @@
       updateFrusta();
       render();
     });
+    var choice = root.querySelector(".viewer-show");
+    if (choice) choice.addEventListener("change", function (e) { showWhat(e.target.value); });
     window.addEventListener("resize", resize);
     show(first || data.home, first ? 0 : -1);
+    showWhat(choice ? choice.value : "points");
     resize();
     root.dataset.state = "ready";
-    status.textContent = data.count.toLocaleString("en") + " of " + data.total.toLocaleString("en") +
-      " points shown. Drag to turn, right-drag to move, scroll to zoom; the buttons jump to an input camera.";
+    var shown = data.count.toLocaleString("en") + " of " + data.total.toLocaleString("en") + " points";
+    if (data.mesh) {
+      shown += ", " + data.mesh.count.toLocaleString("en") + " of " + data.mesh.total.toLocaleString("en") +
+        " faces of the surface";
+    }
+    status.textContent = shown + " shown. Drag to turn, right-drag to move, scroll to zoom; the buttons jump " +
+      "to an input camera.";
   }
 
   document.querySelectorAll(".dmvsnet-viewer").forEach(function (root) {

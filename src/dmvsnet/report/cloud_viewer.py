@@ -1,14 +1,16 @@
-"""An interactive view of a fused cloud and its cameras inside a self-contained HTML page.
+"""An interactive view of a fused cloud, its surface mesh and its cameras inside a self-contained HTML
+page.
 
 The page carries everything: a decimated cloud (positions quantised to 16 bits over its bounding box,
-colours as bytes, both base64), the camera frustums, three.js (npm's build, bundled by
-``tools/viewer``) and the viewer script (``cloud_viewer.js``). It opens offline from a file.
+colours as bytes, both base64), optionally a preview of the mesh packed the same way
+(:mod:`~dmvsnet.report.viewer_mesh`; a "surface / points" choice switches between them), the camera
+frustums, three.js (npm's build, bundled by ``tools/viewer``) and the viewer script
+(``cloud_viewer.js``). It opens offline from a file.
 The first view is the first input camera; "up" is the cameras' mean up direction, so photos taken
 upright come out upright whatever axes SfM chose (COLMAP's y points down).
 """
 from __future__ import annotations
 
-import base64
 import html
 from dataclasses import dataclass
 from functools import lru_cache
@@ -21,7 +23,9 @@ import numpy as np
 from dmvsnet.errors import DMVSNetError
 from dmvsnet.io.cams import read_cam
 from dmvsnet.io.images import image_size
-from dmvsnet.report.inline import inline_json, inline_script
+from dmvsnet.mesh.surface import Mesh
+from dmvsnet.report.inline import b64_array, inline_json, inline_script
+from dmvsnet.report.viewer_mesh import MAX_FACES, mesh_payload
 
 
 @dataclass(frozen=True)
@@ -76,10 +80,6 @@ def decimate(points: np.ndarray, colors: np.ndarray, max_points: int) -> Tuple[n
     return points[keep], colors[keep]
 
 
-def _b64(array: np.ndarray) -> str:
-    return base64.b64encode(np.ascontiguousarray(array).tobytes()).decode("ascii")
-
-
 def _frustum_lines(cam: ViewerCamera, scale: float) -> np.ndarray:
     """(16, 3) segment end points of a camera's pyramid: apex to four corners, then the image rectangle."""
     h, w = cam.size
@@ -92,8 +92,10 @@ def _frustum_lines(cam: ViewerCamera, scale: float) -> np.ndarray:
 
 
 def viewer_payload(points: np.ndarray, colors: np.ndarray, cameras: Sequence[ViewerCamera],
-                   max_points: int = 150_000) -> dict:
-    """The JSON the viewer script reads: quantised cloud, frustums, camera poses and the up vector."""
+                   max_points: int = 150_000, mesh: Optional[Mesh] = None,
+                   max_faces: int = MAX_FACES) -> dict:
+    """The JSON the viewer script reads: quantised cloud, frustums, camera poses and the up vector,
+    and with ``mesh`` its preview (``"mesh"``, :func:`~dmvsnet.report.viewer_mesh.mesh_payload`)."""
     if len(points) == 0:
         raise DMVSNetError("the cloud is empty: nothing to show")
     pts, cols = decimate(np.asarray(points, np.float64), np.asarray(colors, np.uint8), max_points)
@@ -124,10 +126,12 @@ def viewer_payload(points: np.ndarray, colors: np.ndarray, cameras: Sequence[Vie
     extent = radius + max([float(np.linalg.norm(c.centre - centre)) for c in cameras] + [0.0])
     return {
         "count": int(len(pts)), "total": int(len(points)),
-        "origin": lo.tolist(), "step": step.tolist(), "points": _b64(quantised), "colors": _b64(cols),
-        "frusta": _b64(np.concatenate(frusta).astype("<f4")) if frusta else "",
+        "origin": lo.tolist(), "step": step.tolist(), "points": b64_array(quantised),
+        "colors": b64_array(cols),
+        "frusta": b64_array(np.concatenate(frusta).astype("<f4")) if frusta else "",
         "cameras": views, "home": home, "up": up.tolist(),
         "centre": centre.tolist(), "radius": radius, "near": extent * 1e-4, "far": extent * 20.0,
+        "mesh": None if mesh is None else mesh_payload(mesh, max_faces),
     }
 
 
@@ -137,16 +141,24 @@ def _script(name: str) -> str:
     return inline_script(resources.files("dmvsnet.report").joinpath(name).read_text(encoding="utf-8"), name)
 
 
+# the "surface / points" choice, shown only with a mesh (the surface first: what a newcomer came for)
+_SHOW = ('<label>show <select class="viewer-show"><option value="mesh" selected>surface</option>'
+         '<option value="points">points</option></select></label>')
+
+
 def viewer_html(points: np.ndarray, colors: np.ndarray, cameras: Sequence[ViewerCamera],
-                max_points: int = 150_000) -> str:
-    """The HTML of one interactive viewer (canvas, controls, data and scripts), to embed in a page."""
-    payload = inline_json(viewer_payload(points, colors, cameras, max_points))
+                max_points: int = 150_000, mesh: Optional[Mesh] = None) -> str:
+    """The HTML of one interactive viewer (canvas, controls, data and scripts), to embed in a page;
+    with ``mesh`` it starts on the surface, and a choice switches to the points."""
+    payload = inline_json(viewer_payload(points, colors, cameras, max_points, mesh))
     buttons = "".join(f'<button type="button" data-camera="{i}">{html.escape(c.name)}</button>'
                       for i, c in enumerate(cameras))
+    what = "fused point cloud and surface" if mesh is not None else "fused point cloud"
     return (
         '<div class="dmvsnet-viewer">'
-        '<canvas aria-label="fused point cloud, drag to turn, scroll to zoom"></canvas>'
-        '<div class="viewer-bar"><label>point size <input type="range" min="1" max="8" value="2" '
+        f'<canvas aria-label="{what}, drag to turn, scroll to zoom"></canvas>'
+        f'<div class="viewer-bar">{_SHOW if mesh is not None else ""}'
+        '<label>point size <input type="range" min="1" max="8" value="2" '
         'class="viewer-size"></label><label><input type="checkbox" class="viewer-frusta" checked> '
         f'cameras</label><span class="viewer-cams">{buttons}</span></div>'
         '<p class="viewer-status note">Drag to turn, right-drag to move, scroll to zoom. '

@@ -9,9 +9,12 @@ holds one of these sequences rather than silently altered.
 """
 from __future__ import annotations
 
+import base64
 import json
 import re
 from typing import Any
+
+import numpy as np
 
 from dmvsnet.errors import DMVSNetError
 
@@ -42,4 +45,10 @@ def inline_script(code: str, name: str = "script") -> str:
     return f"<script>{code}</script>"
 
 
-__all__ = ["inline_json", "inline_script"]
+def b64_array(array: np.ndarray) -> str:
+    """The bytes of ``array`` (C order, its own dtype) as base64 text, which JSON strings and the
+    HTML parser take as they are; the viewer script reads them back into a typed array."""
+    return base64.b64encode(np.ascontiguousarray(array).tobytes()).decode("ascii")
+
+
+__all__ = ["inline_json", "inline_script", "b64_array"]
