@@ -5,7 +5,7 @@ import sys
 
 import pytest
 
-from dmvsnet.heap import can_release, release_free_memory
+from dmvsnet.memory_release import can_release, release_free_memory
 
 
 def _rss_mb() -> float:

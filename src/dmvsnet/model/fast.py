@@ -13,7 +13,7 @@
   is recomputed where read instead of held, the upsampling layers add into their skip connections
   band by band (:mod:`dmvsnet.model.banded`); the finest feature maps are computed in bands when
   their stage begins and every stage's maps are freed after it; freed heap pages go back to the
-  system before each 3-D CNN (:mod:`dmvsnet.heap`).
+  system before each 3-D CNN (:mod:`dmvsnet.memory_release`).
 
 Results equal the plain network up to float32 summation order (~1e-6 relative). Opt-in, not exact:
 ``prepare_for_inference(model, torch.bfloat16)`` runs the feature pyramid and the 3-D CNNs in bfloat16
@@ -30,7 +30,7 @@ import torch
 import torch.nn as nn
 import torch.nn.functional as F
 
-from dmvsnet.heap import release_free_memory
+from dmvsnet.memory_release import release_free_memory
 from dmvsnet.model.banded import (STREAM_BYTES, ConvRows, TiledRows, UpAddRows, is_row_upsampler, materialize,
                                   upsample_add_)
 from dmvsnet.model.layers import _ConvBNReLU

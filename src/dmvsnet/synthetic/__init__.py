@@ -14,7 +14,7 @@ On disk::
 from dmvsnet.synthetic.cameras import Camera, dtu_raw_intrinsic, dtu_raw_layout, make_rig
 from dmvsnet.synthetic.dataset import write_dataset, write_dtu_test_scene, write_dtu_train_tree
 from dmvsnet.synthetic.eval_assets import EvalAssets, compute_eval_assets, write_eval_assets
-from dmvsnet.synthetic.geometry import SceneGeometry
+from dmvsnet.synthetic.scene_mesh import SceneGeometry
 from dmvsnet.synthetic.options import LAYOUTS, SynthOptions
 from dmvsnet.synthetic.render import ViewRender, render_view
 from dmvsnet.synthetic.scene import SyntheticScene, generate_scene, rig_for, scene_geometry

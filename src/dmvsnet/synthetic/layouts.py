@@ -42,7 +42,7 @@ from dmvsnet.synthetic.cameras import dtu_raw_layout, raw_pixel_coordinates
 from dmvsnet.synthetic.eval_assets import compute_eval_assets, write_eval_assets
 from dmvsnet.synthetic.options import SynthOptions
 from dmvsnet.synthetic.render import ViewRender, cast_depth
-from dmvsnet.synthetic.views import cam_file, view_pairs
+from dmvsnet.synthetic.view_files import cam_file, view_pairs
 from dmvsnet.io.atomic import atomic_open
 from dmvsnet.io.cams import write_cam
 from dmvsnet.io.images import write_image

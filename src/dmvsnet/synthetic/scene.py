@@ -13,12 +13,12 @@ from typing import Callable, List, Optional, Sequence, Tuple
 import numpy as np
 
 from dmvsnet.synthetic.cameras import Camera, make_rig
-from dmvsnet.synthetic.geometry import SceneGeometry, build_geometry
+from dmvsnet.synthetic.scene_mesh import SceneGeometry, build_geometry
 from dmvsnet.synthetic.options import SynthOptions
 from dmvsnet.synthetic.render import ViewRender, render_view
 from dmvsnet.synthetic.shapes import Part, load_mesh
 from dmvsnet.synthetic.surface import SurfaceSamples, sample_scene_surface
-from dmvsnet.synthetic.views import cam_file, depth_bounds, pair_scores, view_pairs
+from dmvsnet.synthetic.view_files import cam_file, depth_bounds, pair_scores, view_pairs
 from dmvsnet.synthetic.visibility import inside_closed_parts, visibility_matrix, visible_in_any
 from dmvsnet.io.cams import CamFile
 from dmvsnet.io.pair import ViewPair

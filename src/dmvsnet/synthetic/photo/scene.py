@@ -17,7 +17,7 @@ import numpy as np
 from dmvsnet.synthetic.photo.bank import photo_bank, random_crop
 from dmvsnet.synthetic.photo.options import PhotoOptions
 from dmvsnet.synthetic.cameras import Camera, intrinsics, look_at
-from dmvsnet.synthetic.geometry import merge_parts
+from dmvsnet.synthetic.scene_mesh import merge_parts
 from dmvsnet.synthetic.render import RayCaster
 from dmvsnet.synthetic.shapes import (Part, blob, box, cylinder, heightfield, place_objects, sphere,
                                            torus)
