@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 from collections import OrderedDict
-from typing import Optional, Tuple
+from typing import Hashable, Optional, Sequence, Tuple
 
 import numba
 import numpy as np
@@ -169,29 +169,33 @@ class PaddedDepths:
     """Source depth maps with a one-pixel zero border, kept in one ``(capacity, H + 2, W + 2)`` float32
     array so a reference view's sources are passed to the kernels without copying them per view.
 
-    Slots are reused least-recently-used; a slot remembers its view object (held, so its identity
-    cannot be reused by another view while it is resident).
+    Slots are reused least-recently-used. A slot is found by the key its view was given (a view id,
+    which names the same depth for the whole of one fusion, even when a view cache has dropped and
+    reloaded the view), or else by the view object's identity, in which case the slot holds the
+    object so that identity cannot pass to another view while it is resident.
     """
 
     def __init__(self, capacity: int = 16):
         self.capacity = capacity
         self.pool: Optional[np.ndarray] = None
-        self._slots: "OrderedDict[int, Tuple[object, int]]" = OrderedDict()
+        self._slots: "OrderedDict[object, Tuple[object, int]]" = OrderedDict()
 
-    def slots(self, views) -> np.ndarray:
-        """Slot index per view of ``views`` (all resident at once), loading the missing ones."""
+    def slots(self, views, keys: Optional[Sequence[Hashable]] = None) -> np.ndarray:
+        """Slot index per view of ``views`` (all resident at once), loading the missing ones;
+        ``keys``: one per view (default: the views' identity)."""
         views = list(views)
+        keys = [("id", id(v)) for v in views] if keys is None else [("key", k) for k in keys]
         shape = views[0].depth.shape
         if self.pool is None or self.pool.shape[1:] != (shape[0] + 2, shape[1] + 2) \
                 or len(self.pool) < len(views):
             self.pool = np.zeros((max(self.capacity, len(views)), shape[0] + 2, shape[1] + 2), np.float32)
             self._slots.clear()
-        wanted = {id(v) for v in views}
+        wanted = set(keys)
         out = np.empty(len(views), np.int64)
-        for i, v in enumerate(views):
-            entry = self._slots.get(id(v))
-            if entry is not None and entry[0] is v:
-                self._slots.move_to_end(id(v))
+        for i, (v, key) in enumerate(zip(views, keys)):
+            entry = self._slots.get(key)
+            if entry is not None and (key[0] == "key" or entry[0] is v):
+                self._slots.move_to_end(key)
                 out[i] = entry[1]
                 continue
             if len(self._slots) < len(self.pool):
@@ -200,7 +204,7 @@ class PaddedDepths:
                 victim = next(k for k in self._slots if k not in wanted)
                 slot = self._slots.pop(victim)[1]
             self.pool[slot, 1:-1, 1:-1] = v.depth
-            self._slots[id(v)] = (v, slot)
+            self._slots[key] = (v if key[0] == "id" else None, slot)
             out[i] = slot
         return out
 

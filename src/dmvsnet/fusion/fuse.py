@@ -7,10 +7,11 @@ reference's depth around them (:mod:`dmvsnet.fusion.normals`).
 """
 from __future__ import annotations
 
+import contextlib
 import logging
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Dict, List, Mapping, Optional, Tuple
+from typing import Dict, List, Mapping, Optional, Tuple, Union
 
 import numpy as np
 import torch
@@ -22,8 +23,9 @@ from dmvsnet.fusion.consistency import (depth_tolerance, dynamic_levels, pixel_g
                                          reproject, round_trip_matrices, vanilla_consistency)
 from dmvsnet.fusion.normals import depth_normals
 from dmvsnet.fusion.options import FusionOptions
+from dmvsnet.fusion.output import PlyStream, PointSink, PointsInMemory, WrittenCloud
 from dmvsnet.fusion.views import FusionView, ViewStore, check_view_files
-from dmvsnet.io import PointCloud, ViewPair, read_pair, write_ply
+from dmvsnet.io import PointCloud, ViewPair, read_pair
 from dmvsnet.io.atomic import check_name_length
 
 logger = logging.getLogger(__name__)
@@ -54,7 +56,7 @@ class ViewFusion:
 
 @dataclass
 class FusionResult:
-    cloud: PointCloud
+    cloud: Union[PointCloud, WrittenCloud]
     views: Dict[int, Dict[str, float]] = field(default_factory=dict)
 
 
@@ -103,15 +105,16 @@ def _accumulate_torch(ref: FusionView, candidates: np.ndarray, depth: np.ndarray
 
 
 def _accumulate_compiled(ref: FusionView, candidates: np.ndarray, depth: np.ndarray, srcs: List[FusionView],
-                         options: FusionOptions, pool: Optional[PaddedDepths] = None) -> Accumulated:
+                         options: FusionOptions, pool: Optional[PaddedDepths] = None,
+                         keys: Optional[List[int]] = None) -> Accumulated:
     """The same with the compiled CPU loop (:mod:`.compiled`); ``pool`` keeps padded source depths
-    between reference views."""
+    between reference views, found by ``keys`` (the sources' view ids) where given."""
     k_ref, e_ref = _cams([ref], torch.device("cpu"))
     k_src, e_src = _cams(srcs, torch.device("cpu"))
     a, a_t, b, b_t = round_trip_matrices(k_ref[0], e_ref[0], k_src, e_src)
     if pool is None:
         pool = PaddedDepths(len(srcs))
-    slots = pool.slots(srcs)
+    slots = pool.slots(srcs, keys)
     return round_trip(candidates, ref.depth.shape[1], depth, torch.cat([a, a_t], 2).numpy(),
                       torch.cat([b, b_t], 2).numpy(), pool.pool, slots, dynamic=options.method == "dynamic",
                       pix_thresh=options.pix_thresh, rel_thresh=options.rel_depth_thresh,
@@ -145,19 +148,21 @@ def consistent_enough(count: np.ndarray, level_counts: Optional[np.ndarray], num
 
 
 def fuse_reference(ref: FusionView, srcs: List[FusionView], options: FusionOptions,
-                   pool: Optional[PaddedDepths] = None) -> ViewFusion:
+                   pool: Optional[PaddedDepths] = None, keys: Optional[List[int]] = None) -> ViewFusion:
     """Consistency mask and averaged depth of one reference view.
 
     Only candidate pixels (confidence above the thresholds and positive depth) are reprojected: the
     others can never be kept, so skipping them changes no output. ``pool``: padded source depths
-    reused across reference views by the compiled backend.
+    reused across reference views by the compiled backend, by view id ``keys`` where given (else by
+    the views' identity).
     """
     photo = photo_mask(ref, options.conf)
     flat = ref.depth.reshape(-1)
     candidates = np.flatnonzero(photo.reshape(-1) & (flat > 0))
     depth = flat[candidates].astype(np.float32)
     if use_compiled(options):
-        count, depth_sum, level_counts = _accumulate_compiled(ref, candidates, depth, srcs, options, pool)
+        count, depth_sum, level_counts = _accumulate_compiled(ref, candidates, depth, srcs, options, pool,
+                                                              keys)
     else:
         count, depth_sum, level_counts = _accumulate_torch(ref, candidates, depth, srcs, options)
     averaged = ((depth_sum + depth) / (count + 1)).astype(np.float32)  # the reference depth counts once
@@ -186,36 +191,53 @@ def normal_depth(view: FusionView, fused: ViewFusion) -> np.ndarray:
     return depth.reshape(view.depth.shape)
 
 
+def source_ids(pair: ViewPair, options: FusionOptions) -> List[int]:
+    """The source views of ``pair`` that fusion uses (the first ``max_src_views``, where set)."""
+    return pair.srcs[: options.max_src_views] if options.max_src_views else list(pair.srcs)
+
+
+def largest_window(pairs: List[ViewPair], options: FusionOptions) -> int:
+    """Views one reference needs at once (itself and its sources), at most over ``pairs``."""
+    return max((1 + len(set(source_ids(p, options))) for p in pairs if p.srcs), default=1)
+
+
+def _window(views: Mapping[int, FusionView], ids: List[int]) -> List[FusionView]:
+    return views.window(ids) if isinstance(views, ViewStore) else [views[v] for v in ids]
+
+
 def fuse_views(views: Mapping[int, FusionView], pairs: List[ViewPair], options: FusionOptions,
-               progress: bool = False, desc: str = "fuse") -> FusionResult:
-    """Fuse the reference views of ``pairs`` whose depth is available in ``views``."""
-    points, colors, normals, stats = [], [], [], {}
-    pool = PaddedDepths() if use_compiled(options) else None
+               progress: bool = False, desc: str = "fuse", sink: Optional[PointSink] = None) -> FusionResult:
+    """Fuse the reference views of ``pairs`` whose depth is available in ``views``.
+
+    One reference view at a time: its window of views is taken from ``views`` (a :class:`ViewStore`
+    loads and caches them), and its points go to ``sink`` as they are made (:mod:`.output`; default
+    :class:`~dmvsnet.fusion.output.PointsInMemory`), whose ``finish()`` gives the result's cloud.
+    """
+    sink = PointsInMemory() if sink is None else sink
+    stats = {}
+    # padded copies of as many depths as the view cache holds (a dropped view is padded again anyway)
+    capacity = views.capacity if isinstance(views, ViewStore) else 16
+    pool = PaddedDepths(capacity) if use_compiled(options) else None
     for pair in tqdm(pairs, desc=desc, unit="view", disable=not progress):
         if not pair.srcs:
             continue
-        srcs_ids = pair.srcs[: options.max_src_views] if options.max_src_views else pair.srcs
-        ref = views[pair.ref]
-        srcs = [views[s] for s in srcs_ids]
+        srcs_ids = source_ids(pair, options)
+        ref, *srcs = _window(views, [pair.ref] + srcs_ids)
         for sid, s in zip(srcs_ids, srcs):
             if s.depth.shape != ref.depth.shape:
                 raise DMVSNetError(f"view {sid}: depth map is {s.depth.shape[::-1]} but reference view "
                                    f"{pair.ref} is {ref.depth.shape[::-1]}; all views must share one size")
         with torch.no_grad():
-            fused = fuse_reference(ref, srcs, options, pool)
-        p, c, n = lift(ref, fused)
-        points.append(p)
-        colors.append(c)
-        normals.append(n)
+            fused = fuse_reference(ref, srcs, options, pool, srcs_ids)
+        sink.add(*lift(ref, fused))
         pixels = fused.photo.size
         # candidates lie inside the photometric mask, so the kept pixels are the consistent candidates
         stats[pair.ref] = {"photo": float(fused.photo.sum()) / pixels, "geo": float(fused.geo.sum()) / pixels,
                            "final": float(fused.geo.sum()) / pixels}
         logger.debug("view %d: photo %.3f geo %.3f final %.3f", pair.ref, *stats[pair.ref].values())
-    if not points:
+    if not stats:
         raise DMVSNetError("no reference view with source views to fuse")
-    cloud = PointCloud(np.concatenate(points), np.concatenate(colors), np.concatenate(normals))
-    return FusionResult(cloud, stats)
+    return FusionResult(sink.finish(), stats)
 
 
 def check_scene(pair_path: PathLike, depth_scene: PathLike) -> List:
@@ -239,6 +261,11 @@ def fuse_scene(pair_path: PathLike, depth_scene: PathLike, out_ply: Optional[Pat
                options: FusionOptions, progress: bool = True, pairs: Optional[List] = None) -> FusionResult:
     """Fuse one scene of ``dmvsnet predict``'s output; writes ``out_ply`` atomically if given.
 
+    Memory is bounded whatever the number of views: views are read through a cache of
+    ``options.view_cache`` views, and with ``out_ply`` the points are streamed to it (the result's
+    cloud is then a :class:`~dmvsnet.fusion.output.WrittenCloud`, read from the file on use); without
+    it they are kept in memory.
+
     Every view named by the pair file must have been predicted, and its files valid (checked before
     any work, :func:`check_scene`); ``pairs``: what :func:`check_scene` returned, if it already ran."""
     depth_scene = Path(depth_scene)
@@ -246,17 +273,23 @@ def fuse_scene(pair_path: PathLike, depth_scene: PathLike, out_ply: Optional[Pat
         check_name_length(out_ply)  # a name the file system refuses would fail only after the fusing
     if pairs is None:
         pairs = check_scene(pair_path, depth_scene)
-    store = ViewStore(depth_scene)
     opts = options.for_scene(depth_scene.name)
-    result = fuse_views(store, pairs, opts, progress=progress, desc=depth_scene.name)
+    window = largest_window(pairs, opts)
+    if window > opts.view_cache:
+        logger.info("%s: the view cache holds %d views, the largest window %d (a reference and its "
+                    "sources): %d are kept", depth_scene.name, opts.view_cache, window, window)
+    store = ViewStore(depth_scene, capacity=max(opts.view_cache, window))
+    with contextlib.ExitStack() as stack:
+        sink = None if out_ply is None else stack.enter_context(PlyStream(out_ply))
+        result = fuse_views(store, pairs, opts, progress=progress, desc=depth_scene.name, sink=sink)
     if len(result.cloud) == 0:
         raise DMVSNetError(f"{depth_scene.name}: fusion kept no point (confidence thresholds {opts.conf}, "
                            f"method {opts.method}); lower --conf or --min-views")
-    if out_ply is not None:
-        write_ply(out_ply, result.cloud.points, result.cloud.colors, result.cloud.normals)
+    logger.debug("%s: %d views read for %d reference views", depth_scene.name, store.loads,
+                 len(result.views))
     logger.info("%s: %d points", depth_scene.name, len(result.cloud))
     return result
 
 
 __all__ = ["FusionView", "ViewFusion", "FusionResult", "fuse_reference", "use_compiled", "fuse_views",
-           "check_scene", "fuse_scene", "lift", "photo_mask"]
+           "check_scene", "fuse_scene", "lift", "photo_mask", "source_ids", "largest_window"]

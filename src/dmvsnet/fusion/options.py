@@ -10,6 +10,7 @@ from dmvsnet.options import Options
 METHODS = ("vanilla", "dynamic")
 PHOTO_DISPARITY_PX = 0.5  # FusionOptions.photos: the matching error the depth check allows, in pixels
 BACKENDS = ("auto", "torch", "compiled")
+VIEW_CACHE = 24  # FusionOptions.view_cache: two windows of a reference and 10 sources, plus slack
 
 
 @dataclass(frozen=True)
@@ -27,6 +28,10 @@ class FusionOptions(Options):
     dist_base / rel_diff_base: dynamic thresholds per level i = 2..10 (i * base).
     src_batch: source views processed together by the torch backend (bounds memory).
     backend: 'auto' (the compiled loop on a CPU device, torch elsewhere), 'torch' or 'compiled' (CPU).
+    view_cache: views ``fuse_scene`` keeps loaded (least recently used out first), the bound on its
+    memory besides the output; raised to the largest window (a reference and its sources) where
+    that is larger. The default holds a DTU or Tanks and Temples window (11 views) twice over, so
+    the next reference view finds most of its sources loaded.
     """
 
     PREFIX = "fusion"
@@ -45,6 +50,7 @@ class FusionOptions(Options):
     device: str = "cpu"
     backend: str = "auto"
     per_scene_conf: bool = False
+    view_cache: int = VIEW_CACHE
 
     def check(self) -> "FusionOptions":
         """Raise one :class:`DMVSNetError` naming the first bad setting and what it allows; return self."""
@@ -67,6 +73,7 @@ class FusionOptions(Options):
                       f"({self.rel_depth_thresh})")
         self.require_int("src_batch", at_least=1)
         self.require_int("max_src_views", at_least=1, optional=True)
+        self.require_int("view_cache", at_least=2, why=" (a reference view and one source)")
         self.require_device()
         return self
 

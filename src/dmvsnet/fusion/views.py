@@ -1,16 +1,18 @@
 """Depth views for fusion: in memory (:class:`FusionView`) or loaded lazily from a prediction folder
-with a small cache, so memory is bounded by a few views whatever the scene size."""
+through an LRU cache of a bounded number of views (:class:`ViewStore`), so memory is bounded by a
+few views whatever the scene size."""
 from __future__ import annotations
 
 import functools
 from collections import OrderedDict
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Dict, Optional
+from typing import Callable, Dict, List, Optional, Sequence
 
 import numpy as np
 
 from dmvsnet.errors import FormatError
+from dmvsnet.fusion.options import VIEW_CACHE
 from dmvsnet.io import read_cam, read_pfm
 from dmvsnet.io.pfm import check_depth
 from dmvsnet.io.images import read_image_uint8
@@ -98,22 +100,51 @@ def load_view(scene_out: Path, view: int) -> FusionView:
 
 
 class ViewStore:
-    """Mapping view id -> FusionView over a prediction folder, keeping at most ``capacity`` views."""
+    """Mapping view id -> FusionView over a prediction folder: an LRU cache of at most ``capacity``
+    views, so fusion holds a bounded number of depth maps whatever the scene size.
 
-    def __init__(self, scene_out: Path, capacity: int = 16):
+    A reference view's window (itself and its sources, :meth:`window`) is fetched together; with a
+    capacity of at least the window's size none of its views is evicted while the others load, so
+    each is read at most once per window. ``loads`` counts the views read from disk.
+    """
+
+    def __init__(self, scene_out: Path, capacity: int = VIEW_CACHE,
+                 loader: Optional[Callable[[Path, int], FusionView]] = None):
+        if not (isinstance(capacity, int) and capacity >= 1):
+            raise ValueError(f"capacity must be a positive integer, got {capacity!r}")
         self.dir = Path(scene_out)
         self.capacity = capacity
+        self.loads = 0
+        self._load = loader or load_view
         self._cache: "OrderedDict[int, FusionView]" = OrderedDict()
 
     def __getitem__(self, view: int) -> FusionView:
         if view in self._cache:
             self._cache.move_to_end(view)
             return self._cache[view]
-        v = load_view(self.dir, view)
+        v = self._load(self.dir, view)
+        self.loads += 1
         self._cache[view] = v
         while len(self._cache) > self.capacity:
-            self._cache.popitem(last=False)
+            self._cache.popitem(last=False)  # the least recently used
         return v
+
+    def window(self, views: Sequence[int]) -> List[FusionView]:
+        """The views ``views`` (a reference and its sources), all resident together.
+
+        Raises:
+            ValueError: when they are more than the capacity (one would be evicted by another).
+        """
+        if len(set(views)) > self.capacity:
+            raise ValueError(f"a window of {len(set(views))} views does not fit a cache of {self.capacity}")
+        return [self[v] for v in views]
+
+    def resident(self) -> List[int]:
+        """The cached view ids, least recently used first."""
+        return list(self._cache)
+
+    def __len__(self) -> int:
+        return len(self._cache)
 
     def __contains__(self, view: int) -> bool:
         return (self.dir / "depth_est" / f"{view:08d}.pfm").exists()
