@@ -7,8 +7,9 @@ import pytest
 import dmvsnet.fusion.fuse as fuse
 from dmvsnet.errors import DMVSNetError
 from dmvsnet.fusion import FusionOptions, fuse_scene
-from dmvsnet.fusion.output import VERTEX, ply_header
+from dmvsnet.fusion.output import VERTEX, PlyStream, ply_header
 from dmvsnet.io import write_ply
+from dmvsnet.io.atomic import temp_affixes
 
 
 def _records(path):
@@ -69,3 +70,11 @@ def test_an_empty_cloud_is_refused_and_not_written(replicated_scene, tmp_path):
     with pytest.raises(DMVSNetError, match="fusion kept no point"):
         fuse_scene(pair, scene, out / "s.ply", FusionOptions(conf=(0.0, 0.0, 1.0)), progress=False)
     assert list(out.iterdir()) == []
+
+
+def test_the_spill_file_is_named_as_fuse_clears_after_an_interruption(tmp_path):
+    prefix, suffix = temp_affixes(tmp_path, "scan1", ".tmp.ply")  # what `dmvsnet fuse` removes
+    with PlyStream(tmp_path / "scan1.ply"):
+        (spill,) = tmp_path.iterdir()
+        assert spill.name.startswith(prefix) and spill.name.endswith(suffix)
+    assert list(tmp_path.iterdir()) == []
