@@ -149,5 +149,11 @@ def test_matcher_choice():
     assert choose_matcher(SfmOptions(), 50) == "exhaustive"
     assert choose_matcher(SfmOptions(), 51) == "sequential"
     assert choose_matcher(SfmOptions.video(), 5) == "sequential"
+    bound = SfmOptions(exhaustive_max_images=200)  # the bound is a setting: every pair up to it
+    assert [choose_matcher(bound, n) for n in (3, 200, 201, 1000)] == ["exhaustive"] * 2 + ["sequential"] * 2
+    assert choose_matcher(SfmOptions(matcher="exhaustive"), 1000) == "exhaustive"  # a named matcher stays
+    for bad in (1, 50.5, True, None):
+        with pytest.raises(DMVSNetError, match="exhaustive_max_images must be an integer of at least 2"):
+            SfmOptions(exhaustive_max_images=bad)
     with pytest.raises(DMVSNetError, match="unknown matcher 'fast'; choose from auto, exhaustive"):
         SfmOptions(matcher="fast")

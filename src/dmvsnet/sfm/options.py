@@ -89,10 +89,11 @@ class SfmOptions(Options):
         check_camera_model(self.camera_model)
         if not 0 < self.init_min_tri_angle < 90:
             fail(f"init_min_tri_angle must be in (0, 90) degrees, got {self.init_min_tri_angle}")
-        for name, low in (("exhaustive_max_images", 2), ("sequential_overlap", 1), ("max_image_size", 32),
-                          ("max_num_features", 1), ("min_registered", 2)):
-            if getattr(self, name) < low:
-                fail(f"{name} must be at least {low}, got {getattr(self, name)}")
+        self.require_int("exhaustive_max_images", at_least=2,
+                         why=" (up to it every pair of photos is matched, sequentially beyond)")
+        for name, low in (("sequential_overlap", 1), ("max_image_size", 32), ("max_num_features", 1),
+                          ("min_registered", 2)):
+            self.require_int(name, at_least=low)
         if not 0 <= self.principal_point_max_offset < 0.5:
             fail(f"principal_point_max_offset must be in [0, 0.5), got {self.principal_point_max_offset}")
         if not 0 <= self.distortion_min_gain < 1:
