@@ -104,7 +104,7 @@ def main() -> int:
     losses = [LossOptions(), LossOptions(interval_target="detached")]
     losses += [LossOptions(coverage_weight=w) for w in args.coverage_weights if w > 0]
     losses += [LossOptions(interp_weight=w) for w in args.interp_weights if w > 0]
-    losses += [LossOptions(interval_target="quantile", quantile=q) for q in args.quantiles]
+    losses += [LossOptions(interval_target="quantile", interval_quantile=q) for q in args.quantiles]
     log.info("sigma %g; the error of the best single depth (the median) is %.2f", args.sigma,
              args.sigma * np.sqrt(2 / np.pi))
     log.info(f"{'interval':>14} {'L_cov w':>7} {'L_interp w':>10} {'corr':>5} {'covered':>8} {'abs err':>8} "
@@ -113,7 +113,7 @@ def main() -> int:
         for terms in losses:
             off = fit_offsets(args.sigma, corr, terms, args.steps, args.size, args.seed)
             r = score(off, args.sigma, corr, args.size, args.seed)
-            target = terms.interval_target + (f" {terms.quantile:g}" if terms.interval_target == "quantile" else "")
+            target = terms.interval_target + (f" {terms.interval_quantile:g}" if terms.interval_target == "quantile" else "")
             log.info(f"{target:>14} {terms.coverage_weight:>7g} {terms.interp_weight:>10g} {corr:>5g} "
                      f"{r['covered']:>8.3f} {r['abs_error']:>8.2f} {r['interp_error']:>10.2f} "
                      f"{r['saddle']:>7.3f} {r['one_sided']:>9.3f}")

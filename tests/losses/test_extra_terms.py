@@ -119,13 +119,13 @@ def test_pinball_and_quantile_interval_settle_at_the_quantiles():
 
 def test_loss_options_check_themselves():
     assert LossOptions().interp_weight == 0 and LossOptions().interval_target == "released"
-    with pytest.raises(DMVSNetError, match="interval target"):
+    with pytest.raises(DMVSNetError, match="interval_target"):
         LossOptions(interval_target="halfway")
-    with pytest.raises(DMVSNetError, match="quantile must"):
-        LossOptions(interval_target="quantile", quantile=0.5)
+    with pytest.raises(DMVSNetError, match="interval_quantile must"):
+        LossOptions(interval_target="quantile", interval_quantile=0.5)
     with pytest.raises(DMVSNetError, match="interp_weight"):
         LossOptions(interp_weight=-1.0)
-    q = LossOptions(interval_target="quantile", quantile=0.2)
+    q = LossOptions(interval_target="quantile", interval_quantile=0.2)
     depths = torch.zeros(1, 4, 2, 2)
     gt = torch.ones(1, 2, 2)
     valid = torch.ones(1, 2, 2, dtype=torch.bool)

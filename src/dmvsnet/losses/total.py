@@ -26,7 +26,7 @@ class LossOptions(Options):
     geometry: L_int and L_sub (False: the ``no-geometry-loss`` variant, L_est only).
     interval_target: L_int's target ``released`` (not detached, as the authors train it), ``detached``
     (:func:`~dmvsnet.losses.terms.interval_loss`), or ``quantile``: L_int replaced by
-    :func:`~dmvsnet.losses.terms.quantile_interval_loss` at ``quantile`` (tau, in (0, 0.5)).
+    :func:`~dmvsnet.losses.terms.quantile_interval_loss` at ``interval_quantile`` (tau, in (0, 0.5)).
     coverage_weight: factor on L_cov (:func:`~dmvsnet.losses.terms.coverage_loss`).
     interp_weight: factor on L_interp (:func:`~dmvsnet.losses.terms.interpolation_loss`) on the output
     depth map, the map fusion reads; it applies to every variant, single-depth too.
@@ -36,16 +36,16 @@ class LossOptions(Options):
 
     geometry: bool = True
     interval_target: str = "released"
-    quantile: float = 0.25
+    interval_quantile: float = 0.25
     coverage_weight: float = 0.0
     interp_weight: float = 0.0
 
     def check(self) -> "LossOptions":
         """Raise one :class:`DMVSNetError` naming the first bad setting and what it allows; return self."""
-        self.require_one_of("interval_target", INTERVAL_TARGETS, "interval target")
-        self.require_in_range("quantile", 0.0, 0.5)
-        if self.quantile in (0.0, 0.5):
-            self.fail(f"quantile must lie strictly between 0 and 0.5, got {self.quantile}")
+        self.require_one_of("interval_target", INTERVAL_TARGETS)
+        self.require_in_range("interval_quantile", 0.0, 0.5)
+        if self.interval_quantile in (0.0, 0.5):
+            self.fail(f"interval_quantile must lie strictly between 0 and 0.5, got {self.interval_quantile}")
         self.require_non_negative("coverage_weight", "interp_weight")
         return self
 
@@ -68,7 +68,7 @@ class PassLoss:
 def _interval_term(pair: torch.Tensor, gt: torch.Tensor, valid: torch.Tensor, weight: float,
                    options: LossOptions) -> torch.Tensor:
     if options.interval_target == "quantile":
-        return quantile_interval_loss(pair, gt, valid, weight, options.quantile)
+        return quantile_interval_loss(pair, gt, valid, weight, options.interval_quantile)
     return interval_loss(pair, gt, valid, weight, options.interval_target)
 
 

@@ -137,7 +137,7 @@ class TrainConfig(Options):
     def loss(self) -> LossOptions:
         """The loss terms these settings train with."""
         return LossOptions(geometry=self.model.spec.geometry_loss, interval_target=self.interval_target,
-                           quantile=self.interval_quantile, coverage_weight=self.coverage_weight,
+                           interval_quantile=self.interval_quantile, coverage_weight=self.coverage_weight,
                            interp_weight=self.interp_weight)
 
     # --- presets --------------------------------------------------------------------------------
