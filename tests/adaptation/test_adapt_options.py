@@ -16,6 +16,7 @@ def test_defaults_are_off_and_the_photo_preset_is_on():
     (dict(stage_weights=()), "stage_weights"), (dict(stage_weights=(0.0, 0.0, 0.0)), "stage_weights"),
     (dict(stage_weights=(1.0, -1.0, 1.0)), "stage_weights"), (dict(seed=None), "seed"),
     (dict(smooth_weight=-0.1), "smooth_weight"), (dict(smooth_weight=float("inf")), "smooth_weight"),
+    (dict(recompute=1), "recompute"),
 ])
 def test_bad_settings_are_named(changes, field):
     with pytest.raises(DMVSNetError, match=f"adapt: {field}"):

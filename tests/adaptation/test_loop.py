@@ -7,19 +7,8 @@ import torch
 
 from dmvsnet.adaptation import AdaptOptions, adapt_to_views
 from dmvsnet.adaptation.loop import sample_loss, step_order
-from dmvsnet.data.mvs_folder import MVSFolderScene
 from dmvsnet.errors import DMVSNetError
-from dmvsnet.model.checkpoint import load_model
 from dmvsnet.model.fast import prepare_for_inference
-
-
-@pytest.fixture(scope="module")
-def scene_and_model(parity_dir):
-    model, _ = load_model(parity_dir / "checkpoint.ckpt")
-    mo = model.options
-    scene = MVSFolderScene(parity_dir / "data/scan1", 2, 64, 64, mo.num_depth, mo.interval_scale,
-                           mo.inverse_depth)
-    return [scene.load(p) for p in scene.pairs[:3]], model.eval()
 
 
 def _mean_loss(model, samples, options):

@@ -11,6 +11,7 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
+from dmvsnet.adaptation.memory import recomputed_regularisers, release_freed_memory
 from dmvsnet.adaptation.options import AdaptOptions
 from dmvsnet.adaptation.photometric import photometric_loss
 from dmvsnet.data.mvs_folder import ViewSample
@@ -89,18 +90,23 @@ def adapt_to_views(model: torch.nn.Module, samples: Sequence[ViewSample], option
     bar = tqdm(step_order(len(samples), options.steps, options.seed), desc="adapt", unit="step",
                disable=not progress)
     try:
-        for index in bar:
-            loss = sample_loss(model, samples[index], options, device)
-            value = float(loss.detach())
-            if not math.isfinite(value):
-                result.skipped += 1
-                logger.warning("adapt: step on view %d has a non-finite loss; skipped", samples[index].ref)
-                continue
-            optimizer.zero_grad(set_to_none=True)
-            loss.backward()
-            optimizer.step()
-            result.losses.append(value)
-            bar.set_postfix(loss=f"{value:.4f}")
+        with recomputed_regularisers(model, options.recompute):
+            for index in bar:
+                loss = sample_loss(model, samples[index], options, device)
+                value = float(loss.detach())
+                if not math.isfinite(value):
+                    del loss  # (its graph is freed by a backward pass only)
+                    result.skipped += 1
+                    logger.warning("adapt: step on view %d has a non-finite loss; skipped",
+                                   samples[index].ref)
+                    continue
+                optimizer.zero_grad(set_to_none=True)
+                loss.backward()
+                optimizer.step()
+                del loss
+                release_freed_memory()  # (the freed graph's pages, dmvsnet.adaptation.memory)
+                result.losses.append(value)
+                bar.set_postfix(loss=f"{value:.4f}")
     finally:
         if compiled is not None:
             model.compiled_training = compiled

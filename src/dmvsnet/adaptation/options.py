@@ -19,7 +19,10 @@ class AdaptOptions(Options):
     max_h/max_w: the views are shrunk to fit this size for the steps (then floored to multiples of 32,
     as ``predict`` sizes its inputs); None: the inference size. A step costs a forward and backward
     pass, so adapting at the size the weights were trained for and predicting larger keeps the cost
-    of adaptation fixed while the depth maps grow."""
+    of adaptation fixed while the depth maps grow.
+
+    recompute: the 3-D regularisers keep only their input for the backward pass and recompute the
+    rest there (about half again the time of a step, under half its peak memory)."""
 
     PREFIX = "adapt"
 
@@ -31,6 +34,7 @@ class AdaptOptions(Options):
     seed: int = 0
     max_h: Optional[int] = None
     max_w: Optional[int] = None
+    recompute: bool = False
 
     @classmethod
     def off(cls) -> "AdaptOptions":
@@ -63,6 +67,8 @@ class AdaptOptions(Options):
             self.require_int(name, at_least=32, optional=True)
         if (self.max_h is None) != (self.max_w is None):
             self.fail("give both max_h and max_w, or neither")
+        if not isinstance(self.recompute, bool):
+            self.fail(f"recompute must be True or False, got {self.recompute!r}")
         return self
 
 
