@@ -12,6 +12,7 @@ from PIL import Image
 from dmvsnet.cli.main import main
 from dmvsnet.inference.manifest import LOCK
 from dmvsnet.io import read_ply
+from dmvsnet.mesh.export import read_mesh
 
 
 def test_demo_writes_a_self_contained_report(parity_dir, tmp_path, capsys, page):
@@ -41,7 +42,25 @@ def test_demo_writes_a_self_contained_report(parity_dir, tmp_path, capsys, page)
     drawn = ((np.abs(rgb - 250).sum(axis=2) > 60) & ~frustum_red).sum()
     assert drawn > len(read_ply(out / "report/scan1.ply")) // 2  # not blank: points of 2x2 pixels
     assert page.evaluate("document.documentElement.scrollWidth") <= 800
+    # the surface is shown first, the points a choice away; its files are beside the cloud
+    assert page.get_attribute(".dmvsnet-viewer", "data-show") == "mesh"
+    page.select_option(".viewer-show", "points")
+    assert page.get_attribute(".dmvsnet-viewer", "data-show") == "points"
     assert page.errors == []
+    mesh = read_mesh(out / "report/scan1.glb")
+    assert len(mesh.faces) > 0 and mesh.colors is not None  # (the parity weights: a small cloud)
+    assert len(read_mesh(out / "report/scan1_mesh.ply").faces) == len(mesh.faces)
+    assert f"mesh:   {out / 'report/scan1.glb'} ({len(mesh.faces)} faces" in summary
+    assert "Surface mesh: " in html and "mesh (s)" in html and 'href="scan1.glb"' in html
+
+
+def test_demo_without_a_mesh(parity_dir, tmp_path, capsys):
+    out = tmp_path / "demo"
+    assert main(["-q", "demo", "--out", str(out), "--checkpoint", str(parity_dir / "checkpoint.ckpt"),
+                 "--views", "6", "--height", "96", "--width", "128", "--threads", "1", "--no-mesh"]) == 0
+    assert sorted(p.name for p in (out / "report").iterdir()) == ["index.html", "scan1.ply"]
+    html = (out / "report/index.html").read_text()
+    assert 'class="viewer-show"' not in html and "Surface mesh" not in html and "mesh:" not in capsys.readouterr().out
 
 
 def test_demo_rejects_bad_size(tmp_path, caplog):

@@ -11,8 +11,11 @@ from support.photos import write_motorcycle_photos
 
 from dmvsnet.adaptation import AdaptOptions
 from dmvsnet.cli.main import main
+from dmvsnet.errors import DMVSNetError
 from dmvsnet.inference.manifest import LOCK, read_manifest
 from dmvsnet.io import read_ply
+from dmvsnet.mesh.export import read_mesh
+from dmvsnet.pipeline.out_record import read_record
 
 
 def test_photos_to_cloud_and_report(tmp_path, page):
@@ -33,19 +36,27 @@ def test_photos_to_cloud_and_report(tmp_path, page):
     assert "Spacing of the photos: neighbouring photos see the scene under a median angle of" in html
     assert "Cameras: no focal length in the photos" in html and "principal point" in html
     assert "as trained, on synthetic scenes only (--adapt 0)" in html
+    # the surface: beside the cloud, as glb for the web, in the report with its size and time, recorded
+    mesh = read_mesh(out / "report" / "scene.glb")
+    assert len(mesh.faces) > 100 and len(read_mesh(out / "report" / "scene_mesh.ply").faces) == len(mesh.faces)
+    assert f"Surface mesh: {len(mesh.faces):,} faces" in html and "mesh (s)" in html and "made in" in html
+    assert {"report/scene.glb", "report/scene_mesh.ply"} <= set(read_record(out)["reconstruct"])
     page.goto((out / "report" / "index.html").as_uri())
     page.wait_for_selector(".dmvsnet-viewer[data-state]", timeout=30_000)
     assert page.get_attribute(".dmvsnet-viewer", "data-state") == "ready"
+    assert page.get_attribute(".dmvsnet-viewer", "data-show") == "mesh"
     assert page.locator("button[data-camera]").count() == 5
     page.set_viewport_size({"width": 390, "height": 800})  # a phone: no sideways scrolling
     page.reload()
     page.wait_for_selector(".dmvsnet-viewer[data-state='ready']", timeout=30_000)
     assert page.evaluate("document.documentElement.scrollWidth") <= 390
     assert page.errors == []
-    kept = [out / "scene" / "pair.txt", out / "depths" / "scene" / "depth_est" / "00000000.pfm"]
+    kept = [out / "scene" / "pair.txt", out / "depths" / "scene" / "depth_est" / "00000000.pfm",
+            out / "report" / "scene.glb", out / "report" / "scene_mesh.ply"]
     stamps = [p.stat().st_mtime_ns for p in kept]
-    assert main(args) == 0  # the second run reuses the camera poses and the depth maps
+    assert main(args) == 0  # the second run reuses the camera poses, the depth maps and the mesh
     assert [p.stat().st_mtime_ns for p in kept] == stamps
+    assert "(reused)" in (out / "report" / "index.html").read_text()
 
 
 def test_a_stereo_pair_reconstructs_with_adaptation(tmp_path):
@@ -54,8 +65,9 @@ def test_a_stereo_pair_reconstructs_with_adaptation(tmp_path):
         (photos / extra).unlink()  # keep the Middlebury left and right photos only
     out = tmp_path / "out"
     assert main(["-q", "reconstruct", "--images", str(photos), "--out", str(out), "--max-size", "256",
-                 "--threads", "1", "--max-features", "1500", "--adapt", "2"]) == 0  # --min-views 3 -> 1
+                 "--threads", "1", "--max-features", "1500", "--adapt", "2", "--no-mesh"]) == 0  # min-views 1
     assert len(read_ply(out / "report" / "scene.ply")) > 50
+    assert sorted(p.name for p in (out / "report").iterdir()) == ["index.html", "scene.ply"]  # --no-mesh
     html = (out / "report" / "index.html").read_text()
     assert "2 of 2 photos registered" in html
     assert "fine-tuned on these photos for 2 steps" in html
@@ -78,8 +90,8 @@ def test_reconstruct_adapts_to_the_photos_by_default(tmp_path, monkeypatch):
     import dmvsnet.pipeline.reconstruct as pipeline
 
     seen = []
-    monkeypatch.setattr(pipeline, "reconstruct", lambda images, out, options: seen.append(options) or
-                        SimpleNamespace(registered=2, photos=2, points=0, ply="p", report="r"))
+    monkeypatch.setattr(pipeline, "reconstruct", lambda images, out, options, video: seen.append(options) or
+                        SimpleNamespace(registered=2, photos=2, points=0, ply="p", report="r", mesh_files=None))
     base = ["reconstruct", "--images", str(tmp_path), "--out", str(tmp_path / "out")]
     assert main(base) == 0 and main(base + ["--adapt", "0"]) == 0
     assert seen[0].predict.adapt == AdaptOptions.photos() and seen[0].predict.adapt.steps > 0
@@ -144,3 +156,20 @@ def test_redoing_the_poses_removes_only_its_own_depth_maps(tmp_path, monkeypatch
     monkeypatch.setattr(pipeline, "run_sfm", sfm)
     assert main(["-q", "reconstruct", "--images", str(tmp_path), "--out", str(out), "--overwrite"]) == 2
     assert (out / "depths/compare/colmap.pfm").read_bytes() == b"the user's"  # rmtree(depths) took it
+
+
+def test_a_file_of_the_users_where_the_mesh_goes_is_refused_before_sfm(tmp_path, caplog, monkeypatch):
+    import dmvsnet.pipeline.reconstruct as pipeline
+
+    monkeypatch.setattr(pipeline, "run_sfm", lambda *a, **k: pytest.fail("SfM ran"))
+    out = tmp_path / "out"
+    (out / "report").mkdir(parents=True)
+    (out / "report/scene.glb").write_bytes(b"my own model")
+    before = _tree(out)
+    with caplog.at_level(logging.ERROR):
+        assert main(["-q", "reconstruct", "--images", str(tmp_path), "--out", str(out)]) == 2
+    assert "report/scene.glb" in caplog.text and _tree(out) == before
+    # without the mesh nothing is written there, and the run goes on (to SfM, here stopped)
+    monkeypatch.setattr(pipeline, "run_sfm", lambda *a, **k: (_ for _ in ()).throw(DMVSNetError("stop")))
+    assert main(["-q", "reconstruct", "--images", str(tmp_path), "--out", str(out), "--no-mesh"]) == 2
+    assert "stop" in caplog.text and (out / "report/scene.glb").read_bytes() == b"my own model"

@@ -1,4 +1,5 @@
-"""``dmvsnet demo``: see DMVSNet work in one command (synthetic scene -> depth -> cloud -> report)."""
+"""``dmvsnet demo``: see DMVSNet work in one command (synthetic scene -> depth -> cloud -> mesh ->
+report)."""
 from __future__ import annotations
 
 import argparse
@@ -22,16 +23,21 @@ def register(sub) -> None:
     p.add_argument("--seed", type=int, default=7, help="scene seed (default 7)")
     p.add_argument("--precision", choices=PRECISIONS, default="fp32",
                    help="of the prediction: fp32 (default, exact) or bf16/fp16 (NOT exact; see predict)")
+    p.add_argument("--no-mesh", action="store_true",
+                   help="stop at the fused cloud (by default its surface is meshed, report/scan1_mesh.ply "
+                        "and report/scan1.glb, and shown in the report)")
     add_device_arg(p)
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    from dmvsnet.pipeline.demo import DemoOptions, run_demo  # heavy: only when run
+    from dmvsnet.mesh import MeshOptions
+    from dmvsnet.pipeline.demo import DEMO_MESH_DEPTH, DemoOptions, run_demo  # heavy: only when run
 
     resolve_device(args)
+    mesh = None if args.no_mesh else MeshOptions(depth=DEMO_MESH_DEPTH, threads=args.threads)
     opts = DemoOptions(views=args.views, height=args.height, width=args.width, seed=args.seed,
-                       checkpoint=args.checkpoint, device=args.device, precision=args.precision)
+                       checkpoint=args.checkpoint, device=args.device, precision=args.precision, mesh=mesh)
     print_summary(run_demo(args.out, opts, overwrite=args.overwrite))
     return 0
 
@@ -49,3 +55,5 @@ def print_summary(res) -> None:
           f"{res.dtu['completeness (mm)']:.3f} mm, overall {res.dtu['overall (mm)']:.3f} mm")
     print(f"  report: {res.report}")
     print(f"  cloud:  {res.ply}")
+    if res.mesh_files is not None:
+        print(f"  mesh:   {res.mesh_files.glb} ({res.faces} faces; also {res.mesh_files.ply.name})")

@@ -1,4 +1,5 @@
-"""``dmvsnet reconstruct``: photos in, point cloud and report out (sfm -> predict -> fuse -> report)."""
+"""``dmvsnet reconstruct``: photos or a video in; point cloud, surface mesh and report out (sfm ->
+predict -> fuse -> mesh -> report)."""
 from __future__ import annotations
 
 import argparse
@@ -6,14 +7,26 @@ import argparse
 from dmvsnet.adaptation import AdaptOptions
 from dmvsnet.cli.common import adapt_from_args, add_adapt_args, add_device_arg, resolve_device
 from dmvsnet.cli.sfm import add_sfm_args
-from dmvsnet.cli.argtypes import output_folder
+from dmvsnet.cli.argtypes import output_folder, positive_int
+
+# FrameOptions' default, spelled out so that --help loads no OpenCV (a test compares them)
+MAX_FRAMES = 40
 
 
 def register(sub) -> None:
     p = sub.add_parser("reconstruct", help="photos -> SfM -> depth maps -> fused cloud -> HTML report")
-    p.add_argument("--images", required=True, help="folder of photos (all of one size)")
+    source = p.add_mutually_exclusive_group(required=True)
+    source.add_argument("--images", help="folder of photos (all of one size)")
+    source.add_argument("--video", metavar="CLIP",
+                        help="a video (.mp4, .mov, ...: what OpenCV's FFmpeg reads): sharp frames far enough "
+                             "apart are chosen, written to OUT/images named by time, and matched in order")
+    p.add_argument("--max-frames", type=positive_int, default=MAX_FRAMES,
+                   help=f"with --video: use at most this many frames (default {MAX_FRAMES})")
     p.add_argument("--out", type=output_folder, required=True,
-                   help="output folder (scene/, depths/, report/)")
+                   help="output folder (scene/, depths/, report/; images/ with --video)")
+    p.add_argument("--no-mesh", action="store_true",
+                   help="stop at the fused cloud (by default its surface is meshed: report/scene_mesh.ply "
+                        "and report/scene.glb, see docs/mesh.md)")
     p.add_argument("--checkpoint", help="weights (default: the shipped synthetic-trained weights)")
     p.add_argument("--max-h", type=int, help="inference image height limit (default 864, or less where the "
                                              "weights declare a smaller size they are meant for)")
@@ -35,7 +48,9 @@ def run(args: argparse.Namespace) -> int:
     from dmvsnet.cli.sfm import options_from_args
     from dmvsnet.fusion import FusionOptions
     from dmvsnet.inference import PredictOptions
+    from dmvsnet.mesh import MeshOptions
     from dmvsnet.pipeline.reconstruct import ReconstructOptions, reconstruct
+    from dmvsnet.sfm.video_frames import FrameOptions
 
     resolve_device(args)
     sizes = {k: getattr(args, k) for k in ("max_h", "max_w") if getattr(args, k)}  # else the preset's
@@ -46,8 +61,12 @@ def run(args: argparse.Namespace) -> int:
         predict=PredictOptions.photos(num_views=args.num_views, device=args.device,
                                       adapt=adapt_from_args(args), **sizes),
         fusion=FusionOptions.photos(min_views=args.min_views, device=args.device),
-        checkpoint=args.checkpoint)
-    res = reconstruct(args.images, args.out, opts)
-    print(f"{res.registered}/{res.photos} photos registered, {res.points} points -> {res.ply}")
+        checkpoint=args.checkpoint, mesh=None if args.no_mesh else MeshOptions(threads=args.threads),
+        frames=FrameOptions(max_frames=args.max_frames))
+    res = reconstruct(args.images, args.out, opts, video=args.video)
+    what = "frames" if args.video else "photos"
+    print(f"{res.registered}/{res.photos} {what} registered, {res.points} points -> {res.ply}")
+    if res.mesh_files is not None:
+        print(f"mesh: {res.faces} faces -> {res.mesh_files.ply}, {res.mesh_files.glb}")
     print(f"report: {res.report}")
     return 0

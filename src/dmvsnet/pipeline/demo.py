@@ -1,5 +1,5 @@
 """``dmvsnet demo``: a seeded synthetic scene, predicted with the shipped weights, fused, evaluated
-against its exact ground truth, and a self-contained HTML report."""
+against its exact ground truth, meshed, and a self-contained HTML report."""
 from __future__ import annotations
 
 import json
@@ -22,7 +22,9 @@ from dmvsnet.inference.precision import check_precision
 from dmvsnet.inference.runner import open_scene
 from dmvsnet.inference.model import build_model
 from dmvsnet.io import read_pfm
+from dmvsnet.mesh import MeshOptions
 from dmvsnet.options import Options
+from dmvsnet.pipeline.mesh_step import MeshFiles, file_links, mesh_or_none
 from dmvsnet.pipeline.out_folder import OutFolder, claim_out_folder
 from dmvsnet.report.pages import ORANGE_BLUE_LEGEND, cloud_section, view_section
 from dmvsnet.report import HtmlReport
@@ -31,10 +33,15 @@ from dmvsnet.report.cloud_viewer import scene_cameras
 logger = logging.getLogger(__name__)
 
 
+DEMO_MESH_DEPTH = 8
+
+
 @dataclass(frozen=True)
 class DemoOptions(Options):
     """views/height/width: the synthetic scene; num_views: views per prediction; precision: of the
-    prediction (``fp32``, or an opt-in reduced one, see :mod:`dmvsnet.inference.precision`)."""
+    prediction (``fp32``, or an opt-in reduced one, see :mod:`dmvsnet.inference.precision`); mesh:
+    the cloud's surface (None: none), at octree depth 8 by default: 3-4 s of the demo's time where
+    ``dmvsnet mesh``'s depth 9 takes about 13 s (docs/mesh.md)."""
 
     PREFIX = "demo"
 
@@ -48,6 +55,7 @@ class DemoOptions(Options):
     precision: str = "fp32"
     fusion: FusionOptions = field(default_factory=lambda: FusionOptions.dtu(min_views=3))
     stl_spacing: float = 0.5
+    mesh: Optional[MeshOptions] = field(default_factory=lambda: MeshOptions(depth=DEMO_MESH_DEPTH))
 
     def check(self) -> "DemoOptions":
         """Raise one :class:`DMVSNetError` naming the first bad setting and what it allows; return self."""
@@ -62,6 +70,7 @@ class DemoOptions(Options):
         self.require_device()
         check_precision(self.precision, self.device, fast=True)  # before the scene is rendered
         self.require_type("fusion", FusionOptions)
+        self.require_type("mesh", (MeshOptions, type(None)))
         return self
 
     @classmethod
@@ -80,6 +89,8 @@ class DemoResult:
     dtu: Dict[str, float]
     seconds: Dict[str, float]
     points: int
+    mesh_files: Optional[MeshFiles] = None
+    faces: int = 0
 
 
 def _depth_stats(depth_scene: Path, gt_dir: Path) -> DepthStats:
@@ -98,9 +109,10 @@ def demo_paths() -> List[str]:
     """What the demo writes or deletes in its ``--out`` (relative paths): files there that are not its
     own are refused, with or without ``--overwrite``."""
     data = Path("data")
+    cloud = Path("report/scan1.ply")
     return [p.as_posix() for p in (data / "scan1", data / STAMP, stl_path(data, 1), obs_mask_path(data, 1),
                                    plane_path(data, 1), Path("depths/scan1"), Path("report/index.html"),
-                                   Path("report/scan1.ply"))]
+                                   cloud, *MeshFiles.for_cloud(cloud).all())]
 
 
 def _stamped(stamp: Path) -> Optional[Dict]:
@@ -129,7 +141,7 @@ def _run(folder: OutFolder, options: DemoOptions, progress: bool) -> DemoResult:
     seconds: Dict[str, float] = {}
 
     t = time.perf_counter()
-    logger.info("1/5 rendering a synthetic scene (%d views, %dx%d, seed %d)", options.views, options.width,
+    logger.info("1/6 rendering a synthetic scene (%d views, %dx%d, seed %d)", options.views, options.width,
                 options.height, options.seed)
     synth = SynthOptions.dtu(height=options.height, width=options.width, num_views=options.views,
                              stl_spacing=options.stl_spacing)
@@ -149,7 +161,7 @@ def _run(folder: OutFolder, options: DemoOptions, progress: bool) -> DemoResult:
     seconds["render"] = time.perf_counter() - t
 
     t = time.perf_counter()
-    logger.info("2/5 predicting depth maps")
+    logger.info("2/6 predicting depth maps")
     device = torch.device(options.device)
     # the scene's size is the user's choice, and its depth is judged at that size
     popts = PredictOptions.synthetic(num_views=options.num_views, max_h=options.height, max_w=options.width,
@@ -164,32 +176,36 @@ def _run(folder: OutFolder, options: DemoOptions, progress: bool) -> DemoResult:
     seconds["predict"] = time.perf_counter() - t
 
     t = time.perf_counter()
-    logger.info("3/5 fusing")
+    logger.info("3/6 fusing")
     ply = report_dir / "scan1.ply"
     fused = fuse_scene(scan_dir / "pair.txt", depths / "scan1", ply, options.fusion, progress=progress)
     seconds["fuse"] = time.perf_counter() - t
 
     t = time.perf_counter()
-    logger.info("4/5 evaluating against the ground truth")
+    logger.info("4/6 evaluating against the ground truth")
     stats = _depth_stats(depths / "scan1", scan_dir / "depth_gt")
     dtu = evaluate_dtu_points(fused.cloud.points, load_dtu_assets(data, 1), source=ply)
     seconds["evaluate"] = time.perf_counter() - t
 
+    meshed = mesh_or_none(fused.cloud, MeshFiles.for_cloud(ply), options.mesh, seconds, "5/6")
+
     t = time.perf_counter()
-    logger.info("5/5 writing the report")
+    logger.info("6/6 writing the report")
     depth_row = {"depth error (mm)": stats.mean_abs_error, "< 2 mm": stats.share_under(2.0),
                  "< 4 mm": stats.share_under(4.0), "< 8 mm": stats.share_under(8.0),
                  "saddle-cell ratio": stats.saddle_ratio, "one-sided ratio": stats.one_sided_ratio}
     dtu_row = {"accuracy (mm)": dtu.accuracy, "completeness (mm)": dtu.completeness,
                "overall (mm)": dtu.overall, "points": len(fused.cloud),
                "after 0.2 mm reduction": dtu.num_reduced}
-    _write_report(report_dir, depths / "scan1", scan_dir, fused.cloud, depth_row, dtu_row, options, seconds)
+    _write_report(report_dir, depths / "scan1", scan_dir, fused.cloud, depth_row, dtu_row, options, seconds,
+                  meshed)
     seconds["report"] = time.perf_counter() - t
-    return DemoResult(report_dir / "index.html", ply, depth_row, dtu_row, seconds, len(fused.cloud))
+    return DemoResult(report_dir / "index.html", ply, depth_row, dtu_row, seconds, len(fused.cloud),
+                      meshed.files if meshed else None, len(meshed.mesh.faces) if meshed else 0)
 
 
 def _write_report(report_dir: Path, depth_scene: Path, scan_dir: Path, cloud, depth_row, dtu_row,
-                  options: DemoOptions, seconds) -> None:
+                  options: DemoOptions, seconds, meshed) -> None:
     r = HtmlReport("DMVSNet demo: dual depths with saddle-shaped cells")
     r.text("A synthetic scene with exact ground truth, rendered by dmvsnet synth, reconstructed with the "
            "network: two depths per pixel, combined by the checkerboard selection (minimum where x%2 == y%2, "
@@ -209,10 +225,14 @@ def _write_report(report_dir: Path, depth_scene: Path, scan_dir: Path, cloud, de
            "checkerboard; one-sided cells have all four errors on one side of the surface. Bilinear "
            "interpolation inside a saddle cell has a quarter of the expected error of a one-sided cell "
            "(paper Appendix A), which is what fusion profits from.", note=True)
-    r.heading("Fused point cloud (DTU protocol)")
+    r.heading("Fused point cloud (DTU protocol)" + (" and surface mesh" if meshed is not None else ""))
     r.table([dtu_row])
-    cloud_section(r, cloud, scene_cameras(scan_dir))
-    r.raw('<p>The cloud itself: <a href="scan1.ply">scan1.ply</a> (binary PLY with colours).</p>')
+    if meshed is not None:
+        r.text(f"Surface mesh: {meshed.describe()} `dmvsnet mesh` meshes at depth 9 by default: finer, "
+               "about four times the time (docs/mesh.md).")
+    cloud_section(r, cloud, scene_cameras(scan_dir), mesh=meshed.mesh if meshed is not None else None)
+    files = "" if meshed is None else f"; the surface: {file_links([meshed.files.ply, meshed.files.glb])}"
+    r.raw(f'<p>The cloud itself: <a href="scan1.ply">scan1.ply</a> (binary PLY with colours){files}.</p>')
     r.heading("Time")
     r.table([{f"{k} (s)": v for k, v in seconds.items()}], digits=1)
     r.write(report_dir / "index.html")

@@ -9,6 +9,7 @@ import numpy as np
 from dmvsnet.report.visualize import (BEYOND_COLOR, BELOW_COLOR, colormap_stops, confidence_to_rgb,
                                           depth_range, depth_to_rgb, error_to_rgb, geometry_to_rgb)
 from dmvsnet.io import PointCloud, read_image, read_pfm
+from dmvsnet.mesh.surface import Mesh
 from dmvsnet.report import HtmlReport, colorbar, orbit_cameras, render_cloud
 from dmvsnet.report.cloud_viewer import ViewerCamera, cameras_up, viewer_html
 
@@ -68,14 +69,16 @@ def view_section(report: HtmlReport, depth_scene: Path, views: Sequence[int],
 
 
 def cloud_section(report: HtmlReport, cloud: PointCloud, cameras: Sequence[ViewerCamera] = (), count: int = 3,
-                  max_points: int = 400_000, viewer_points: int = 150_000) -> List[np.ndarray]:
-    """The fused cloud: an interactive viewer (starting at the first camera, "up" from the cameras)
-    and ``count`` rendered pictures for print and for browsers without WebGL; returns the pictures."""
+                  max_points: int = 400_000, viewer_points: int = 150_000,
+                  mesh: Optional[Mesh] = None) -> List[np.ndarray]:
+    """The fused cloud: an interactive viewer (starting at the first camera, "up" from the cameras;
+    with ``mesh`` on its surface, switchable to the points) and ``count`` rendered pictures of the
+    cloud for print and for browsers without WebGL; returns the pictures."""
     pts, cols = cloud.points, cloud.colors
     if len(pts) == 0:
         report.text("The fused cloud is empty: no pixel passed the consistency checks.", note=True)
         return []
-    report.raw(viewer_html(pts, cols, cameras, max_points=viewer_points))
+    report.raw(viewer_html(pts, cols, cameras, max_points=viewer_points, mesh=mesh))
     if len(pts) > max_points:  # a fixed subsample keeps rendering quick and the picture the same
         idx = np.random.default_rng(0).choice(len(pts), max_points, replace=False)
         pts, cols = pts[idx], cols[idx]
