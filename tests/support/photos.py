@@ -28,3 +28,18 @@ def write_motorcycle_photos(folder: Path) -> Path:
         cv2.imwrite(str(folder / f"view{i}.png"), _between(left, disparity, alpha)[..., ::-1])
     cv2.imwrite(str(folder / "view4.png"), right[..., ::-1])
     return folder
+
+
+def write_motorcycle_video(path: Path, frames: int = 30, fps: float = 10.0) -> Path:
+    """A video sweeping from the left photo to twice as far as the right one (views made as above),
+    written with OpenCV (mp4v) at ``path``."""
+    import skimage.data
+
+    left, _, _ = motorcycle()
+    disparity = skimage.data.stereo_motorcycle()[2]
+    h, w = (s - s % 2 for s in left.shape[:2])  # (codecs want even sides)
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), fps, (w, h))
+    for alpha in np.linspace(0.0, 2.0, frames):  # (past the right photo: its views made up alike)
+        writer.write(np.ascontiguousarray(_between(left, disparity, float(alpha))[:h, :w, ::-1]))
+    writer.release()
+    return path

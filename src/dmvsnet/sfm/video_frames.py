@@ -17,8 +17,8 @@ Frames are then chosen along that motion: the first usable frame, then each time
 ``spacing`` (``min_step`` of the diagonal, or more where ``max_frames`` would be exceeded) the
 sharpest usable frame within the next half step. Neighbours are thus 1 to 1.5 steps apart, and SfM's
 sequential matcher matches each with the next ones; a spacing past ``max_step`` (a long walk in few
-frames) is warned of, as its frames may overlap too little. They are named by their time stamp, ``tSSSSSS.mmm.jpg``, so that name order
-is time order.
+frames) is warned of, as its frames may overlap too little. They are named by their time stamp,
+``tSSSSSS.mmm.jpg``, so that name order is time order.
 
 Everything is checked while reading, before anything is written: a missing, unreadable or empty
 video, a still image given as a video, and a video with fewer than two usable frames are one
@@ -43,7 +43,8 @@ logger = logging.getLogger(__name__)
 # FFmpeg's own messages ("moov atom not found") go to the terminal past logging; the errors here say it
 os.environ.setdefault("OPENCV_FFMPEG_LOGLEVEL", "-8")
 
-ANCHOR_STEP = 0.05  # of the diagonal: corners are re-detected once the image moved this far
+ANCHOR_STEP = 0.02  # of the diagonal: corners are re-detected once the image moved this far (LK lost
+#                     track of many corners 5 % away, and the median then fell back towards 0)
 MIN_CORNERS = 12  # fewer tracked corners than this: the motion is not measured (a cut, a blank frame)
 JPEG_QUALITY = 95
 
@@ -59,7 +60,7 @@ class FrameOptions(Options):
     PREFIX = "video"
 
     max_frames: int = 40
-    min_step: float = 0.04
+    min_step: float = 0.02
     max_step: float = 0.3
     min_sharpness: float = 0.75
     window: int = 6
@@ -295,7 +296,8 @@ def select_frames(path: PathLike, options: Optional[FrameOptions] = None,
             bar.update(1)
     if not sharpness:
         raise DMVSNetError(f"{path}: the video holds no frames (empty or damaged)")
-    s, m = np.asarray(sharpness), np.asarray(motion)
+    # (the motion from an anchor can dip where tracking slips: the chosen frames follow its running maximum)
+    s, m = np.asarray(sharpness), np.maximum.accumulate(np.asarray(motion))
     blank = s < options.min_texture
     relative = _relative(s, options.window)
     blurred = ~blank & (relative < options.min_sharpness)
