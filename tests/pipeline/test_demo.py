@@ -60,7 +60,8 @@ def test_demo_without_a_mesh(parity_dir, tmp_path, capsys):
                  "--views", "6", "--height", "96", "--width", "128", "--threads", "1", "--no-mesh"]) == 0
     assert sorted(p.name for p in (out / "report").iterdir()) == ["index.html", "scan1.ply"]
     html = (out / "report/index.html").read_text()
-    assert 'class="viewer-show"' not in html and "Surface mesh" not in html and "mesh:" not in capsys.readouterr().out
+    assert 'class="viewer-show"' not in html and "Surface mesh" not in html
+    assert "mesh:" not in capsys.readouterr().out
 
 
 def test_demo_rejects_bad_size(tmp_path, caplog):

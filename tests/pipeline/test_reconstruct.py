@@ -38,7 +38,8 @@ def test_photos_to_cloud_and_report(tmp_path, page):
     assert "as trained, on synthetic scenes only (--adapt 0)" in html
     # the surface: beside the cloud, as glb for the web, in the report with its size and time, recorded
     mesh = read_mesh(out / "report" / "scene.glb")
-    assert len(mesh.faces) > 100 and len(read_mesh(out / "report" / "scene_mesh.ply").faces) == len(mesh.faces)
+    assert len(mesh.faces) > 100
+    assert len(read_mesh(out / "report" / "scene_mesh.ply").faces) == len(mesh.faces)
     assert f"Surface mesh: {len(mesh.faces):,} faces" in html and "mesh (s)" in html and "made in" in html
     assert {"report/scene.glb", "report/scene_mesh.ply"} <= set(read_record(out)["reconstruct"])
     page.goto((out / "report" / "index.html").as_uri())
@@ -90,8 +91,9 @@ def test_reconstruct_adapts_to_the_photos_by_default(tmp_path, monkeypatch):
     import dmvsnet.pipeline.reconstruct as pipeline
 
     seen = []
-    monkeypatch.setattr(pipeline, "reconstruct", lambda images, out, options, video: seen.append(options) or
-                        SimpleNamespace(registered=2, photos=2, points=0, ply="p", report="r", mesh_files=None))
+    result = SimpleNamespace(registered=2, photos=2, points=0, ply="p", report="r", mesh_files=None)
+    monkeypatch.setattr(pipeline, "reconstruct",
+                        lambda images, out, options, video: seen.append(options) or result)
     base = ["reconstruct", "--images", str(tmp_path), "--out", str(tmp_path / "out")]
     assert main(base) == 0 and main(base + ["--adapt", "0"]) == 0
     assert seen[0].predict.adapt == AdaptOptions.photos() and seen[0].predict.adapt.steps > 0

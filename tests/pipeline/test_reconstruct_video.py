@@ -57,7 +57,8 @@ def test_a_bad_video_is_refused_before_anything_is_written(tmp_path, caplog, kin
         video = tmp_path / "photo.jpg"
     elif kind == "tripod":  # the camera never moves: one frame's worth
         writer = cv2.VideoWriter(str(video), cv2.VideoWriter_fourcc(*"mp4v"), 10, (160, 120))
-        frame = cv2.GaussianBlur(np.random.default_rng(0).integers(0, 255, (120, 160, 3), np.uint8), (0, 0), 2)
+        noise = np.random.default_rng(0).integers(0, 255, (120, 160, 3), np.uint8)
+        frame = cv2.GaussianBlur(noise, (0, 0), 2)
         for _ in range(20):
             writer.write(frame)
         writer.release()

@@ -102,3 +102,50 @@ def test_viewer_serves_the_cloud_from_the_first_camera_to_a_real_browser(run_fol
     finally:
         viewer.stop()
 
+
+
+def _shot(page):
+    return np.asarray(Image.open(io.BytesIO(page.screenshot())).convert("RGB")).astype(int)
+
+
+def _wait_for(page, test, seconds=60):
+    """Screenshots until ``test(shot)`` holds (the scene comes over the websocket, slowly beside busy
+    test workers); the last shot."""
+    for _ in range(int(seconds / 0.5)):
+        time.sleep(0.5)
+        shot = _shot(page)
+        if test(shot):
+            break
+    return shot
+
+
+def test_a_run_with_a_mesh_shows_the_surface_first_and_the_points_on_request(run_folder, f_mesh, page):
+    from dmvsnet.mesh.export import write_meshes
+
+    write_meshes([run_folder / "report" / "scene_mesh.ply"], f_mesh.vertices, f_mesh.faces, f_mesh.colors)
+    sources = find_sources(run_folder)
+    assert sources.mesh == run_folder / "report" / "scene_mesh.ply"
+    assert sources.ply == run_folder / "report" / "scene.ply"  # the mesh is not taken for the cloud
+    content = load_content(sources, ViewOptions())
+    assert len(content.mesh.faces) == content.total_faces == len(f_mesh.faces)
+    np.testing.assert_allclose(content.mesh.vertices + content.centre, f_mesh.vertices, atol=1e-5)
+    viewer = LiveViewer(content, ViewOptions(port=free_port()))
+    try:
+        page.set_viewport_size({"width": 1000, "height": 700})
+        page.goto(viewer.url)
+        page.wait_for_selector("canvas", timeout=30_000)
+
+        def hue(shot, channel):  # one channel 40 above the others, inside the F's band
+            band = shot[:, 340:660]
+            return (band[..., channel] > np.delete(band, channel, axis=2).max(axis=2) + 40).mean()
+
+        shot = _wait_for(page, lambda s: hue(s, 1) > 0.1)
+        assert hue(shot, 1) > 0.1, "the surface was not drawn"
+        assert hue(shot, 2) < 0.01  # the points start hidden
+        assert page.locator(f"text={len(f_mesh.faces):,} of {len(f_mesh.faces):,} faces").count() == 1
+        viewer.show("points")
+        shot = _wait_for(page, lambda s: hue(s, 2) > 0.1 and hue(s, 1) < 0.01)
+        assert hue(shot, 2) > 0.1 and hue(shot, 1) < 0.01
+        assert page.errors == []
+    finally:
+        viewer.stop()

@@ -14,7 +14,7 @@ def test_run_output_folder_gives_cloud_depths_and_names(run_folder):
 def test_predicted_scene_and_bare_ply(run_folder):
     assert find_sources(run_folder / "depths" / "scene").ply is None
     bare = find_sources(run_folder / "report" / "scene.ply")
-    assert (bare.ply, bare.depth_scene) == (run_folder / "report" / "scene.ply", None)
+    assert (bare.ply, bare.depth_scene, bare.mesh) == (run_folder / "report" / "scene.ply", None, None)
     with_depths = find_sources(run_folder / "report" / "scene.ply", run_folder / "depths" / "scene")
     assert with_depths.depth_scene == run_folder / "depths" / "scene"
 
@@ -34,3 +34,11 @@ def test_refusals_name_the_path(tmp_path, make, message):
 def test_depths_that_are_not_a_predicted_scene(run_folder, tmp_path):
     with pytest.raises(DMVSNetError, match="not a predicted scene"):
         find_sources(run_folder / "report" / "scene.ply", tmp_path)
+
+
+def test_the_mesh_beside_a_cloud_is_found_and_never_taken_for_the_cloud(run_folder):
+    mesh = run_folder / "report" / "scene_mesh.ply"
+    mesh.write_bytes(b"ply")  # (found by its name; read when shown)
+    for path in (run_folder, run_folder / "report" / "scene.ply"):
+        s = find_sources(path)
+        assert (s.ply, s.mesh) == (run_folder / "report" / "scene.ply", mesh)

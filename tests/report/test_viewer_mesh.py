@@ -33,7 +33,8 @@ def test_many_vertices_take_32_bit_indices_and_a_mesh_without_colours_is_grey():
     gx, gy = np.meshgrid(g, g, indexing="xy")
     vertices = np.column_stack([gx.ravel(), gy.ravel(), np.zeros(gx.size)]).astype(float)
     a = (gy[:-1, :-1] * (n + 1) + gx[:-1, :-1]).ravel()
-    faces = np.concatenate([np.column_stack([a, a + 1, a + n + 2]), np.column_stack([a, a + n + 2, a + n + 1])])
+    faces = np.concatenate([np.column_stack([a, a + 1, a + n + 2]),
+                            np.column_stack([a, a + n + 2, a + n + 1])])
     data = mesh_payload(Mesh(vertices, faces), max_faces=len(faces))
     v, f, c = _unpack(data)
     assert data["index_bits"] == 32 and np.array_equal(f, faces) and f.max() == len(vertices) - 1

@@ -18,7 +18,8 @@ def _texture(seed=0):
     rng = np.random.default_rng(seed)
     canvas = np.zeros((H, W + PAN * FRAMES, 3), np.float32)
     for sigma in (1.0, 3.0, 8.0):  # detail at several scales, as a photo has
-        canvas += cv2.GaussianBlur(rng.uniform(0, 255, canvas.shape).astype(np.float32), (0, 0), sigma) * sigma
+        noise = rng.uniform(0, 255, canvas.shape).astype(np.float32)
+        canvas += cv2.GaussianBlur(noise, (0, 0), sigma) * sigma
     canvas -= canvas.min()
     return (255 * canvas / canvas.max()).astype(np.uint8)
 
@@ -76,7 +77,8 @@ def test_the_chosen_frames_are_written_as_they_are_in_the_video(pan_video, tmp_p
     for path, chosen in zip(written, sel.chosen):
         image = cv2.imread(str(path)).astype(int)
         assert np.abs(image - frames[chosen.index]).mean() < 8  # that frame, as JPEG (colour noise: 4.7)
-        assert np.abs(image - frames[chosen.index + (3 if chosen.index < 3 else -3)]).mean() > 12  # (and not a neighbour: 18.6)
+        neighbour = frames[chosen.index + (3 if chosen.index < 3 else -3)]
+        assert np.abs(image - neighbour).mean() > 12  # (and not a neighbour: 18.6)
     assert sorted(p.name for p in (tmp_path / "images").iterdir()) == [c.name for c in sel.chosen]
 
 

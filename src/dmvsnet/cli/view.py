@@ -12,10 +12,12 @@ logger = logging.getLogger(__name__)
 def register(sub) -> None:
     p = sub.add_parser(
         "view", help="a local web viewer of a fused cloud, its cameras and depth maps",
-        description="Serve an interactive 3-D view (viser, in the browser) of a fused cloud, the camera "
-                    "frustums with their photos, and each view's depth map as points. PATH is the output "
-                    "folder of `dmvsnet reconstruct` or `dmvsnet demo`, a predicted scene "
-                    "(depth_est/, cams/, images/) or a .ply file. The view starts at the first camera. "
+        description="Serve an interactive 3-D view (viser, in the browser) of a fused cloud and its surface "
+                    "mesh, the camera frustums with their photos, and each view's depth map as points. PATH "
+                    "is the output folder of `dmvsnet reconstruct` or `dmvsnet demo` (the surface shown "
+                    "first where they wrote one, the points a choice away), a predicted scene "
+                    "(depth_est/, cams/, images/) or a .ply file (with NAME_mesh.ply beside it, its "
+                    "surface). The view starts at the first camera. "
                     "The server answers only the URL it prints, which carries a random token, and only "
                     "pages of its own address (any other request gets 403).")
     p.add_argument("path", metavar="PATH", help="run output folder, predicted scene or .ply")
@@ -27,6 +29,8 @@ def register(sub) -> None:
                         "free, 0 for any)")
     p.add_argument("--max-points", type=positive_int, default=1_000_000,
                    help="cloud points sent to the browser, a fixed random subset (default 1,000,000)")
+    p.add_argument("--max-faces", type=positive_int, default=1_000_000,
+                   help="surface mesh faces sent to the browser, more simplified (default 1,000,000)")
     p.add_argument("--min-confidence", type=unit_interval, default=0.3,
                    help="depth-map pixels shown need this confidence (default 0.3)")
     p.set_defaults(func=run)
@@ -39,7 +43,7 @@ def run(args: argparse.Namespace) -> int:
 
     sources = find_sources(args.path, args.depths)  # refuses bad paths before the server starts
     options = ViewOptions(host=args.host, port=args.port, max_points=args.max_points,
-                          min_confidence=args.min_confidence)
+                          max_faces=args.max_faces, min_confidence=args.min_confidence)
     try:
         import viser  # noqa: F401
     except ImportError:

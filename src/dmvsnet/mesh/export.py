@@ -7,7 +7,9 @@ they renamed into place: a failure (a full disk) leaves no file half-written and
 from __future__ import annotations
 
 import contextlib
+import json
 import os
+import struct
 from pathlib import Path
 from typing import Dict, Sequence
 
@@ -59,6 +61,37 @@ def encode(fmt: str, vertices: np.ndarray, faces: np.ndarray, colors: np.ndarray
     return mesh.export(file_type=fmt, include_normals=True) if fmt == "glb" else mesh.export(file_type=fmt)
 
 
+# A glTF primitive without a material gets the format's default: metallic, and drawn from the front
+# only, so a trimmed surface vanishes where it is seen from behind. This one is matte, white (the
+# vertex colours show as they are) and two-sided. The files keep no material (trimesh, for one, then
+# drops the vertex colours on reading); ``dmvsnet view`` sends its glb with it (three.js keeps both).
+MATTE = {"name": "matte", "doubleSided": True,
+         "pbrMetallicRoughness": {"baseColorFactor": [1, 1, 1, 1], "metallicFactor": 0.0,
+                                  "roughnessFactor": 1.0}}
+_GLB_JSON = 0x4E4F534A  # the chunk types of binary glTF: "JSON" and "BIN\0"
+
+
+def with_matte_material(glb: bytes) -> bytes:
+    """``glb`` (binary glTF 2.0) with :data:`MATTE` as the material of every primitive that has none."""
+    magic, version, _ = struct.unpack_from("<4sII", glb, 0)
+    length, kind = struct.unpack_from("<II", glb, 12)
+    if magic != b"glTF" or version != 2 or kind != _GLB_JSON:
+        raise DMVSNetError("not a binary glTF 2.0 file")
+    doc = json.loads(glb[20:20 + length])
+    materials = doc.setdefault("materials", [])
+    for mesh in doc.get("meshes", []):
+        for primitive in mesh.get("primitives", []):
+            if "material" not in primitive:
+                if MATTE not in materials:
+                    materials.append(MATTE)
+                primitive["material"] = materials.index(MATTE)
+    text = json.dumps(doc, separators=(",", ":")).encode()
+    text += b" " * (-len(text) % 4)  # chunks are 4-byte aligned, JSON padded with spaces
+    rest = glb[20 + length:]
+    chunk = struct.pack("<II", len(text), _GLB_JSON) + text
+    return struct.pack("<4sII", b"glTF", 2, 12 + len(chunk) + len(rest)) + chunk + rest
+
+
 def write_meshes(paths: Sequence[Path], vertices: np.ndarray, faces: np.ndarray, colors: np.ndarray) -> None:
     """Encode the mesh once per format, write every one of ``paths`` to a temporary file beside it,
     then rename them all into place (none if any write failed)."""
@@ -95,4 +128,4 @@ def read_mesh(path: PathLike):
     return Mesh(np.asarray(mesh.vertices, np.float64), np.asarray(mesh.faces, np.int64), colors)
 
 
-__all__ = ["FORMATS", "check_outputs", "encode", "write_meshes", "read_mesh"]
+__all__ = ["FORMATS", "MATTE", "check_outputs", "encode", "with_matte_material", "write_meshes", "read_mesh"]

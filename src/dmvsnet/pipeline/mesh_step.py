@@ -29,6 +29,7 @@ from dmvsnet.mesh.export import read_mesh, write_meshes
 logger = logging.getLogger(__name__)
 
 _HASH_CHUNK = 1 << 22
+MESH_SUFFIX = "_mesh"  # NAME_mesh.ply: the surface of the cloud NAME.ply
 
 
 @dataclass(frozen=True)
@@ -45,8 +46,8 @@ class MeshFiles:
     def for_cloud(cls, cloud: Path) -> "MeshFiles":
         """Beside ``report/NAME.ply``: ``report/NAME_mesh.ply``, ``report/NAME.glb`` and the stamp."""
         cloud = Path(cloud)
-        return cls(cloud, cloud.with_name(f"{cloud.stem}_mesh.ply"), cloud.with_suffix(".glb"),
-                   cloud.with_name(f".{cloud.stem}_mesh.json"))
+        return cls(cloud, cloud.with_name(f"{cloud.stem}{MESH_SUFFIX}.ply"), cloud.with_suffix(".glb"),
+                   cloud.with_name(f".{cloud.stem}{MESH_SUFFIX}.json"))
 
     def all(self) -> List[Path]:
         """The files the stage writes."""
@@ -146,4 +147,4 @@ def mesh_or_none(cloud: PointCloud, files: MeshFiles, options: Optional[MeshOpti
         seconds["mesh"] = time.perf_counter() - t
 
 
-__all__ = ["MeshFiles", "MeshStep", "file_links", "file_sha256", "mesh_stage", "mesh_or_none"]
+__all__ = ["MESH_SUFFIX", "MeshFiles", "MeshStep", "file_links", "file_sha256", "mesh_stage", "mesh_or_none"]

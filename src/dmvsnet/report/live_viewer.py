@@ -1,5 +1,5 @@
-"""``dmvsnet view``: a local web viewer (viser) of a fused cloud, its cameras with their photos, and the
-depth maps they predicted.
+"""``dmvsnet view``: a local web viewer (viser) of a fused cloud, its surface mesh, its cameras with their
+photos, and the depth maps they predicted.
 
 viser is the web viewer nerfstudio and gsplat use: a Python server and a three.js client in the
 browser. Everything is centred on the cloud's median before it is sent, because viser stores positions
@@ -24,6 +24,9 @@ from dmvsnet.errors import DMVSNetError
 from dmvsnet.geometry.backproject import depth_to_world
 from dmvsnet.io import read_pfm, read_ply
 from dmvsnet.io.images import read_image_uint8
+from dmvsnet.mesh.export import encode, read_mesh, with_matte_material
+from dmvsnet.mesh.preview import preview_mesh
+from dmvsnet.mesh.surface import Mesh
 from dmvsnet.options import Options
 from dmvsnet.report.cloud_viewer import ViewerCamera, cameras_up, decimate, scene_cameras
 from dmvsnet.report.view_sources import ViewSources
@@ -36,18 +39,21 @@ logger = logging.getLogger(__name__)
 # not the user turning the view (they arrive out of order during the connection handshake).
 SETTLE_SECONDS = 1.0
 DEFAULT_PORT = 8080
+SHOW = ("surface", "points", "both")  # what a run's viewer with a mesh shows
 
 
 @dataclass(frozen=True)
 class ViewOptions(Options):
     """``port``: that port exactly (0: one the system picks), or None: :data:`DEFAULT_PORT` or the
-    next free one; ``max_points``: cloud points sent to the browser; ``depth_points``: points per
-    depth map; ``min_confidence``: depth-map pixels shown; ``thumbnail``: longest side of the photos
-    in the frustums."""
+    next free one; ``max_points``: cloud points sent to the browser; ``max_faces``: mesh faces sent
+    (a larger mesh is sent as a preview, :func:`~dmvsnet.mesh.preview.preview_mesh`);
+    ``depth_points``: points per depth map; ``min_confidence``: depth-map pixels shown;
+    ``thumbnail``: longest side of the photos in the frustums."""
 
     host: str = "127.0.0.1"
     port: Optional[int] = None
     max_points: int = 1_000_000
+    max_faces: int = 1_000_000
     depth_points: int = 200_000
     min_confidence: float = 0.3
     thumbnail: int = 256
@@ -56,7 +62,7 @@ class ViewOptions(Options):
         """Raise one :class:`DMVSNetError` naming the first bad setting; return self."""
         if self.port is not None and not 0 <= self.port <= 65535:
             self.fail(f"port must be in 0..65535, got {self.port}")
-        for name in ("max_points", "depth_points", "thumbnail"):
+        for name in ("max_points", "max_faces", "depth_points", "thumbnail"):
             self.require_int(name, at_least=1)
         self.require_in_range("min_confidence", 0, 1)
         return self
@@ -83,7 +89,8 @@ def _thumbnail(image: np.ndarray, longest: int) -> np.ndarray:
 
 @dataclass
 class ViewerContent:
-    """What the viewer shows, read from disk once: cloud (centred), cameras, photos, depth maps."""
+    """What the viewer shows, read from disk once: cloud (centred), cameras, photos, depth maps, and
+    the surface mesh (centred like the cloud; ``total_faces``: of the mesh on disk) or None."""
 
     centre: np.ndarray
     points: np.ndarray
@@ -94,6 +101,8 @@ class ViewerContent:
     depth_clouds: Dict[int, np.ndarray]
     depth_colors: Dict[int, np.ndarray]
     view_ids: List[int]
+    mesh: Optional[Mesh] = None
+    total_faces: int = 0
 
 
 def load_content(sources: ViewSources, options: ViewOptions) -> ViewerContent:
@@ -136,8 +145,13 @@ def load_content(sources: ViewSources, options: ViewOptions) -> ViewerContent:
     if len(points) == 0:
         raise DMVSNetError(f"{sources.ply or sources.depth_scene}: nothing to show (no points)")
     centre = np.median(points, axis=0)
+    mesh, faces = None, 0
+    if sources.mesh is not None:
+        whole = read_mesh(sources.mesh)
+        shown = preview_mesh(whole, options.max_faces)
+        mesh, faces = Mesh(shown.vertices - centre, shown.faces, shown.colors), len(whole.faces)
     return ViewerContent(centre, points - centre, colors, total, cameras, photos,
-                         {v: p - centre for v, p in depth_clouds.items()}, depth_colors, ids)
+                         {v: p - centre for v, p in depth_clouds.items()}, depth_colors, ids, mesh, faces)
 
 
 class LiveViewer:
@@ -158,7 +172,12 @@ class LiveViewer:
         if self.up is not None:
             self.server.scene.set_up_direction(tuple(self.up))
         self.cloud = self.server.scene.add_point_cloud("/cloud", c.points.astype(np.float32), c.colors,
-                                                       point_size=self.point_size, precision="float32")
+                                                       point_size=self.point_size, precision="float32",
+                                                       visible=c.mesh is None)
+        self.surface = None
+        if c.mesh is not None:  # (as binary glTF: viser draws its vertex colours and smooth normals)
+            glb = with_matte_material(encode("glb", c.mesh.vertices, c.mesh.faces, c.mesh.colors))
+            self.surface = self.server.scene.add_glb("/surface", glb)
         self.frusta = []
         self.depths = {}
         self.poses = []
@@ -193,15 +212,21 @@ class LiveViewer:
 
     def _gui(self) -> None:
         gui = self.server.gui
-        gui.add_markdown(f"**{len(self.content.points):,}** of {self.content.total_points:,} points, "
-                         f"{len(self.content.cameras)} cameras")
+        c = self.content
+        faces = "" if c.mesh is None else f"**{len(c.mesh.faces):,}** of {c.total_faces:,} faces, "
+        gui.add_markdown(f"**{len(c.points):,}** of {c.total_points:,} points, {faces}"
+                         f"{len(c.cameras)} cameras")
         size = gui.add_slider("point size", min=0.25, max=8.0, step=0.25, initial_value=1.0)
         size.on_update(lambda _: self._set_point_size(size.value))
         show = gui.add_checkbox("cameras", initial_value=True)
         self.show_frusta = show
         show.on_update(lambda _: self._update_frusta())
-        cloud = gui.add_checkbox("fused cloud", initial_value=True)
-        cloud.on_update(lambda _: setattr(self.cloud, "visible", cloud.value))
+        if self.surface is None:
+            cloud = gui.add_checkbox("fused cloud", initial_value=True)
+            cloud.on_update(lambda _: setattr(self.cloud, "visible", cloud.value))
+        else:  # the surface first, the points a choice away
+            self.shown = gui.add_dropdown("show", options=list(SHOW), initial_value=SHOW[0])
+            self.shown.on_update(lambda _: self.show(self.shown.value))
         if self.depths:
             pick = gui.add_dropdown("depth map", options=["none"] + list(self.depths), initial_value="none")
             pick.on_update(lambda _: [setattr(h, "visible", name == pick.value)
@@ -210,6 +235,11 @@ class LiveViewer:
             names = [c.name for c in self.content.cameras]
             jump = gui.add_dropdown("go to camera", options=names, initial_value=names[0])
             jump.on_update(lambda event: self.go_to(event.client, names.index(jump.value)))
+
+    def show(self, what: str) -> None:
+        """Show the surface, the points or both (one of :data:`SHOW`)."""
+        self.surface.visible = what in ("surface", "both")
+        self.cloud.visible = what in ("points", "both")
 
     def _set_base_point_size(self, size: float) -> None:
         self.point_size = size

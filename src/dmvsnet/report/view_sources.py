@@ -1,4 +1,5 @@
-"""What ``dmvsnet view`` shows, found from one path: a PLY, a predicted scene, or a run's output."""
+"""What ``dmvsnet view`` shows, found from one path: a PLY, a predicted scene, or a run's output; with
+the surface mesh ``demo`` and ``reconstruct`` write beside their cloud (``NAME_mesh.ply``)."""
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -7,16 +8,19 @@ from typing import Dict, List, Optional
 
 from dmvsnet.errors import DMVSNetError, PathLike
 from dmvsnet.io.image_names import view_names
+from dmvsnet.pipeline.mesh_step import MESH_SUFFIX, MeshFiles
 
 
 @dataclass(frozen=True)
 class ViewSources:
     """``ply``: the fused cloud; ``depth_scene``: a folder of ``dmvsnet predict`` output
-    (``depth_est/``, ``confidence/``, ``cams/``, ``images/``); ``names``: view id -> the user's file name."""
+    (``depth_est/``, ``confidence/``, ``cams/``, ``images/``); ``names``: view id -> the user's file
+    name; ``mesh``: the cloud's surface mesh (PLY or glb)."""
 
     ply: Optional[Path] = None
     depth_scene: Optional[Path] = None
     names: Dict[int, str] = field(default_factory=dict)
+    mesh: Optional[Path] = None
 
     def check(self) -> "ViewSources":
         if self.ply is None and self.depth_scene is None:
@@ -30,6 +34,14 @@ class ViewSources:
         return self
 
 
+def mesh_beside(cloud: Optional[Path]) -> Optional[Path]:
+    """The surface mesh written beside the cloud ``cloud`` (``NAME_mesh.ply``), if there is one."""
+    if cloud is None:
+        return None
+    mesh = MeshFiles.for_cloud(cloud).ply
+    return mesh if mesh.is_file() else None
+
+
 def _is_depth_scene(path: Path) -> bool:
     return (path / "depth_est").is_dir() and (path / "cams").is_dir()
 
@@ -37,14 +49,16 @@ def _is_depth_scene(path: Path) -> bool:
 def _run_output(folder: Path) -> Optional[ViewSources]:
     """``dmvsnet reconstruct`` (report/scene.ply, depths/scene, scene/) or ``dmvsnet demo``
     (report/scan1.ply, depths/scan1) output."""
-    plys: List[Path] = sorted((folder / "report").glob("*.ply")) if (folder / "report").is_dir() else []
+    plys: List[Path] = sorted(p for p in (folder / "report").glob("*.ply")
+                              if not p.stem.endswith(MESH_SUFFIX)) if (folder / "report").is_dir() else []
     depths = folder / "depths"
     scenes = sorted(d for d in depths.iterdir() if _is_depth_scene(d)) if depths.is_dir() else []
     if not plys and not scenes:
         return None
     scene = next((d for d in scenes if plys and d.name == plys[0].stem), scenes[0] if scenes else None)
     names = view_names(folder / "scene") if (folder / "scene").is_dir() else {}
-    return ViewSources(plys[0] if plys else None, scene, names)
+    cloud = plys[0] if plys else None
+    return ViewSources(cloud, scene, names, mesh_beside(cloud))
 
 
 def find_sources(path: PathLike, depths: Optional[PathLike] = None) -> ViewSources:
@@ -57,7 +71,7 @@ def find_sources(path: PathLike, depths: Optional[PathLike] = None) -> ViewSourc
     if p.is_file():
         if p.suffix.lower() != ".ply":
             raise DMVSNetError(f"{p}: not a .ply file (give a PLY, a predicted scene or a run's output)")
-        return ViewSources(p, extra).check()
+        return ViewSources(p, extra, mesh=mesh_beside(p)).check()
     if _is_depth_scene(p):
         return ViewSources(None, p, view_names(p)).check()
     found = _run_output(p)
@@ -65,7 +79,7 @@ def find_sources(path: PathLike, depths: Optional[PathLike] = None) -> ViewSourc
         raise DMVSNetError(f"{p}: neither a predicted scene (depth_est/, cams/) nor the output of "
                            "`dmvsnet reconstruct` or `dmvsnet demo` (report/*.ply, depths/)")
     if extra is not None:
-        found = ViewSources(found.ply, extra, found.names)
+        found = ViewSources(found.ply, extra, found.names, found.mesh)
     return found.check()
 
 
