@@ -22,12 +22,26 @@ def mean_edge(vertices: np.ndarray, faces: np.ndarray) -> float:
     return float(np.linalg.norm(corners - np.roll(corners, 1, axis=1), axis=2).mean())
 
 
+def facing(vertices: np.ndarray, faces: np.ndarray, normals: np.ndarray) -> np.ndarray:
+    """``faces`` (F, 3) with the winding of each turned where its normal points against the mean of its
+    vertices' ``normals`` (V, 3)."""
+    corners = vertices[faces]
+    own = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
+    against = np.einsum("ij,ij->i", own, normals[faces].sum(axis=1)) < 0
+    faces = faces.copy()
+    faces[against] = faces[against][:, [0, 2, 1]]
+    return faces
+
+
 def cluster(mesh: Mesh, cell: float) -> Mesh:
-    """``mesh`` with the vertices of each cubic cell of edge ``cell`` merged at their mean position
-    and colour; faces that collapse are dropped."""
+    """``mesh`` with the vertices of each cubic cell of edge ``cell`` merged at their mean position,
+    normal and colour; faces that collapse are dropped, and each kept face is wound as the surface
+    around it faces (merging turns some over, and a viewer shades a turned face as its back: dark
+    specks all over the preview)."""
     import open3d as o3d
 
     o3d_mesh = open3d_mesh(mesh.vertices, mesh.faces)
+    o3d_mesh.compute_vertex_normals()
     if mesh.colors is not None:
         o3d_mesh.vertex_colors = o3d.utility.Vector3dVector(mesh.colors / 255.0)
     merged = o3d_mesh.simplify_vertex_clustering(cell, o3d.geometry.SimplificationContraction.Average)
@@ -36,7 +50,9 @@ def cluster(mesh: Mesh, cell: float) -> Mesh:
     colors = None
     if mesh.colors is not None:
         colors = np.clip(np.round(np.asarray(merged.vertex_colors) * 255.0), 0, 255).astype(np.uint8)
-    return Mesh(np.asarray(merged.vertices), np.asarray(merged.triangles, np.int64), colors)
+    vertices = np.asarray(merged.vertices)
+    faces = facing(vertices, np.asarray(merged.triangles, np.int64), np.asarray(merged.vertex_normals))
+    return Mesh(vertices, faces, colors)
 
 
 def preview_mesh(mesh: Mesh, max_faces: int) -> Mesh:
@@ -55,4 +71,4 @@ def preview_mesh(mesh: Mesh, max_faces: int) -> Mesh:
     return Mesh(small.vertices, small.faces[keep], small.colors)  # (a fixed subset: the budget holds)
 
 
-__all__ = ["mean_edge", "cluster", "preview_mesh"]
+__all__ = ["mean_edge", "facing", "cluster", "preview_mesh"]
