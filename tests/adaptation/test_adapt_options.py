@@ -16,12 +16,15 @@ def test_defaults_are_off_and_the_photo_preset_is_on():
     (dict(stage_weights=()), "stage_weights"), (dict(stage_weights=(0.0, 0.0, 0.0)), "stage_weights"),
     (dict(stage_weights=(1.0, -1.0, 1.0)), "stage_weights"), (dict(seed=None), "seed"),
     (dict(smooth_weight=-0.1), "smooth_weight"), (dict(smooth_weight=float("inf")), "smooth_weight"),
-    (dict(recompute=1), "recompute"),
+    (dict(recompute=1), "recompute"), (dict(params="bn"), "unknown parameter subset"),
+    (dict(crop_h=250, crop_w=320), "crop_h"), (dict(crop_h=256), "crop_h and crop_w"),
+    (dict(crop_h=256, crop_w=16), "crop_w"), (dict(patience=-1), "patience"),
+    (dict(min_delta=1.5), "min_delta"), (dict(consistency_weight=-1.0), "consistency_weight"),
 ])
 def test_bad_settings_are_named(changes, field):
-    with pytest.raises(DMVSNetError, match=f"adapt: {field}"):
+    with pytest.raises(DMVSNetError, match=f"adapt: .*{field}"):
         AdaptOptions(**changes).check()
-    with pytest.raises(DMVSNetError, match=f"adapt: {field}"):
+    with pytest.raises(DMVSNetError, match=f"adapt: .*{field}"):
         AdaptOptions().with_(**changes)
 
 

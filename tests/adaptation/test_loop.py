@@ -51,3 +51,33 @@ def test_off_changes_nothing_and_a_prepared_network_is_refused(scene_and_model):
         adapt_to_views(model, [], AdaptOptions(steps=1), torch.device("cpu"))
     with pytest.raises(DMVSNetError, match="2 stage weights for a network of 3 stages"):
         adapt_to_views(model, samples, AdaptOptions(steps=1, stage_weights=(1.0, 1.0)), torch.device("cpu"))
+
+
+def test_crops_early_stop_and_the_other_views_depths(scene_and_model, monkeypatch):
+    import dmvsnet.adaptation.loop as loop
+
+    samples, base = scene_and_model
+    seen, real = [], loop.step_loss
+
+    def spy(model, sample, options, device, memory=None):
+        seen.append(tuple(sample.images.shape[-2:]))
+        return real(model, sample, options, device, memory)
+
+    monkeypatch.setattr(loop, "step_loss", spy)
+    cropped = AdaptOptions(steps=2, crop_h=32, crop_w=32)
+    result = adapt_to_views(copy.deepcopy(base), samples[:2], cropped, torch.device("cpu"), progress=False)
+    assert seen == [(32, 32)] * 2 and len(result.step_seconds) == 2 and not result.stopped_early
+    seen.clear()
+    adapt_to_views(copy.deepcopy(base), samples[:2], cropped.with_(crop_h=96, crop_w=96), torch.device("cpu"),
+                   progress=False)
+    assert seen == [(32, 64)] * 2  # (views smaller than the crop, 64x32 here, are taken whole)
+    # min_delta 1: any loss counts as a plateau once two windows of `patience` steps are seen
+    flat = AdaptOptions(steps=6, patience=1, min_delta=1.0)
+    stopped = adapt_to_views(copy.deepcopy(base), samples[:2], flat, torch.device("cpu"), progress=False)
+    assert stopped.stopped_early and len(stopped.losses) == 2
+    # the second step's reference has the first's among its sources: only then is there a term to add
+    plain = adapt_to_views(copy.deepcopy(base), samples[:2], AdaptOptions(steps=2), torch.device("cpu"),
+                           progress=False)
+    joint = adapt_to_views(copy.deepcopy(base), samples[:2], AdaptOptions(steps=2, consistency_weight=10.0),
+                           torch.device("cpu"), progress=False)
+    assert joint.losses[0] == plain.losses[0] and joint.losses[1] > plain.losses[1]

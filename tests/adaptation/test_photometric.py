@@ -4,25 +4,9 @@ import torch
 
 from dmvsnet.adaptation.photometric import (edge_aware_smoothness, photometric_error, photometric_loss,
                                             reprojection_error, resized_views, ssim_dissimilarity)
-from dmvsnet.geometry.homography import projection_matrix, source_from_reference
-
-H, W, F, DEPTH = 32, 48, 40.0, 20.0
-
-
-def _matrix(baseline: float, scale: int = 1) -> torch.Tensor:
-    k = torch.tensor([[[F / scale, 0, W / 2 / scale], [0, F / scale, H / 2 / scale], [0, 0, 1.0]]])
-    src = torch.eye(4)[None].clone()
-    src[0, 0, 3] = -baseline
-    return source_from_reference(projection_matrix(k, src), projection_matrix(k, torch.eye(4)[None]))
-
-
-def _texture(width: int = W, shift: float = 0.0) -> torch.Tensor:
-    """(1, 3, H, width) smooth texture (sines along x and y), moved left by ``shift`` pixels."""
-    y, x = torch.meshgrid(torch.arange(H, dtype=torch.float32), torch.arange(width, dtype=torch.float32),
-                          indexing="ij")
-    x = x + shift
-    channels = [0.5 + 0.4 * torch.sin(x / 3.1 + c) * torch.cos(y / 4.3 - c) for c in range(3)]
-    return torch.stack(channels)[None]
+from plane_views import DEPTH, F, H, W
+from plane_views import source_matrix as _matrix
+from plane_views import texture as _texture
 
 
 def test_ssim_dissimilarity_is_zero_for_equal_images_and_grows_with_noise():

@@ -1,33 +1,42 @@
-"""The adaptation loop: Adam steps on the photometric loss of a scene's own views."""
+"""The adaptation loop: Adam steps on the self-supervised loss of a scene's own views."""
 from __future__ import annotations
 
 import logging
 import math
 import time
 from dataclasses import dataclass, field
-from typing import List, Sequence
+from typing import Callable, List, Optional, Sequence, Tuple
 
 import numpy as np
 import torch
 from tqdm import tqdm
 
+from dmvsnet.adaptation.consistency import DepthMemory, consistency_loss
+from dmvsnet.adaptation.crops import random_crop
 from dmvsnet.adaptation.memory import recomputed_regularisers, release_freed_memory
 from dmvsnet.adaptation.options import AdaptOptions
 from dmvsnet.adaptation.photometric import photometric_loss
+from dmvsnet.adaptation.plateau import Plateau
+from dmvsnet.adaptation.subsets import adapted_parameters, trained_stages
 from dmvsnet.data.mvs_folder import ViewSample
 from dmvsnet.errors import DMVSNetError
 
 logger = logging.getLogger(__name__)
 
+StepCallback = Callable[[int, torch.nn.Module], None]
+
 
 @dataclass
 class AdaptResult:
     """losses: the loss of each step before its update; skipped: steps whose loss was not finite (no
-    update); seconds: wall time."""
+    update); seconds: wall time of the steps; step_seconds: the wall time after each step (cumulative,
+    callbacks not counted); stopped_early: the loss plateaued before ``steps``."""
 
     losses: List[float] = field(default_factory=list)
     skipped: int = 0
     seconds: float = 0.0
+    step_seconds: List[float] = field(default_factory=list)
+    stopped_early: bool = False
 
 
 def step_order(num_samples: int, steps: int, seed: int) -> List[int]:
@@ -47,25 +56,60 @@ def _batch(sample: ViewSample, device: torch.device):
     return t(sample.images), t(sample.intrinsics), t(sample.extrinsics), t(sample.planes)
 
 
-def sample_loss(model: torch.nn.Module, sample: ViewSample, options: AdaptOptions,
-                device: torch.device) -> torch.Tensor:
-    """The photometric loss of the network's prediction for one view (with its graph)."""
+def step_loss(model: torch.nn.Module, sample: ViewSample, options: AdaptOptions, device: torch.device,
+              memory: Optional[DepthMemory] = None) -> Tuple[torch.Tensor, torch.Tensor]:
+    """The self-supervised loss of the network's prediction for one view (with its graph) and the
+    last stage's depth ``(1, H, W)``.
+
+    Per stage that depends on an adapted parameter, with the stage's weight: the photometric loss
+    (plus smoothness); on the last stage
+    ``consistency_weight`` times the agreement with the other views' depths in ``memory``.
+    """
     images, intrinsics, extrinsics, planes = _batch(sample, device)
     out = model(images, intrinsics, extrinsics, planes)
     n = len(out.stages)
     if len(options.stage_weights) != n:
         raise DMVSNetError(f"adapt: {len(options.stage_weights)} stage weights for a network of {n} stages")
+    depths = [st.depth for st in out.stages]
+    live = trained_stages(options.params, n)
+    weights = [w if changed else 0.0 for w, changed in zip(options.stage_weights, live)]
+    if not any(weights):
+        raise DMVSNetError(f"adapt: the stage weights {tuple(options.stage_weights)} give no weight to the "
+                           f"stages that the parameters '{options.params}' change")
     matrices = [model.source_from_reference(intrinsics, extrinsics, 2 ** (n - 1 - s)) for s in range(n)]
-    return photometric_loss([st.depth for st in out.stages], images, matrices, options.stage_weights,
-                            options.ssim_weight, options.smooth_weight)
+    loss = photometric_loss(depths, images, matrices, weights, options.ssim_weight, options.smooth_weight)
+    if options.consistency_weight and memory is not None:
+        loss = loss + options.consistency_weight * consistency_loss(
+            depths[-1], sample.view_ids, intrinsics[:, 0], extrinsics[:, 0], memory)
+    return loss, depths[-1].detach()
+
+
+def sample_loss(model: torch.nn.Module, sample: ViewSample, options: AdaptOptions,
+                device: torch.device) -> torch.Tensor:
+    """The loss of :func:`step_loss` alone (no other views' depths)."""
+    return step_loss(model, sample, options, device)[0]
+
+
+def _adaptable(model: torch.nn.Module, options: AdaptOptions) -> List[torch.nn.Parameter]:
+    """Only the parameters of ``options.params`` require gradients (the graph then starts at them)."""
+    if getattr(model, "fast_inference", False):
+        raise ValueError("adapt the plain network, before dmvsnet.model.fast.prepare_for_inference")
+    params = adapted_parameters(model, options.params)
+    for p in model.parameters():
+        p.requires_grad_(False)
+    for p in params:
+        p.requires_grad_(True)
+    return params
 
 
 def adapt_to_views(model: torch.nn.Module, samples: Sequence[ViewSample], options: AdaptOptions,
-                   device: torch.device, progress: bool = True) -> AdaptResult:
+                   device: torch.device, progress: bool = True,
+                   callback: Optional[StepCallback] = None) -> AdaptResult:
     """Fine-tune ``model`` (a plain :class:`~dmvsnet.model.network.DMVSNet`, in place) on ``samples``.
 
     BatchNorm keeps its running statistics (eval mode): one scene's views are too few to re-estimate
     them, and batch statistics of a single view would change the network's function at predict time.
+    ``callback(steps_done, model)``, if given, runs after each step (its time is not counted).
     """
     options.check()
     result = AdaptResult()
@@ -73,12 +117,8 @@ def adapt_to_views(model: torch.nn.Module, samples: Sequence[ViewSample], option
         return result
     if not samples:
         raise DMVSNetError("adapt: no views to adapt to")
-    if getattr(model, "fast_inference", False):
-        raise ValueError("adapt the plain network, before dmvsnet.model.fast.prepare_for_inference")
     model.eval()
-    params = [p for p in model.parameters()]
-    for p in params:
-        p.requires_grad_(True)
+    params = _adaptable(model, options)
     # On the CPU the cost volumes are warped and correlated in the compiled loop with its own backward
     # (grid_sample's backward runs on one thread): steps about 30 % faster. Its sums run in another
     # order, so a run resumed in another process may adapt differently in the last bits.
@@ -86,39 +126,54 @@ def adapt_to_views(model: torch.nn.Module, samples: Sequence[ViewSample], option
     if compiled is not None:
         model.compiled_training = True
     optimizer = torch.optim.Adam(params, lr=options.lr)
-    start = time.perf_counter()
+    crops = np.random.default_rng([options.seed, 1])  # (a stream of its own: the view order is unchanged)
+    memory = DepthMemory() if options.consistency_weight else None
+    plateau = Plateau(options.patience, options.min_delta)
+    elapsed = 0.0
     bar = tqdm(step_order(len(samples), options.steps, options.seed), desc="adapt", unit="step",
                disable=not progress)
     try:
         with recomputed_regularisers(model, options.recompute):
             for index in bar:
-                loss = sample_loss(model, samples[index], options, device)
+                start = time.perf_counter()
+                whole = samples[index]
+                sample, origin = random_crop(whole, options.crop, crops) if options.crop else (whole, (0, 0))
+                loss, depth = step_loss(model, sample, options, device, memory)
                 value = float(loss.detach())
                 if not math.isfinite(value):
                     del loss  # (its graph is freed by a backward pass only)
                     result.skipped += 1
-                    logger.warning("adapt: step on view %d has a non-finite loss; skipped",
-                                   samples[index].ref)
+                    logger.warning("adapt: step on view %d has a non-finite loss; skipped", whole.ref)
                     continue
                 optimizer.zero_grad(set_to_none=True)
                 loss.backward()
                 optimizer.step()
                 del loss
+                if memory is not None:
+                    memory.store(whole.ref, depth[0], origin, whole.images.shape[-2:], whole.intrinsics[0],
+                                 whole.extrinsics[0])
                 release_freed_memory()  # (the freed graph's pages, dmvsnet.adaptation.memory)
+                elapsed += time.perf_counter() - start
                 result.losses.append(value)
+                result.step_seconds.append(elapsed)
                 bar.set_postfix(loss=f"{value:.4f}")
+                if callback is not None:
+                    callback(len(result.losses), model)
+                if plateau.update(value):
+                    result.stopped_early = True
+                    break
     finally:
         if compiled is not None:
             model.compiled_training = compiled
-        for p in params:
+        for p in model.parameters():
             p.requires_grad_(False)
-    result.seconds = time.perf_counter() - start
+    result.seconds = elapsed
     if result.losses:
         k = max(1, len(result.losses) // 5)
-        logger.info("adapt: %d steps in %.0f s, photometric loss %.4f -> %.4f (means of the first and last "
-                    "%d)", len(result.losses), result.seconds, np.mean(result.losses[:k]),
-                    np.mean(result.losses[-k:]), k)
+        logger.info("adapt: %d steps in %.0f s%s, loss %.4f -> %.4f (means of the first and last %d)",
+                    len(result.losses), result.seconds, " (plateau)" if result.stopped_early else "",
+                    np.mean(result.losses[:k]), np.mean(result.losses[-k:]), k)
     return result
 
 
-__all__ = ["AdaptResult", "step_order", "sample_loss", "adapt_to_views"]
+__all__ = ["AdaptResult", "StepCallback", "step_order", "step_loss", "sample_loss", "adapt_to_views"]

@@ -7,6 +7,9 @@ from typing import Optional, Tuple
 
 from dmvsnet.options import Options
 
+# which parameters the steps change (dmvsnet.adaptation.subsets)
+PARAM_SUBSETS = ("all", "batchnorm", "last-stage")
+
 
 @dataclass(frozen=True)
 class AdaptOptions(Options):
@@ -14,12 +17,27 @@ class AdaptOptions(Options):
     per step, the views in a seeded shuffled order; lr: Adam's learning rate; ssim_weight: the share of
     the SSIM term in the photometric error (the rest is L1); stage_weights: weight of each cascade
     stage's loss, coarsest first (as the supervised training weights its stages); smooth_weight: weight
-    of the edge-aware smoothness of each stage's depth (0: none); seed: the order.
+    of the edge-aware smoothness of each stage's depth (0: none); seed: the order (and the crops).
 
     max_h/max_w: the views are shrunk to fit this size for the steps (then floored to multiples of 32,
     as ``predict`` sizes its inputs); None: the inference size. A step costs a forward and backward
     pass, so adapting at the size the weights were trained for and predicting larger keeps the cost
     of adaptation fixed while the depth maps grow.
+
+    params: which parameters the steps change (:data:`PARAM_SUBSETS`): ``all``; ``batchnorm``, the
+    BatchNorm scales and shifts only; ``last-stage``, the last cascade stage's two 3-D regularisers
+    only (the earlier stages then run without a graph, and only the last stage's loss counts).
+
+    crop_h/crop_w: each step takes a random crop of this size (multiples of 32) of the reference view,
+    and of each source view the crop around where the reference crop's centre lands at the middle of
+    the depth range; views smaller than the crop are taken whole. None: whole views. The depth maps
+    are still predicted whole, at the inference size.
+
+    patience: stop early once the mean loss of the last ``patience`` steps is less than ``min_delta``
+    (a fraction) below the mean of the ``patience`` steps before them (0: run all ``steps``).
+
+    consistency_weight: weight of the cross-view geometric consistency of the last stage's depth
+    (:mod:`dmvsnet.adaptation.consistency`; 0: none).
 
     recompute: the 3-D regularisers keep only their input for the backward pass and recompute the
     rest there (about half again the time of a step, under half its peak memory)."""
@@ -34,6 +52,12 @@ class AdaptOptions(Options):
     seed: int = 0
     max_h: Optional[int] = None
     max_w: Optional[int] = None
+    params: str = "all"
+    crop_h: Optional[int] = None
+    crop_w: Optional[int] = None
+    patience: int = 0
+    min_delta: float = 0.01
+    consistency_weight: float = 0.0
     recompute: bool = False
 
     @classmethod
@@ -49,6 +73,11 @@ class AdaptOptions(Options):
     @property
     def enabled(self) -> bool:
         return self.steps > 0
+
+    @property
+    def crop(self) -> Optional[Tuple[int, int]]:
+        """(height, width) of the random crops, or None."""
+        return None if self.crop_h is None else (self.crop_h, self.crop_w)
 
     def check(self) -> "AdaptOptions":
         """Raise one :class:`DMVSNetError` naming the first bad setting; return self."""
@@ -67,9 +96,20 @@ class AdaptOptions(Options):
             self.require_int(name, at_least=32, optional=True)
         if (self.max_h is None) != (self.max_w is None):
             self.fail("give both max_h and max_w, or neither")
+        self.require_one_of("params", PARAM_SUBSETS, "parameter subset (params)")
+        for name in ("crop_h", "crop_w"):
+            self.require_int(name, at_least=32, optional=True)
+            value = getattr(self, name)
+            if value is not None and value % 32:
+                self.fail(f"{name} must be a multiple of 32 (the network's input), got {value}")
+        if (self.crop_h is None) != (self.crop_w is None):
+            self.fail("give both crop_h and crop_w, or neither")
+        self.require_int("patience", at_least=0)
+        self.require_in_range("min_delta", 0, 1)
+        self.require_non_negative("consistency_weight")
         if not isinstance(self.recompute, bool):
             self.fail(f"recompute must be True or False, got {self.recompute!r}")
         return self
 
 
-__all__ = ["AdaptOptions"]
+__all__ = ["AdaptOptions", "PARAM_SUBSETS"]
