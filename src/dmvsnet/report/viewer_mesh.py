@@ -1,8 +1,8 @@
 """The surface mesh inside the report's viewer: a preview of at most :data:`MAX_FACES` faces
 (:func:`~dmvsnet.mesh.preview.preview_mesh`), packed as the cloud is: positions quantised to 16 bits
 over the mesh's bounding box, colours as bytes, the faces' vertex indices as 16-bit integers where
-the vertices allow (else 32-bit), each base64. The demo's 108,000-face mesh takes 1.3 MB this way;
-its glb, with float positions and normals, 4 MB.
+the vertices allow (else 32-bit), each base64. The demo's 108,000-face mesh takes 1.5 MB this way;
+its glb, with float positions and normals, 2.8 MB.
 """
 from __future__ import annotations
 
