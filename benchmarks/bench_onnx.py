@@ -47,10 +47,9 @@ def main() -> None:
     from dmvsnet.cli.main import main as cli
     from dmvsnet.data.mvs_folder import MVSFolderScene
     from dmvsnet.synthetic.plane_scene import write_plane_scene
-    from dmvsnet.inference.model import build_model
+    from dmvsnet.inference.model import build_estimator
     from dmvsnet.inference.onnx_backend import OnnxRuntimeModel
     from dmvsnet.inference.options import PredictOptions
-    from dmvsnet.inference.runner import predict_view
 
     torch.set_num_threads(args.threads)
     tmp = Path(tempfile.mkdtemp(prefix="bench_onnx_"))
@@ -66,13 +65,12 @@ def main() -> None:
         h, w = (int(v) for v in size.split("x"))
         folder = write_plane_scene(tmp / f"plane_{size}", (h, w), views=args.views)
         popts = PredictOptions(num_views=args.views, max_h=h, max_w=w, size_from_weights=False)
-        net, opts = build_model(args.checkpoint, popts, "cpu", prefer_stored=True)
+        estimator, opts = build_estimator(args.checkpoint, popts, "cpu", prefer_stored=True)
         mo = opts.model
         scene = MVSFolderScene(folder, args.views, h, w, mo.num_depth, mo.interval_scale, mo.inverse_depth)
         sample = scene.load(scene.pairs[0])
-        cpu = torch.device("cpu")
-        t_torch, (d_torch, _) = best_time(lambda: predict_view(net, sample, cpu), args.repeats)
-        t_ort, (d_ort, _) = best_time(lambda: predict_view(ort_model, sample, cpu), args.repeats)
+        t_torch, (d_torch, _) = best_time(lambda: estimator.estimate(sample), args.repeats)
+        t_ort, (d_ort, _) = best_time(lambda: ort_model.estimate(sample), args.repeats)
         close = float((np.abs(d_ort - d_torch) <= 1e-4 * np.abs(d_torch)).mean())
         report["sizes"][size] = {"torch_fast_s": round(t_torch, 3), "onnxruntime_s": round(t_ort, 3),
                                  "onnxruntime_vs_torch": round(t_ort / t_torch, 2),

@@ -42,7 +42,7 @@ def main() -> int:
     from dmvsnet.synthetic import SynthOptions, write_dataset
     from dmvsnet.evaluation.depth_eval import evaluate_depth_maps
     from dmvsnet.inference import PredictOptions, predict_scene
-    from dmvsnet.inference.model import build_model
+    from dmvsnet.inference.model import build_estimator
     from dmvsnet.model import DMVSNet, ModelOptions, save_checkpoint
 
     torch.set_num_threads(args.threads)
@@ -69,10 +69,10 @@ def main() -> int:
         popts = PredictOptions.synthetic(num_views=5, max_h=args.height, max_w=args.width,
                                          size_from_weights=False,
                                          model=ModelOptions.synthetic().with_(selection=selection))
-        model, popts = build_model(path, popts, device)
+        estimator, popts = build_estimator(path, popts, device)
         pred = args.out / "pred" / name.replace(" ", "_").replace("(", "").replace(")", "")
         for scan in scans:
-            predict_scene(model, scan, pred, popts.with_(overwrite=True), device, progress=False)
+            predict_scene(estimator, scan, pred, popts.with_(overwrite=True), progress=False)
         total = evaluate_depth_maps(pred, data).total
         rows.append({"model": name, "checkpoint": path, "variant": popts.model.variant,
                      "selection": selection, "seconds": time.perf_counter() - start, **total.row()})

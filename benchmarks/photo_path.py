@@ -44,7 +44,7 @@ from dmvsnet.evaluation.tanks import TanksOptions, evaluate_tanks
 from dmvsnet.fusion import FusionOptions, fuse_scene
 from dmvsnet.geometry.backproject import depth_to_world
 from dmvsnet.inference import PredictOptions, predict_scene
-from dmvsnet.inference.model import build_model
+from dmvsnet.inference.model import build_estimator
 from dmvsnet.io import read_cam, read_pfm
 from dmvsnet.io.image_names import view_names
 from dmvsnet.io.ply import read_ply
@@ -102,8 +102,8 @@ def run_true(truth: Path, out: Path, opts: ReconstructOptions) -> Dict[str, floa
     out.mkdir(parents=True)
     scene = true_scene(truth, out / "scene")
     t = time.perf_counter()
-    model, popts = build_model(None, opts.predict, torch.device("cpu"), prefer_stored=True)
-    predict_scene(model, scene, out / "depths", popts, torch.device("cpu"), progress=False)
+    estimator, popts = build_estimator(None, opts.predict, torch.device("cpu"), prefer_stored=True)
+    predict_scene(estimator, scene, out / "depths", popts, progress=False)
     seconds = {"predict": time.perf_counter() - t}
     t = time.perf_counter()
     fuse_scene(scene / "pair.txt", out / "depths" / "scene", out / "scene.ply", opts.fusion, progress=False)

@@ -50,18 +50,18 @@ def _one(weights: str, selection: str, data: Path, pred: Path, args) -> Dict:
     from dmvsnet.evaluation.dtu import evaluate_dtu
     from dmvsnet.fusion import FusionOptions, fuse_scene
     from dmvsnet.inference import PredictOptions, predict_scene
-    from dmvsnet.inference.model import build_model
+    from dmvsnet.inference.model import build_estimator
 
     device = torch.device("cpu")
     base = PredictOptions.synthetic(num_views=5, max_h=args.height, max_w=args.width, size_from_weights=False,
                                     overwrite=True)
     base = base.with_(model=base.model.with_(selection=selection))
-    model, popts = build_model(weights, base, device, prefer_stored=True)  # (as the demo loads them)
+    estimator, popts = build_estimator(weights, base, device, prefer_stored=True)  # (as the demo loads them)
     start = time.perf_counter()
     clouds = {}
     for scan in _scan_ids(data):
         scan_dir = data / f"scan{scan}"
-        predict_scene(model, scan_dir, pred, popts, device, progress=False)
+        predict_scene(estimator, scan_dir, pred, popts, progress=False)
         ply = pred / f"scan{scan}.ply"
         fuse_scene(scan_dir / "pair.txt", pred / f"scan{scan}", ply, FusionOptions.dtu(min_views=3), progress=False)
         clouds[scan] = ply

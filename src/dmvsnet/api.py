@@ -24,9 +24,17 @@ from dmvsnet.errors import DMVSNetError, PathLike
 class Model:
     """A loaded network with the options it runs with (see :func:`load_model`)."""
 
-    network: object
-    options: object  # PredictOptions
-    device: object   # torch.device
+    estimator: object  # NetworkEstimator: the network, its device and precision
+    options: object    # PredictOptions
+
+    @property
+    def network(self):
+        """The torch network (``torch.nn.Module``) that predicts."""
+        return self.estimator.network
+
+    @property
+    def device(self):
+        return self.estimator.device
 
 
 @dataclass
@@ -47,15 +55,15 @@ def load_model(checkpoint: Optional[PathLike] = None, device: str = "cpu", fast:
 
     The network is the one ``dmvsnet predict`` runs: loaded by the one loader
     (:func:`dmvsnet.model.checkpoint.load_model`) and prepared for inference as ``predict`` prepares
-    it (:func:`dmvsnet.inference.model.build_model`)."""
+    it (:func:`dmvsnet.inference.model.build_estimator`)."""
     import torch
 
-    from dmvsnet.inference.model import build_model
+    from dmvsnet.inference.model import build_estimator
     from dmvsnet.inference.options import PredictOptions
 
     options = PredictOptions(device=str(device), fast=fast, precision=precision).check()
-    net, options = build_model(checkpoint, options, torch.device(device), prefer_stored=True)
-    return Model(net, options, torch.device(device))
+    estimator, options = build_estimator(checkpoint, options, torch.device(device), prefer_stored=True)
+    return Model(estimator, options)
 
 
 def _as_rgb(image: np.ndarray, index: int) -> np.ndarray:
@@ -89,11 +97,9 @@ def predict(model: Model, images: Sequence[np.ndarray], intrinsics: Sequence[np.
     Raises:
         DMVSNetError: counts, sizes or the depth range do not fit.
     """
-    import torch
-
     from dmvsnet.data.mvs_folder import range_interval, view_sample
     from dmvsnet.data.preprocess import inference_size
-    from dmvsnet.inference.runner import drop_depths_behind_camera, predict_view
+    from dmvsnet.inference.runner import drop_depths_behind_camera
     from dmvsnet.io.cams import CamFile
 
     if not (len(images) == len(intrinsics) == len(extrinsics)) or len(images) < 2:
@@ -117,8 +123,7 @@ def predict(model: Model, images: Sequence[np.ndarray], intrinsics: Sequence[np.
     cams += [CamFile(e, k) for e, k in zip(es[1:], ks[1:])]
     sample = view_sample(0, list(range(len(rgb))), rgb, cams, size, interval, mo.num_depth,
                          mo.inverse_depth, "predict: depth_range")
-    with torch.no_grad():
-        depth, conf = predict_view(model.network, sample, model.device, model.options.precision)
+    depth, conf = model.estimator.estimate(sample)
     depth, conf, _ = drop_depths_behind_camera(depth, conf)  # 0: no depth, as the files have it
     return Prediction(depth, conf, sample.intrinsics[0])
 
@@ -134,7 +139,7 @@ def predict_folder(model: Model, scene: PathLike, out: PathLike, num_views: int 
     if max_size is not None:
         options = options.with_(max_h=max_size[0], max_w=max_size[1])
     options = options.check()
-    return predict_scene(model.network, scene, out, options, model.device, progress=False)
+    return predict_scene(model.estimator, scene, out, options, progress=False)
 
 
 def fuse(scene: PathLike, depths: PathLike, out_ply: Optional[PathLike] = None, min_views: int = 3,

@@ -14,7 +14,7 @@ from dmvsnet.export.onnx_export import export_onnx
 from dmvsnet.inference.model import build_model
 from dmvsnet.inference.onnx_backend import METADATA_KEY, OnnxRuntimeModel
 from dmvsnet.inference.options import PredictOptions
-from dmvsnet.inference.runner import predict_view
+from dmvsnet.inference.estimator import NetworkEstimator
 from dmvsnet.synthetic.plane_scene import write_plane_scene as plane_scene
 from dmvsnet.io import read_pfm
 
@@ -94,8 +94,8 @@ def test_onnxruntime_agrees_with_torch_predict(exported, tmp_path, size):
     ort_model = OnnxRuntimeModel(exported)
     for pair in scene.pairs[:2]:
         sample = scene.load(pair)
-        want_d, want_c = predict_view(torch_net, sample, torch.device("cpu"))
-        got_d, got_c = predict_view(ort_model, sample, torch.device("cpu"))
+        want_d, want_c = NetworkEstimator(torch_net, torch.device("cpu")).estimate(sample)
+        got_d, got_c = ort_model.estimate(sample)
         assert got_d.shape == want_d.shape == size
         for got, want in ((got_d, want_d), (got_c, want_c)):
             close = np.abs(got - want) <= 1e-4 * np.abs(want) + 1e-7

@@ -3,12 +3,13 @@ their manifest, and a rerun (or a resumed run) gives the same depth maps."""
 import numpy as np
 import pytest
 
-import dmvsnet.inference.runner as runner
+import dmvsnet.inference.adapted as adapted_module
 from dmvsnet.adaptation import AdaptOptions
 from dmvsnet.errors import DMVSNetError
 from dmvsnet.inference import PredictOptions, predict_scene
 from dmvsnet.inference.manifest import read_manifest
-from dmvsnet.inference.model import build_model
+from dmvsnet.inference.estimator import DepthEstimator
+from dmvsnet.inference.model import build_estimator
 from dmvsnet.io import read_pfm
 
 SMALL = dict(num_views=3, max_h=64, max_w=64)
@@ -17,12 +18,12 @@ ADAPT = AdaptOptions(steps=3, lr=1e-4)
 
 @pytest.fixture(scope="module")
 def plain(parity_dir):
-    return build_model(parity_dir / "checkpoint.ckpt", PredictOptions(adapt=ADAPT, **SMALL), "cpu")
+    return build_estimator(parity_dir / "checkpoint.ckpt", PredictOptions(adapt=ADAPT, **SMALL), "cpu")
 
 
 def _run(model, parity_dir, out, **changes):
-    net, opts = model
-    return predict_scene(net, parity_dir / "data/scan1", out, opts.with_(**changes), progress=False)
+    estimator, opts = model
+    return predict_scene(estimator, parity_dir / "data/scan1", out, opts.with_(**changes), progress=False)
 
 
 def _depths(out):
@@ -30,8 +31,9 @@ def _depths(out):
 
 
 def test_build_model_leaves_the_network_plain_for_adaptation(plain):
-    net, opts = plain
-    assert opts.adapt == ADAPT and not getattr(net, "fast_inference", False)
+    estimator, opts = plain
+    assert estimator.adaptable and opts.adapt == ADAPT
+    assert not getattr(estimator.network, "fast_inference", False)
 
 
 def test_adapted_outputs_differ_from_the_plain_ones_and_the_manifest_records_the_setting(
@@ -61,8 +63,8 @@ def test_a_rerun_skips_without_adapting_and_a_resumed_run_gives_the_same_maps(
     first = _run(plain, parity_dir, tmp_path)
     before = _depths(tmp_path)
     calls = []
-    original = runner.adapted_model
-    monkeypatch.setattr(runner, "adapted_model", lambda *a, **k: calls.append(1) or original(*a, **k))
+    original = adapted_module.adapted_model
+    monkeypatch.setattr(adapted_module, "adapted_model", lambda *a, **k: calls.append(1) or original(*a, **k))
     again = _run(plain, parity_dir, tmp_path)
     assert (first.predicted, again.predicted, again.skipped, len(calls)) == (4, 0, 4, 0)
     (tmp_path / "scan1/depth_est/00000002.pfm").unlink()
@@ -72,11 +74,12 @@ def test_a_rerun_skips_without_adapting_and_a_resumed_run_gives_the_same_maps(
 
 
 def test_an_exported_model_cannot_be_adapted(plain, parity_dir, tmp_path):
-    class Exported:  # an ONNX Runtime session stands here in `predict`
-        pass
+    class Exported(DepthEstimator):  # what an ONNX Runtime session declares
+        def estimate(self, sample):
+            raise AssertionError("nothing is predicted when adaptation is refused")
 
     _, opts = plain
-    with pytest.raises(DMVSNetError, match="cannot run with an exported model"):
+    with pytest.raises(DMVSNetError, match="Exported cannot be adapted"):
         predict_scene(Exported(), parity_dir / "data/scan1", tmp_path, opts, progress=False)
     assert not list((tmp_path / "scan1").glob("depth_est/*.pfm"))
 
@@ -84,13 +87,13 @@ def test_an_exported_model_cannot_be_adapted(plain, parity_dir, tmp_path):
 def test_adapting_at_a_smaller_size_steps_on_smaller_views_and_is_recorded(plain, parity_dir, tmp_path,
                                                                            monkeypatch):
     seen = []
-    real = runner.adapted_model.__globals__["adapt_to_views"]
+    real = adapted_module.adapt_to_views
 
     def spy(model, samples, options, device, progress=True):
         seen.extend(s.images.shape[-2:] for s in samples)
         return real(model, samples, options, device, progress)
 
-    monkeypatch.setitem(runner.adapted_model.__globals__, "adapt_to_views", spy)
+    monkeypatch.setattr(adapted_module, "adapt_to_views", spy)
     small = ADAPT.with_(max_h=64, max_w=40)  # 160x128 -> 40x32 -> 32x32 (multiples of 32)
     _run(plain, parity_dir, tmp_path / "small", adapt=small)
     assert seen and all(tuple(s) == (32, 32) for s in seen)

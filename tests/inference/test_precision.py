@@ -7,7 +7,7 @@ from dmvsnet.errors import DMVSNetError
 from dmvsnet.inference import PredictOptions, predict_scene
 from dmvsnet.inference import precision as prec
 from dmvsnet.inference.manifest import settings_of
-from dmvsnet.inference.model import build_model
+from dmvsnet.inference.model import build_estimator
 from dmvsnet.io import read_pfm
 
 SMALL = dict(num_views=3, max_h=64, max_w=64)
@@ -58,10 +58,10 @@ def test_bf16_prediction_is_written_near_fp32(parity_dir, tmp_path, monkeypatch)
     maps = {}
     for name in ("fp32", "bf16"):
         options = PredictOptions(precision=name, **SMALL)
-        net, opts = build_model(parity_dir / "checkpoint.ckpt", options, "cpu")
-        kinds = {p.dtype for p in net.cost_regularization.parameters()}
+        estimator, opts = build_estimator(parity_dir / "checkpoint.ckpt", options, "cpu")
+        kinds = {p.dtype for p in estimator.network.cost_regularization.parameters()}
         assert kinds == ({torch.bfloat16} if name == "bf16" else {torch.float32})
-        predict_scene(net, parity_dir / "data/scan1", tmp_path / name, opts.check(), progress=False)
+        predict_scene(estimator, parity_dir / "data/scan1", tmp_path / name, opts.check(), progress=False)
         maps[name] = read_pfm(tmp_path / name / "scan1/depth_est/00000000.pfm")
     rel = np.abs(maps["bf16"] - maps["fp32"]) / maps["fp32"]
     assert 0 < np.median(rel) < 5e-3

@@ -9,19 +9,19 @@ import pytest
 from dmvsnet.errors import DMVSNetError
 from dmvsnet.inference import PredictOptions, predict_scene
 from dmvsnet.inference.manifest import LOCK, MANIFEST, pfm_complete
-from dmvsnet.inference.model import build_model
+from dmvsnet.inference.model import build_estimator
 
 SMALL = dict(num_views=3, max_h=64, max_w=64)  # 32x64 at inference: quick
 
 
 @pytest.fixture(scope="module")
 def model(parity_dir):
-    return build_model(parity_dir / "checkpoint.ckpt", PredictOptions(**SMALL), "cpu")
+    return build_estimator(parity_dir / "checkpoint.ckpt", PredictOptions(**SMALL), "cpu")
 
 
 def _run(model, parity_dir, out, **changes):
-    net, opts = model
-    return predict_scene(net, parity_dir / "data/scan1", out, opts.with_(**changes), progress=False)
+    estimator, opts = model
+    return predict_scene(estimator, parity_dir / "data/scan1", out, opts.with_(**changes), progress=False)
 
 
 def test_rerun_skips_complete_views_and_redoes_a_truncated_one(model, parity_dir, tmp_path):

@@ -13,7 +13,7 @@ from dmvsnet.inference.precision import PRECISIONS
 from dmvsnet.inference.runner import open_scene
 from dmvsnet.inference.sharded import join_job, predict_sharded, under_torchrun
 from dmvsnet.training.distributed import shutdown
-from dmvsnet.inference.model import build_model
+from dmvsnet.inference.model import build_estimator
 from dmvsnet.cli.argtypes import output_folder
 
 logger = logging.getLogger(__name__)
@@ -103,14 +103,14 @@ def _predict(args: argparse.Namespace, opts, device, env) -> int:
     if onnx is not None:
         model, opts = onnx
     else:
-        model, opts = build_model(args.checkpoint, opts, device, prefer_stored=args.preset is None)
+        model, opts = build_estimator(args.checkpoint, opts, device, prefer_stored=args.preset is None)
     for scene in scenes:  # every scene's pair file, cams and images are checked before any is predicted
         open_scene(scene, opts)
     if env is not None:
         return _predict_sharded(args, model, opts, scenes, env)
     total_views, total_s = 0, 0.0
     for scene in scenes:
-        r = predict_scene(model, scene, args.out, opts, device)
+        r = predict_scene(model, scene, args.out, opts)
         total_views += r.predicted
         total_s += r.seconds
         _log_scene(r)

@@ -8,6 +8,7 @@ from typing import Optional, Tuple
 import torch
 
 from dmvsnet.errors import PathLike
+from dmvsnet.inference.estimator import NetworkEstimator
 from dmvsnet.inference.manifest import file_digest
 from dmvsnet.inference.options import PredictOptions
 from dmvsnet.model.checkpoint import load_model
@@ -43,6 +44,14 @@ def build_model(checkpoint: Optional[PathLike], options: PredictOptions, device:
     return model, options
 
 
+def build_estimator(checkpoint: Optional[PathLike], options: PredictOptions, device: torch.device,
+                    prefer_stored: bool = False) -> Tuple[NetworkEstimator, PredictOptions]:
+    """:func:`build_model`'s network as the estimator ``predict`` runs: on ``device``, at
+    ``options.precision``; with ``options.adapt`` enabled, adapted per scene by ``predict_scene``."""
+    network, options = build_model(checkpoint, options, device, prefer_stored)
+    return NetworkEstimator(network, torch.device(device), options.precision), options
+
+
 def prepared_for(model: torch.nn.Module, options: PredictOptions, device: torch.device) -> torch.nn.Module:
     """The plain network ``model`` as ``options`` predicts with it: rewritten for fast inference when
     ``options.fast`` (bf16 on the CPU: the convolutions in bfloat16; on CUDA, reduced precision is
@@ -67,4 +76,4 @@ def _size_for_weights(options: PredictOptions, declared, path) -> PredictOptions
     return capped
 
 
-__all__ = ["build_model", "prepared_for"]
+__all__ = ["build_model", "build_estimator", "prepared_for"]

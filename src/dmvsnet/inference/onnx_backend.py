@@ -12,6 +12,7 @@ import numpy as np
 from dmvsnet.data.mvs_folder import ViewSample
 from dmvsnet.errors import DMVSNetError, PathLike
 from dmvsnet.export.colmap_contract import INPUT_NAMES, OUTPUT_NAMES, colmap_inputs
+from dmvsnet.inference.estimator import DepthEstimator
 from dmvsnet.inference.manifest import file_digest
 from dmvsnet.inference.options import PredictOptions
 
@@ -20,10 +21,11 @@ logger = logging.getLogger(__name__)
 METADATA_KEY = "dmvsnet"  # JSON: variant, num_depth, inverse_depth, weights, training
 
 
-class OnnxRuntimeModel:
+class OnnxRuntimeModel(DepthEstimator):
     """An exported model in an ONNX Runtime session (CUDA where asked for and available, else CPU).
 
-    ``num_views`` is fixed by the file; :meth:`predict` takes a :class:`ViewSample` of that many views.
+    ``num_views`` is fixed by the file; :meth:`estimate` takes a :class:`ViewSample` of that many views.
+    It is not adaptable: the exported weights are fixed.
     """
 
     def __init__(self, path: PathLike, device: str = "cpu", threads: int = 0):
@@ -63,7 +65,7 @@ class OnnxRuntimeModel:
                                f"for {requested_views} (export another with --num-views)")
         return options.with_(num_views=self.num_views, weights=self.digest, fast=False)
 
-    def predict(self, sample: ViewSample) -> Tuple[np.ndarray, np.ndarray]:
+    def estimate(self, sample: ViewSample) -> Tuple[np.ndarray, np.ndarray]:
         """``(depth (H, W), confidence (H, W))`` float32 for the sample's reference view."""
         images = [im.transpose(1, 2, 0) for im in sample.images]
         feeds = colmap_inputs(images, sample.intrinsics, sample.extrinsics, float(sample.cam.depth_min),

@@ -15,11 +15,10 @@ from tqdm import tqdm
 
 from dmvsnet.data.mvs_folder import MVSFolderScene, ViewSample
 from dmvsnet.errors import DMVSNetError, PathLike
-from dmvsnet.inference.adapted import adapted_model
+from dmvsnet.inference.estimator import DepthEstimator, NetworkEstimator, check_adaptable
 from dmvsnet.inference.manifest import (check_current, pfm_complete, remove_leftovers, scene_lock,
                                         settings_of, write_manifest)
 from dmvsnet.inference.options import PredictOptions
-from dmvsnet.inference.precision import autocast_for
 from dmvsnet.io import CamFile, ViewPair, write_cam, write_image, write_pfm
 
 logger = logging.getLogger(__name__)
@@ -47,22 +46,9 @@ def output_paths(out_scene: Path, view: int) -> dict:
     }
 
 
-@torch.no_grad()
 def predict_view(model, sample: ViewSample, device: torch.device, precision: str = "fp32"):
-    """Run the network (a module, or a backend with ``predict(sample)`` such as
-    :class:`~dmvsnet.inference.onnx_backend.OnnxRuntimeModel`) on one sample. Returns
-    ``(depth (H, W), confidence (H, W))`` float32 numpy."""
-    if not isinstance(model, torch.nn.Module):
-        return model.predict(sample)
-
-    def t(a: np.ndarray) -> torch.Tensor:
-        return torch.from_numpy(a).unsqueeze(0).to(device)
-
-    with autocast_for(precision, device):
-        out = model(t(sample.images), t(sample.intrinsics), t(sample.extrinsics), t(sample.planes))
-    depth = out.depth[0].float().cpu().numpy()
-    conf = out.confidence[0].float().cpu().numpy()
-    return depth, conf
+    """(Kept for the adaptation benchmarks until they take estimators.) ``model`` a torch network."""
+    return NetworkEstimator(model, device, precision).estimate(sample)
 
 
 def drop_depths_behind_camera(depth: np.ndarray, conf: np.ndarray):
@@ -128,17 +114,17 @@ def plan_scene(scene: MVSFolderScene, out_scene: Path, options: PredictOptions) 
     return todo, skipped
 
 
-def predict_views(model, scene: MVSFolderScene, pairs: Sequence[ViewPair], out_scene: Path,
-                  options: PredictOptions, device: torch.device, progress: bool = True) -> None:
+def predict_views(estimator: DepthEstimator, scene: MVSFolderScene, pairs: Sequence[ViewPair], out_scene: Path,
+                  progress: bool = True) -> None:
     """Predict and write the reference views of ``pairs`` (each atomically: a view's files are whole
-    or absent). ``model`` is the network that predicts this scene, adapted already if it is to be.
+    or absent). ``estimator`` predicts this scene, adapted to it already if it is to be.
 
     Raises:
         DMVSNetError: the network produced non-finite depth or confidence.
     """
     for pair in tqdm(pairs, desc=scene.name, unit="view", disable=not progress):
         sample = scene.load(pair)
-        depth, conf = predict_view(model, sample, device, options.precision)
+        depth, conf = estimator.estimate(sample)
         if not (np.isfinite(depth).all() and np.isfinite(conf).all()):
             raise DMVSNetError(f"{scene.name} view {pair.ref}: the network produced non-finite depth "
                                "(check the cam file's depth range and the checkpoint)")
@@ -149,22 +135,18 @@ def predict_views(model, scene: MVSFolderScene, pairs: Sequence[ViewPair], out_s
         write_view(out_scene, sample, depth, conf)
 
 
-def check_adaptable(model) -> None:
-    """Refuse adaptation of a model that is not the torch network."""
-    if not isinstance(model, torch.nn.Module):
-        raise DMVSNetError("adaptation fine-tunes the torch network; it cannot run with an exported model")
-
-
-def predict_scene(model, scene_dir: PathLike, out_root: PathLike, options: PredictOptions,
-                  device: Optional[torch.device] = None, progress: bool = True) -> SceneResult:
-    """Predict every reference view of one scene.
+def predict_scene(estimator: DepthEstimator, scene_dir: PathLike, out_root: PathLike, options: PredictOptions,
+                  progress: bool = True) -> SceneResult:
+    """Predict every reference view of one scene with ``estimator``
+    (:func:`~dmvsnet.inference.model.build_estimator`, or an exported model).
 
     Views already written with the same settings (see :mod:`~dmvsnet.inference.manifest`) and complete
     are skipped unless ``options.overwrite``; outputs of other settings are refused, never mixed. With
-    ``options.adapt`` enabled, ``model`` is the plain network, and a copy of it adapted to the scene
-    predicts it (:func:`~dmvsnet.inference.adapted.adapted_model`; not when every view is done).
+    ``options.adapt`` enabled, a copy of the estimator adapted to the scene predicts it
+    (:meth:`~dmvsnet.inference.estimator.DepthEstimator.adapted_to`; not when every view is done).
     """
-    device = device or torch.device(options.device)
+    if options.adapt.enabled:
+        check_adaptable(estimator)
     scene_dir = Path(scene_dir)
     opts = options.for_scene(scene_dir.name)
     scene = open_scene(scene_dir, options)
@@ -173,9 +155,8 @@ def predict_scene(model, scene_dir: PathLike, out_root: PathLike, options: Predi
         todo, skipped = plan_scene(scene, out_scene, opts)
         start = time.perf_counter()
         if opts.adapt.enabled and todo:
-            check_adaptable(model)
-            model = adapted_model(model, scene, opts, device, progress)
-        predict_views(model, scene, todo, out_scene, opts, device, progress)
+            estimator = estimator.adapted_to(scene, opts, progress)
+        predict_views(estimator, scene, todo, out_scene, progress)
     return SceneResult(scene.name, len(todo), skipped, time.perf_counter() - start, scene.size)
 
 

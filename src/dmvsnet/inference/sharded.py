@@ -32,7 +32,8 @@ from dmvsnet.inference.adapted import adapted_copy
 from dmvsnet.inference.manifest import scene_lock
 from dmvsnet.inference.model import prepared_for
 from dmvsnet.inference.options import PredictOptions
-from dmvsnet.inference.runner import SceneResult, check_adaptable, open_scene, plan_scene, predict_views
+from dmvsnet.inference.estimator import DepthEstimator, NetworkEstimator, check_adaptable
+from dmvsnet.inference.runner import SceneResult, open_scene, plan_scene, predict_views
 from dmvsnet.training.distributed import DistEnv, all_gather_objects, init_distributed
 
 logger = logging.getLogger(__name__)
@@ -126,7 +127,7 @@ def shared_adapted_model(model: torch.nn.Module, scene, options: PredictOptions,
     return prepared_for(own, options, env.device)
 
 
-def predict_sharded(model, scene_dirs: Sequence[PathLike], out_root: PathLike, options: PredictOptions,
+def predict_sharded(estimator: DepthEstimator, scene_dirs: Sequence[PathLike], out_root: PathLike, options: PredictOptions,
                     env: DistEnv, progress: bool = True) -> ShardedResult:
     """Predict every reference view of ``scene_dirs`` with this rank's share of the views; call it on
     every rank of the job with the same arguments. Returns the whole job's counts on every rank.
@@ -149,14 +150,16 @@ def predict_sharded(model, scene_dirs: Sequence[PathLike], out_root: PathLike, o
         for k, (scene, opts) in enumerate(zip(scenes, per_scene)):
             if not plans[k][0]:
                 continue
-            net = model
+            own = estimator
             if opts.adapt.enabled:  # (every rank joins the broadcast, with views of this scene or not)
-                check_adaptable(model)
-                net = shared_adapted_model(model, scene, opts, env, progress and env.is_main)
+                check_adaptable(estimator)
+                own = NetworkEstimator(shared_adapted_model(estimator.network, scene, opts, env,
+                                                            progress and env.is_main),
+                                       env.device, estimator.precision)
             pairs = {p.ref: p for p in scene.pairs}
             todo = [pairs[ref] for j, ref in mine if j == k]
             began = time.perf_counter()
-            predict_views(net, scene, todo, out_root / scene.name, opts, env.device, progress and env.is_main)
+            predict_views(own, scene, todo, out_root / scene.name, progress and env.is_main)
             counts[k], seconds[k] = len(todo), time.perf_counter() - began
         # (the gather returns once every rank has written its views: only then are the locks released)
         gathered = all_gather_objects((counts, seconds), env)

@@ -20,7 +20,7 @@ from dmvsnet.inference import PredictOptions, predict_scene
 from dmvsnet.inference.manifest import check_current, settings_of
 from dmvsnet.inference.precision import check_precision
 from dmvsnet.inference.runner import open_scene
-from dmvsnet.inference.model import build_model
+from dmvsnet.inference.model import build_estimator
 from dmvsnet.io import read_pfm
 from dmvsnet.mesh import MeshOptions
 from dmvsnet.options import Options
@@ -167,11 +167,11 @@ def _run(folder: OutFolder, options: DemoOptions, progress: bool) -> DemoResult:
     popts = PredictOptions.synthetic(num_views=options.num_views, max_h=options.height, max_w=options.width,
                                      size_from_weights=False, device=options.device,
                                      precision=options.precision).check()
-    model, popts = build_model(options.checkpoint, popts, device, prefer_stored=True)
+    estimator, popts = build_estimator(options.checkpoint, popts, device, prefer_stored=True)
     # depth maps of other weights or settings are redone, not reported
     current = check_current(depths / "scan1", settings_of(popts, open_scene(scan_dir, popts).size),
                             overwrite=True)
-    predict_scene(model, scan_dir, depths, popts.with_(overwrite=not current), device, progress=progress)
+    predict_scene(estimator, scan_dir, depths, popts.with_(overwrite=not current), progress=progress)
     folder.record()
     seconds["predict"] = time.perf_counter() - t
 

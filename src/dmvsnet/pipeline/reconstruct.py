@@ -15,7 +15,7 @@ from dmvsnet.options import Options
 from dmvsnet.errors import DMVSNetError
 from dmvsnet.fusion import FusionOptions, fuse_scene
 from dmvsnet.inference import PredictOptions, predict_scene
-from dmvsnet.inference.model import build_model
+from dmvsnet.inference.model import build_estimator
 from dmvsnet.io import read_pfm
 from dmvsnet.io.image_names import view_names
 from dmvsnet.mesh import MeshOptions
@@ -144,8 +144,8 @@ def _reconstruct(folder: OutFolder, images: Path, options: ReconstructOptions,
     t = time.perf_counter()
     logger.info("2/5 depth maps")
     device = torch.device(options.predict.device)
-    model, popts = build_model(options.checkpoint, options.predict, device, prefer_stored=True)
-    predict_scene(model, scene, out / "depths", popts, device, progress=progress)
+    estimator, popts = build_estimator(options.checkpoint, options.predict, device, prefer_stored=True)
+    predict_scene(estimator, scene, out / "depths", popts, progress=progress)
     folder.record()
     seconds["predict"] = time.perf_counter() - t
 
