@@ -50,7 +50,7 @@ def normal_errors(demo: Path, fusion: FusionOptions) -> dict:
     """Angles (degrees) between fused normals and the exact depth maps' normals, over all views."""
     import torch
 
-    from dmvsnet.fusion.compiled import lift_pixels
+    from dmvsnet.fusion.round_trip import lift_pixels
     from dmvsnet.fusion.fuse import check_scene, fuse_reference, normal_depth
     from dmvsnet.fusion.normals import depth_normals
     from dmvsnet.fusion.views import ViewStore

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from dmvsnet.fusion import FusionOptions, fuse_scene
-from dmvsnet.fusion.compiled import lift_pixels
+from dmvsnet.fusion.round_trip import lift_pixels
 from dmvsnet.fusion.normals import depth_normals
 from dmvsnet.io import read_cam, read_ply
 

@@ -20,7 +20,7 @@ import numba
 import numpy as np
 
 from dmvsnet.evaluation.hash_grid import HashGrid, nearest_in_cell
-from dmvsnet.parallel import compiled_threads
+from dmvsnet.compiled_threads import compiled_threads
 
 _JIT = dict(cache=True, error_model="numpy")
 # Coarse cells per bound: cells of a quarter of the bound read about 500 cells at most per query; finer

@@ -29,7 +29,7 @@ import numpy as np
 
 from dmvsnet.evaluation.ball_search import ball_nearest, coarse_grid
 from dmvsnet.evaluation.hash_grid import HashGrid, column_bounds, nearest_in_cell
-from dmvsnet.parallel import compiled_threads
+from dmvsnet.compiled_threads import compiled_threads
 
 _JIT = dict(cache=True, error_model="numpy")
 # Cells per axis at most: the grid stays under 17 MB of bytes whatever the cloud's extent. Cells wider

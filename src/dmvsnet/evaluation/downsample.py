@@ -21,7 +21,7 @@ import numba
 import numpy as np
 
 from dmvsnet.evaluation.hash_grid import HashGrid, column_hash, find
-from dmvsnet.parallel import compiled_threads
+from dmvsnet.compiled_threads import compiled_threads
 
 logger = logging.getLogger(__name__)
 

@@ -34,7 +34,7 @@ from dmvsnet.evaluation.dtu_assets import DTUAssets, dtu_asset_files, load_dtu_a
 from dmvsnet.evaluation.reference_index import ReferenceIndex, cached_reference_index
 from dmvsnet.io.ply import read_ply, write_ply
 from dmvsnet.options import Options
-from dmvsnet.parallel import compiled_threads
+from dmvsnet.compiled_threads import compiled_threads
 
 logger = logging.getLogger(__name__)
 

@@ -18,7 +18,7 @@ import torch
 from tqdm import tqdm
 
 from dmvsnet.errors import DMVSNetError, PathLike
-from dmvsnet.fusion.compiled import PaddedDepths, lift_pixels, round_trip
+from dmvsnet.fusion.round_trip import PaddedDepths, lift_pixels, round_trip
 from dmvsnet.fusion.consistency import (depth_tolerance, dynamic_levels, pixel_grid, reprojection_errors,
                                          reproject, round_trip_matrices, vanilla_consistency)
 from dmvsnet.fusion.normals import depth_normals

@@ -21,7 +21,7 @@ import math
 import numba
 import numpy as np
 
-from dmvsnet.parallel import compiled_threads
+from dmvsnet.compiled_threads import compiled_threads
 
 # 4 px: on the demo's scene, against the normals of its exact depth maps (docs/mesh.md), the median
 # angle error is 16.5 deg at 1 px, 10.7 at 2, 6.8 at 4, 5.1 at 8, while the mean and the share within
@@ -109,7 +109,7 @@ def depth_normals(kept: np.ndarray, depth: np.ndarray, pixel_to_world: np.ndarra
     Args:
         kept: ``(M,)`` flat pixel indices into ``depth`` ``(H, W)`` (0: no depth).
         pixel_to_world: ``(3, 4)``, ``X = M[:, :3] (x, y, 1) d + M[:, 3]`` (as
-            :func:`~dmvsnet.fusion.compiled.lift_pixels`).
+            :func:`~dmvsnet.fusion.round_trip.lift_pixels`).
         centre: ``(3,)`` the camera centre in world coordinates; every normal faces it.
         points: ``(M, 3)`` the world points of ``kept`` (the direction to the camera is taken from them).
         step: pixels between the centre and each neighbour; max_jump: the edge test (module docstring).

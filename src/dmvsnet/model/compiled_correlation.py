@@ -17,7 +17,7 @@ import numpy as np
 import torch
 
 from dmvsnet.geometry.homography import relative_projection
-from dmvsnet.parallel import compiled_threads
+from dmvsnet.compiled_threads import compiled_threads
 
 _JIT = dict(cache=True, error_model="numpy")
 

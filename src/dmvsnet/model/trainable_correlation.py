@@ -17,7 +17,7 @@ import torch
 
 from dmvsnet.geometry.homography import relative_projection
 from dmvsnet.model.compiled_correlation import _correlate, _grouped_channels_last, bilinear_tap
-from dmvsnet.parallel import compiled_threads
+from dmvsnet.compiled_threads import compiled_threads
 
 _JIT = dict(cache=True, error_model="numpy")
 # blocks of rows the backward pass scatters separately (then sums in order): a fixed count, so the

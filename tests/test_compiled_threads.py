@@ -1,7 +1,7 @@
 import numba
 import torch
 
-from dmvsnet.parallel import compiled_threads
+from dmvsnet.compiled_threads import compiled_threads
 
 
 def test_compiled_threads_follow_torch_and_are_restored():

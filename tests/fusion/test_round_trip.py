@@ -5,7 +5,7 @@ import torch
 import torch.nn.functional as F
 
 from dmvsnet.fusion import FusionOptions
-from dmvsnet.fusion.compiled import _round_trip_pixel, pad_depths, round_trip
+from dmvsnet.fusion.round_trip import _round_trip_pixel, pad_depths, round_trip
 from dmvsnet.fusion.fuse import fuse_reference
 from dmvsnet.fusion.views import load_view
 from dmvsnet.io import read_pair
@@ -76,7 +76,7 @@ def test_round_trip_counts_a_known_configuration():
 
 
 def test_tightest_level_matches_testing_every_level():
-    from dmvsnet.fusion.compiled import _tightest_level
+    from dmvsnet.fusion.round_trip import _tightest_level
     rng = np.random.default_rng(1)
     db, rb, d = 0.25, 1 / 1300, 600.0
     levels = np.arange(2, 11)

@@ -16,7 +16,7 @@ from typing import Hashable, Optional, Sequence, Tuple
 import numba
 import numpy as np
 
-from dmvsnet.parallel import compiled_threads
+from dmvsnet.compiled_threads import compiled_threads
 
 # Dynamic check levels i = 2..10 (see consistency.dynamic_levels).
 _LEVELS = 9
@@ -236,7 +236,7 @@ def round_trip(pixels: np.ndarray, width: int, d_ref: np.ndarray, a: np.ndarray,
         dynamic: the dynamic check (with OpenCV's 1/32-pixel sampling), else vanilla.
         disparity_px, max_rel_thresh: the vanilla check's depth tolerance follows each pair's parallax
             (:func:`depth_tolerance`); 0: the fixed ``rel_thresh``.
-        threads: worker threads (default: :func:`~dmvsnet.parallel.compiled_threads`).
+        threads: worker threads (default: :func:`~dmvsnet.compiled_threads.compiled_threads`).
     Returns:
         ``count`` (N,) int32, ``depth_sum`` (N,) float64 over the consistent views, and ``level_counts``
         (9, N) int32 for the dynamic check (else None).
