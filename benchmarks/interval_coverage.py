@@ -113,7 +113,9 @@ def main() -> int:
         for terms in losses:
             off = fit_offsets(args.sigma, corr, terms, args.steps, args.size, args.seed)
             r = score(off, args.sigma, corr, args.size, args.seed)
-            target = terms.interval_target + (f" {terms.interval_quantile:g}" if terms.interval_target == "quantile" else "")
+            target = terms.interval_target
+            if target == "quantile":
+                target += f" {terms.interval_quantile:g}"
             log.info(f"{target:>14} {terms.coverage_weight:>7g} {terms.interp_weight:>10g} {corr:>5g} "
                      f"{r['covered']:>8.3f} {r['abs_error']:>8.2f} {r['interp_error']:>10.2f} "
                      f"{r['saddle']:>7.3f} {r['one_sided']:>9.3f}")

@@ -63,7 +63,8 @@ def _one(weights: str, selection: str, data: Path, pred: Path, args) -> Dict:
         scan_dir = data / f"scan{scan}"
         predict_scene(estimator, scan_dir, pred, popts, progress=False)
         ply = pred / f"scan{scan}.ply"
-        fuse_scene(scan_dir / "pair.txt", pred / f"scan{scan}", ply, FusionOptions.dtu(min_views=3), progress=False)
+        fuse_scene(scan_dir / "pair.txt", pred / f"scan{scan}", ply, FusionOptions.dtu(min_views=3),
+                   progress=False)
         clouds[scan] = ply
     dtu = evaluate_dtu(clouds, data, cache_dir=data / "cache")
     depth = evaluate_depth_maps(pred, data)
@@ -103,7 +104,8 @@ def main() -> int:
     _render(data, args)
     results = {}
     for name, path in weights:
-        results[name] = {sel: _one(path, sel, data, args.out / "pred" / name / sel, args) for sel in SELECTIONS}
+        results[name] = {sel: _one(path, sel, data, args.out / "pred" / name / sel, args)
+                         for sel in SELECTIONS}
     (args.out / "results.json").write_text(json.dumps(
         {"scans": _scan_ids(data), "seed": args.seed, "views": args.views, "size": [args.height, args.width],
          "weights": dict(weights), "results": results}, indent=2))
@@ -115,8 +117,9 @@ def main() -> int:
     for name, by_sel in results.items():
         for sel, r in by_sel.items():
             t = r["total"]
-            print(f"{name:<14} {sel:<13} {_mean_sd(r['overall'])[0]:>8.4f} {_mean_sd(r['accuracy'])[0]:>7.4f} "
-                  f"{_mean_sd(r['completeness'])[0]:>7.4f} {t['abs_error']:>8.3f} {t['saddle_ratio']:>7.3f} "
+            means = [_mean_sd(r[key])[0] for key in ("overall", "accuracy", "completeness")]
+            print(f"{name:<14} {sel:<13} {means[0]:>8.4f} {means[1]:>7.4f} "
+                  f"{means[2]:>7.4f} {t['abs_error']:>8.3f} {t['saddle_ratio']:>7.3f} "
                   f"{t['one_sided_ratio']:>7.3f}")
         diff = [c - m for c, m in zip(by_sel["checkerboard"]["overall"], by_sel["min"]["overall"])]
         mean, sd, se = _mean_sd(diff)

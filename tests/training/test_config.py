@@ -60,7 +60,8 @@ def test_loss_flags_reach_the_loss_options_the_run_trains_with():
     args = build_parser("train").parse_args(["train", "--preset", "photo", "--interp-weight", "2",
                                              "--interval-target", "quantile", "--interval-quantile", "0.2"])
     loss = apply_overrides(TrainConfig.photo(), *_changes(args)).loss
-    assert (loss.interp_weight, loss.interval_target, loss.interval_quantile, loss.geometry) == (2.0, "quantile", 0.2, True)
+    assert (loss.interp_weight, loss.interval_target, loss.interval_quantile) == (2.0, "quantile", 0.2)
+    assert loss.geometry
     assert TrainConfig.photo().loss.interp_weight == 0.0
     plain = TrainConfig.photo(model=ModelOptions(variant="no-geometry-loss"), interp_weight=1.0).loss
     assert not plain.geometry and plain.interp_weight == 1.0

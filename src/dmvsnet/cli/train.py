@@ -21,8 +21,8 @@ _TRAIN_FLAGS = ("data", "output", "train_list", "val_list", "views", "val_views"
                 "lights", "batch_size", "accumulate", "epochs", "lr", "weight_decay", "warmup", "milestones",
                 "lr_decay", "seed", "workers", "augment", "sync_bn", "freeze_bn", "amp", "init",
                 "checkpoint_every", "summary_every", "val_every", "max_steps", "max_bad_steps",
-                "interval_target", "interval_quantile", "coverage_weight", "interp_weight", "compiled_correlation", "keep_step_checkpoints",
-                "device")
+                "interval_target", "interval_quantile", "coverage_weight", "interp_weight",
+                "compiled_correlation", "keep_step_checkpoints", "device")
 _MODEL_FLAGS = ("variant", "ndepths", "num_depth", "interval_scale", "inverse_depth")
 
 

@@ -114,8 +114,8 @@ def plan_scene(scene: MVSFolderScene, out_scene: Path, options: PredictOptions) 
     return todo, skipped
 
 
-def predict_views(estimator: DepthEstimator, scene: MVSFolderScene, pairs: Sequence[ViewPair], out_scene: Path,
-                  progress: bool = True) -> None:
+def predict_views(estimator: DepthEstimator, scene: MVSFolderScene, pairs: Sequence[ViewPair],
+                  out_scene: Path, progress: bool = True) -> None:
     """Predict and write the reference views of ``pairs`` (each atomically: a view's files are whole
     or absent). ``estimator`` predicts this scene, adapted to it already if it is to be.
 

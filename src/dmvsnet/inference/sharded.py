@@ -127,8 +127,8 @@ def shared_adapted_model(model: torch.nn.Module, scene, options: PredictOptions,
     return prepared_for(own, options, env.device)
 
 
-def predict_sharded(estimator: DepthEstimator, scene_dirs: Sequence[PathLike], out_root: PathLike, options: PredictOptions,
-                    env: DistEnv, progress: bool = True) -> ShardedResult:
+def predict_sharded(estimator: DepthEstimator, scene_dirs: Sequence[PathLike], out_root: PathLike,
+                    options: PredictOptions, env: DistEnv, progress: bool = True) -> ShardedResult:
     """Predict every reference view of ``scene_dirs`` with this rank's share of the views; call it on
     every rank of the job with the same arguments. Returns the whole job's counts on every rank.
 

@@ -16,7 +16,8 @@ from dmvsnet.losses.sampling import (bilinear_in_cells, checkerboard_maps, full_
 from dmvsnet.losses.terms import (INTERVAL_TARGETS, coverage_loss, estimation_loss, interpolation_loss,
                                   interval_loss, pinball, quantile_interval_loss, regression_loss,
                                   subpixel_loss)
-from dmvsnet.losses.total import STAGE_WEIGHTS, TERMS, DMVSNetLoss, LossOptions, PassLoss, dmvsnet_loss, pass_loss
+from dmvsnet.losses.total import (STAGE_WEIGHTS, TERMS, DMVSNetLoss, LossOptions, PassLoss, dmvsnet_loss,
+                                  pass_loss)
 
 __all__ = ["bilinear_in_cells", "checkerboard_maps", "full_cells", "half_pixel_average", "selected_depth",
            "INTERVAL_TARGETS", "coverage_loss", "estimation_loss", "interpolation_loss", "interval_loss",

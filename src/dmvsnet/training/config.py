@@ -36,7 +36,8 @@ class TrainConfig(Options):
     ``released`` (not detached, as the authors train) or ``detached``
     (:func:`dmvsnet.losses.interval_loss`) or ``quantile`` (pinball losses at ``interval_quantile``);
     coverage_weight, interp_weight: factors on L_cov and L_interp, terms outside the paper (0: the
-    paper's loss); all of them make :attr:`loss`, the :class:`~dmvsnet.losses.LossOptions`. augment: photometric augmentation of
+    paper's loss); all of them make :attr:`loss`, the :class:`~dmvsnet.losses.LossOptions`.
+    augment: photometric augmentation of
     training images. sync_bn: SyncBatchNorm when distributed on GPUs; amp: mixed precision.
     init: weights to start from (fine-tuning; the optimiser starts fresh). checkpoint_every: also
     checkpoint every so many steps within an epoch (0: epoch ends only); summary_every: TensorBoard
