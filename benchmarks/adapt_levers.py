@@ -52,10 +52,17 @@ LEVERS: Dict[str, dict] = {
     "whole-all": dict(),  # the setting before the levers: every parameter, whole views
     "crop-all": dict(CROP),
     "crop-bn": dict(CROP, params="batchnorm", lr=1e-3),
+    "crop-bn-lr3": dict(CROP, params="batchnorm", lr=3e-3),
+    "crop-bn-stop": dict(CROP, params="batchnorm", lr=1e-3, patience=4, min_delta=0.01),
+    "crop-bn-consistency": dict(CROP, params="batchnorm", lr=1e-3, consistency_weight=1.0),
+    "crop-bn-bracket": dict(CROP, params="batchnorm", lr=1e-3, bracket_weight=1e-3),
+    "whole-bn": dict(params="batchnorm", lr=1e-3),
     "crop-last": dict(CROP, params="last-stage", lr=1e-4),
     "crop-last-lr3": dict(CROP, params="last-stage", lr=3e-4),
     "crop-all-stop": dict(CROP, patience=4, min_delta=0.01),
     "crop-all-consistency": dict(CROP, consistency_weight=1.0),
+    "crop-all-bracket": dict(CROP, bracket_weight=1e-3),
+    "crop-last-bracket": dict(CROP, params="last-stage", lr=1e-4, bracket_weight=1e-3),
     "photos": None,  # AdaptOptions.photos(): the default of reconstruct and predict --adapt
 }
 

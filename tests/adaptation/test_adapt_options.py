@@ -20,6 +20,7 @@ def test_defaults_are_off_and_the_photo_preset_is_on():
     (dict(crop_h=250, crop_w=320), "crop_h"), (dict(crop_h=256), "crop_h and crop_w"),
     (dict(crop_h=256, crop_w=16), "crop_w"), (dict(patience=-1), "patience"),
     (dict(min_delta=1.5), "min_delta"), (dict(consistency_weight=-1.0), "consistency_weight"),
+    (dict(bracket_weight=float("nan")), "bracket_weight"),
 ])
 def test_bad_settings_are_named(changes, field):
     with pytest.raises(DMVSNetError, match=f"adapt: .*{field}"):

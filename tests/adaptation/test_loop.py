@@ -81,3 +81,19 @@ def test_crops_early_stop_and_the_other_views_depths(scene_and_model, monkeypatc
     joint = adapt_to_views(copy.deepcopy(base), samples[:2], AdaptOptions(steps=2, consistency_weight=10.0),
                            torch.device("cpu"), progress=False)
     assert joint.losses[0] == plain.losses[0] and joint.losses[1] > plain.losses[1]
+
+
+def test_the_interval_term_adds_to_the_loss_of_the_last_stage(scene_and_model):
+    from dmvsnet.adaptation.loop import interval_term
+
+    samples, model = scene_and_model
+    with torch.no_grad():
+        plain = float(sample_loss(model, samples[0], AdaptOptions(steps=1), torch.device("cpu")))
+        joint = float(sample_loss(model, samples[0], AdaptOptions(steps=1, bracket_weight=0.01),
+                                  torch.device("cpu")))
+        images, intrinsics, extrinsics, planes = (torch.from_numpy(a)[None] for a in (
+            samples[0].images, samples[0].intrinsics, samples[0].extrinsics, samples[0].planes))
+        last = model(images, intrinsics, extrinsics, planes).stages[-1]
+        matrices = model.source_from_reference(intrinsics, extrinsics, 1)
+        term = float(interval_term(last, images, matrices, 0.85))
+    assert term > 0 and joint == pytest.approx(plain + 0.01 * term, rel=1e-5)

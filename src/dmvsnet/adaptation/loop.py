@@ -13,9 +13,10 @@ from tqdm import tqdm
 
 from dmvsnet.adaptation.consistency import DepthMemory, consistency_loss
 from dmvsnet.adaptation.crops import random_crop
+from dmvsnet.adaptation.interval import photometric_interval_loss, photometric_profile, photometric_target
 from dmvsnet.adaptation.memory import recomputed_regularisers, release_freed_memory
 from dmvsnet.adaptation.options import AdaptOptions
-from dmvsnet.adaptation.photometric import photometric_loss
+from dmvsnet.adaptation.photometric import photometric_loss, resized_views
 from dmvsnet.adaptation.plateau import Plateau
 from dmvsnet.adaptation.subsets import adapted_parameters, trained_stages
 from dmvsnet.data.mvs_folder import ViewSample
@@ -62,8 +63,9 @@ def step_loss(model: torch.nn.Module, sample: ViewSample, options: AdaptOptions,
     last stage's depth ``(1, H, W)``.
 
     Per stage that depends on an adapted parameter, with the stage's weight: the photometric loss
-    (plus smoothness); on the last stage
-    ``consistency_weight`` times the agreement with the other views' depths in ``memory``.
+    (plus smoothness); on the last stage ``bracket_weight`` times the interval term of both passes
+    (:func:`interval_term`) and ``consistency_weight`` times the agreement with the other views'
+    depths in ``memory``.
     """
     images, intrinsics, extrinsics, planes = _batch(sample, device)
     out = model(images, intrinsics, extrinsics, planes)
@@ -78,10 +80,28 @@ def step_loss(model: torch.nn.Module, sample: ViewSample, options: AdaptOptions,
                            f"stages that the parameters '{options.params}' change")
     matrices = [model.source_from_reference(intrinsics, extrinsics, 2 ** (n - 1 - s)) for s in range(n)]
     loss = photometric_loss(depths, images, matrices, weights, options.ssim_weight, options.smooth_weight)
+    if options.bracket_weight:
+        loss = loss + options.bracket_weight * interval_term(out.stages[-1], images, matrices[-1],
+                                                             options.ssim_weight)
     if options.consistency_weight and memory is not None:
         loss = loss + options.consistency_weight * consistency_loss(
             depths[-1], sample.view_ids, intrinsics[:, 0], extrinsics[:, 0], memory)
     return loss, depths[-1].detach()
+
+
+def interval_term(stage, images: torch.Tensor, src_from_ref: Sequence[torch.Tensor], ssim_weight: float
+                  ) -> torch.Tensor:
+    """The self-supervised interval term of both passes of ``stage`` (the last one: the coarser
+    stages' intervals are as wide as their coarse sampling, and the cascade samples the next stage
+    from them), its target from the photometric profile at the stage's size
+    (:mod:`dmvsnet.adaptation.interval`)."""
+    views = resized_views(images, *stage.depth.shape[-2:])
+    target = photometric_target(*photometric_profile(views, stage.depth, src_from_ref, ssim_weight))
+    total = stage.depth.sum() * 0.0
+    for dual in (stage.dual, stage.dual_refined):
+        if dual is not None:
+            total = total + photometric_interval_loss(dual, *target)
+    return total
 
 
 def sample_loss(model: torch.nn.Module, sample: ViewSample, options: AdaptOptions,
@@ -176,4 +196,5 @@ def adapt_to_views(model: torch.nn.Module, samples: Sequence[ViewSample], option
     return result
 
 
-__all__ = ["AdaptResult", "StepCallback", "step_order", "step_loss", "sample_loss", "adapt_to_views"]
+__all__ = ["AdaptResult", "StepCallback", "step_order", "step_loss", "interval_term", "sample_loss",
+           "adapt_to_views"]

@@ -37,7 +37,9 @@ class AdaptOptions(Options):
     (a fraction) below the mean of the ``patience`` steps before them (0: run all ``steps``).
 
     consistency_weight: weight of the cross-view geometric consistency of the last stage's depth
-    (:mod:`dmvsnet.adaptation.consistency`; 0: none).
+    (:mod:`dmvsnet.adaptation.consistency`; 0: none). bracket_weight: weight of the interval term that
+    keeps each branch's two depths around the photometrically best depth
+    (:func:`~dmvsnet.adaptation.interval.photometric_interval_loss`; 0: none).
 
     recompute: the 3-D regularisers keep only their input for the backward pass and recompute the
     rest there (about half again the time of a step, under half its peak memory)."""
@@ -58,6 +60,7 @@ class AdaptOptions(Options):
     patience: int = 0
     min_delta: float = 0.01
     consistency_weight: float = 0.0
+    bracket_weight: float = 0.0
     recompute: bool = False
 
     @classmethod
@@ -106,7 +109,7 @@ class AdaptOptions(Options):
             self.fail("give both crop_h and crop_w, or neither")
         self.require_int("patience", at_least=0)
         self.require_in_range("min_delta", 0, 1)
-        self.require_non_negative("consistency_weight")
+        self.require_non_negative("consistency_weight", "bracket_weight")
         if not isinstance(self.recompute, bool):
             self.fail(f"recompute must be True or False, got {self.recompute!r}")
         return self
