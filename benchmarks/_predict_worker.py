@@ -57,7 +57,10 @@ def main() -> None:
         net.load_state_dict(sd)
         net.eval().to(device)
         if cfg["impl"] in ("fast", "baseline", "bf16", "fp16"):  # baseline: another checkout's fast path
-            from dmvsnet.model.fast import prepare_for_inference
+            try:
+                from dmvsnet.model.inference_rewrite import prepare_for_inference
+            except ImportError:  # a baseline checkout from before the module's rename
+                from dmvsnet.model.fast import prepare_for_inference
             # bf16 on the CPU: bfloat16 convolutions; reduced precision on CUDA: autocast. (Older
             # checkouts, as baselines, take no dtype.)
             extra = (torch.bfloat16,) if cfg["impl"] == "bf16" and not cuda else ()

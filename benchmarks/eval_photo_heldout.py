@@ -45,7 +45,7 @@ from dmvsnet.evaluation.depth_metrics import DepthStats, depth_stats
 from dmvsnet.model.dual_depth import branch_interval
 from dmvsnet.inference import PredictOptions
 from dmvsnet.inference.model import build_model
-from dmvsnet.model.fast import prepare_for_inference
+from dmvsnet.model.inference_rewrite import prepare_for_inference
 
 THRESHOLDS = (0.005, 0.02)  # shares within 0.5 % and 2 % of the true depth
 

@@ -8,7 +8,7 @@ import torch
 from dmvsnet.adaptation import AdaptOptions, adapt_to_views
 from dmvsnet.adaptation.loop import sample_loss, step_order
 from dmvsnet.errors import DMVSNetError
-from dmvsnet.model.fast import prepare_for_inference
+from dmvsnet.model.inference_rewrite import prepare_for_inference
 
 
 def _mean_loss(model, samples, options):
@@ -45,7 +45,7 @@ def test_off_changes_nothing_and_a_prepared_network_is_refused(scene_and_model):
     model = copy.deepcopy(base)
     assert adapt_to_views(model, samples, AdaptOptions.off(), torch.device("cpu")).losses == []
     assert all(torch.equal(v, base.state_dict()[k]) for k, v in model.state_dict().items())
-    with pytest.raises(ValueError, match="before dmvsnet.model.fast.prepare_for_inference"):
+    with pytest.raises(ValueError, match="adapt the plain network, before"):
         adapt_to_views(prepare_for_inference(base), samples, AdaptOptions(steps=1), torch.device("cpu"))
     with pytest.raises(DMVSNetError, match="no views"):
         adapt_to_views(model, [], AdaptOptions(steps=1), torch.device("cpu"))

@@ -8,7 +8,7 @@ from dmvsnet.model import DMVSNet
 from dmvsnet.model.banded import (ConvRows, TiledRows, UpAddRows, band_rows, is_row_upsampler, materialize,
                                   upsample_add_)
 from dmvsnet.model.compiled_correlation import tile_channels
-from dmvsnet.model.fast import FastDualRegNet, FusedConv, prepare_for_inference
+from dmvsnet.model.inference_rewrite import FastDualRegNet, FusedConv, prepare_for_inference
 from dmvsnet.model.features import FeaturePyramid
 
 CL = torch.channels_last_3d

@@ -6,7 +6,7 @@ import torch
 from dmvsnet.data.mvs_folder import MVSFolderScene
 from dmvsnet.io import read_cam, read_pfm
 from dmvsnet.model import DMVSNet, count_parameters, load_model
-from dmvsnet.model.fast import prepare_for_inference
+from dmvsnet.model.inference_rewrite import prepare_for_inference
 
 
 @pytest.fixture(scope="module")

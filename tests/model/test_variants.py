@@ -80,7 +80,7 @@ def test_selection_strategies():
 
 @pytest.mark.parametrize("variant", VARIANTS)
 def test_fast_inference_path_handles_every_variant(variant):
-    from dmvsnet.model.fast import prepare_for_inference
+    from dmvsnet.model.inference_rewrite import prepare_for_inference
 
     model = DMVSNet(TINY.with_(variant=variant)).eval()
     with torch.no_grad():
@@ -93,7 +93,7 @@ def test_fast_inference_path_handles_every_variant(variant):
 def test_fast_path_with_other_group_counts_matches_plain(groups):
     """The merged first layer reads max(2, G) channels per group: checkpoints of 4 or 8 correlation
     groups run on the fast path as well, with the plain network's results."""
-    from dmvsnet.model.fast import FastDualRegNet, prepare_for_inference
+    from dmvsnet.model.inference_rewrite import FastDualRegNet, prepare_for_inference
 
     torch.manual_seed(groups)
     plain = DMVSNet(TINY.with_(groups=groups)).eval()

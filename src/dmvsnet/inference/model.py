@@ -12,7 +12,7 @@ from dmvsnet.inference.estimator import NetworkEstimator
 from dmvsnet.inference.manifest import file_digest
 from dmvsnet.inference.options import PredictOptions
 from dmvsnet.model.checkpoint import load_model
-from dmvsnet.model.fast import prepare_for_inference
+from dmvsnet.model.inference_rewrite import prepare_for_inference
 from dmvsnet.weights import checkpoint_or_shipped
 from dmvsnet.weights.declared_size import check_inference_size
 

@@ -52,7 +52,7 @@ def check_precision(precision: str, device: str, fast: bool) -> None:
 
 def autocast_for(precision: str, device):
     """The autocast context of ``precision`` on CUDA; none on the CPU (its bf16 path casts the 3-D CNNs
-    itself, see :func:`~dmvsnet.model.fast.prepare_for_inference`) or in fp32."""
+    itself, see :func:`~dmvsnet.model.inference_rewrite.prepare_for_inference`) or in fp32."""
     if precision == "fp32" or device.type != "cuda":
         return contextlib.nullcontext()
     import torch  # (this module is imported by the CLI's argument set-up, which stays light)

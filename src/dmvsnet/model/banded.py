@@ -42,8 +42,8 @@ STREAM_BYTES = 256 * 2 ** 20
 
 
 def is_row_upsampler(layer: nn.Module) -> bool:
-    """Whether ``layer`` (a :class:`~dmvsnet.model.fast.FusedConv`) is a transposed convolution that
-    doubles the rows as banding assumes."""
+    """Whether ``layer`` (a :class:`~dmvsnet.model.inference_rewrite.FusedConv`) is a transposed
+    convolution that doubles the rows as banding assumes."""
     if not getattr(layer, "transposed", False):
         return False
     k = layer.weight.shape[-2]

@@ -73,8 +73,8 @@ class DMVSNet(nn.Module):
         # empty (no weights) for the variants without cascade dual-depths
         self.cost_regularization_refine = nn.ModuleList(
             [branches(RefineRegNet, o.groups, o.base_channels, 2) for _ in o.ndepths] if spec.cascade else [])
-        # set by dmvsnet.model.fast.prepare_for_inference: the compiled warp-and-correlate for float32
-        # CPU inference (the module's weights are then folded and it is for inference only)
+        # set by dmvsnet.model.inference_rewrite.prepare_for_inference: the compiled warp-and-correlate
+        # for float32 CPU inference (the module's weights are then folded and it is for inference only)
         self.fast_inference = False
         # True: training on the CPU warps and correlates in the compiled loop with its own backward
         # (15 % faster steps). Off by default: a run resumed in another process then differed from an
@@ -181,7 +181,8 @@ class DMVSNet(nn.Module):
     def _volume(self, features: List[torch.Tensor], projs: List[torch.Tensor], hyp: torch.Tensor
                 ) -> torch.Tensor:
         """Cost volume of the reference ``features[0]`` against the source views; the compiled fused
-        warp-and-correlate on CPU once :func:`~dmvsnet.model.fast.prepare_for_inference` has run."""
+        warp-and-correlate on CPU once
+        :func:`~dmvsnet.model.inference_rewrite.prepare_for_inference` has run."""
         ref, srcs, groups = features[0], features[1:], self.options.groups
         if (self.fast_inference and not torch.is_grad_enabled()
                 and hyp.device.type == "cpu" and hyp.dtype == torch.float32 and ref.dtype == torch.float32):

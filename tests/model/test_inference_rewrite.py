@@ -4,10 +4,10 @@ import torch
 import torch.nn as nn
 import torch.nn.functional as F
 
-import dmvsnet.model.fast as fast
-from dmvsnet.model.fast import FusedConv
+import dmvsnet.model.inference_rewrite as rewrite
+from dmvsnet.model.inference_rewrite import FusedConv
 
-pytestmark = pytest.mark.skipif(fast._CONV_RELU is None, reason="this PyTorch build has no oneDNN")
+pytestmark = pytest.mark.skipif(rewrite._CONV_RELU is None, reason="this PyTorch build has no oneDNN")
 
 
 def _layer(dims: int, stride: int, groups: int, in_ch: int = 8, out_ch: int = 16):
@@ -25,7 +25,7 @@ def _layer(dims: int, stride: int, groups: int, in_ch: int = 8, out_ch: int = 16
     (3, 2, 2, torch.bfloat16, "channels_last")])
 def test_fused_relu_equals_convolution_then_relu(dims, stride, groups, dtype, layout, monkeypatch):
     """Both layouts the network feeds (the pyramid's first layer reads the image as it comes)."""
-    if dtype == torch.bfloat16 and not fast._BF16_FUSABLE:
+    if dtype == torch.bfloat16 and not rewrite._BF16_FUSABLE:
         pytest.skip("this CPU has no bfloat16 convolutions in oneDNN")
     layer, weight, bias = _layer(dims, stride, groups)
     layer = layer.to(dtype)
@@ -34,8 +34,8 @@ def test_fused_relu_equals_convolution_then_relu(dims, stride, groups, dtype, la
     shape = (1, 8, 6, 10, 12) if dims == 3 else (2, 8, 10, 12)
     x = torch.randn(shape, generator=torch.Generator().manual_seed(1)).to(dtype).contiguous(memory_format=fmt)
     calls = []
-    op = fast._CONV_RELU
-    monkeypatch.setattr(fast, "_CONV_RELU", lambda *a: calls.append(1) or op(*a))
+    op = rewrite._CONV_RELU
+    monkeypatch.setattr(rewrite, "_CONV_RELU", lambda *a: calls.append(1) or op(*a))
     with torch.no_grad():
         got = layer(x)
         conv = F.conv3d if dims == 3 else F.conv2d
@@ -54,7 +54,7 @@ def test_fused_relu_equals_convolution_then_relu(dims, stride, groups, dtype, la
 def test_with_gradients_the_layer_runs_unfused(monkeypatch):
     """Training-mode calls (gradients on) never reach the inference-only fused op."""
     layer, weight, bias = _layer(3, 1, 2)
-    monkeypatch.setattr(fast, "_CONV_RELU", lambda *a: pytest.fail("fused op called with gradients on"))
+    monkeypatch.setattr(rewrite, "_CONV_RELU", lambda *a: pytest.fail("fused op called with gradients on"))
     x = torch.randn(1, 8, 4, 6, 6, requires_grad=True)
     y = layer(x)
     y.sum().backward()
