@@ -152,20 +152,38 @@ def fuse(scene: PathLike, depths: PathLike, out_ply: Optional[PathLike] = None, 
     return fuse_scene(Path(scene) / "pair.txt", depths, out_ply, options, progress=False)
 
 
-def reconstruct(images: PathLike, out: PathLike, checkpoint: Optional[PathLike] = None,
-                adapt_steps: Optional[int] = None):
-    """Photos -> SfM -> depth maps -> fused cloud -> report, as ``dmvsnet reconstruct``; ``adapt_steps``
+def reconstruct(images: Optional[PathLike] = None, out: Optional[PathLike] = None,
+                checkpoint: Optional[PathLike] = None, adapt_steps: Optional[int] = None,
+                video: Optional[PathLike] = None, max_frames: Optional[int] = None):
+    """Photos -> SfM -> depth maps -> fused cloud -> mesh -> report, as ``dmvsnet reconstruct``:
+    from the folder of photos ``images``, or from the frames chosen from ``video`` (as its
+    ``--video``, at most ``max_frames`` of them: its ``--max-frames``, None its default). ``adapt_steps``
     as its ``--adapt`` (None: its default, ``AdaptOptions.photos()``; 0: off). Returns the
-    ReconstructResult (``.ply``, ``.report``, ``.points``)."""
+    ReconstructResult (``.ply``, ``.report``, ``.points``, ``.frames``).
+
+    Raises:
+        DMVSNetError: not exactly one of ``images`` and ``video``, no ``out``, ``max_frames`` without a
+            video, or what the command reports for the same input (a video that is missing, unreadable,
+            a still image or without two usable frames), before anything is written.
+    """
     from dmvsnet.adaptation import AdaptOptions
     from dmvsnet.pipeline.reconstruct import ReconstructOptions
     from dmvsnet.pipeline.reconstruct import reconstruct as run
+    from dmvsnet.sfm.video_frames import FrameOptions
 
+    if (images is None) == (video is None):
+        raise DMVSNetError("reconstruct: give exactly one of images (a folder of photos) and video (a clip)")
+    if out is None:
+        raise DMVSNetError("reconstruct: give out, the output folder")
+    if max_frames is not None and video is None:
+        raise DMVSNetError("reconstruct: max_frames applies to a video only")
     defaults = ReconstructOptions()
     adapt = defaults.predict.adapt if adapt_steps is None else AdaptOptions.photos(steps=adapt_steps)
+    frames = defaults.frames if max_frames is None else FrameOptions(max_frames=max_frames)
     options = ReconstructOptions(checkpoint=str(checkpoint) if checkpoint else None,
-                                 predict=defaults.predict.with_(adapt=adapt))
-    return run(Path(images), Path(out), options, progress=False)
+                                 predict=defaults.predict.with_(adapt=adapt), frames=frames)
+    return run(None if images is None else Path(images), Path(out), options, progress=False,
+               video=None if video is None else Path(video))
 
 
 __all__ = ["Model", "Prediction", "load_model", "predict", "predict_folder", "fuse", "reconstruct"]

@@ -80,7 +80,8 @@ def test_the_python_api_passes_adaptation_on(tmp_path, monkeypatch):
     import dmvsnet.pipeline.reconstruct as pipeline
 
     seen = []
-    monkeypatch.setattr(pipeline, "reconstruct", lambda images, out, options, progress: seen.append(options))
+    monkeypatch.setattr(pipeline, "reconstruct",
+                        lambda images, out, options, progress, video: seen.append(options))
     dmvsnet.reconstruct(tmp_path, tmp_path / "out", adapt_steps=7)
     dmvsnet.reconstruct(tmp_path, tmp_path / "out")
     dmvsnet.reconstruct(tmp_path, tmp_path / "out", adapt_steps=0)

@@ -1,6 +1,6 @@
 """`dmvsnet reconstruct --video`: frames chosen from a video written here (a sweep over the Middlebury
 motorcycle), named by time in OUT/images, matched in order, listed in the report; a rerun reuses them;
-a bad video is refused with one message, exit 2 and nothing written."""
+a bad video is refused with one message, exit 2 and nothing written; the Python API does the same."""
 import logging
 
 import cv2
@@ -8,10 +8,13 @@ import numpy as np
 import pytest
 from support.photos import write_motorcycle_video
 
+import dmvsnet
 from dmvsnet.cli.main import main
+from dmvsnet.errors import DMVSNetError
 from dmvsnet.io import read_ply
 from dmvsnet.pipeline.out_record import read_record
 from dmvsnet.pipeline.video_input import STAMP
+from dmvsnet.sfm.video_frames import FrameOptions, select_frames
 
 
 def test_a_video_to_cloud_and_report(tmp_path):
@@ -46,8 +49,12 @@ def _tree(root):
     return sorted(p.relative_to(root).as_posix() for p in root.rglob("*")) if root.exists() else None
 
 
-@pytest.mark.parametrize("kind", ["missing", "text", "still", "tripod"])
-def test_a_bad_video_is_refused_before_anything_is_written(tmp_path, caplog, kind):
+BAD_VIDEOS = {"missing": "no such video", "text": "cannot be read as a video", "still": "still image",
+              "tripod": "fewer than 2 usable frames"}  # each kind and what its message says
+
+
+def _bad_video(tmp_path, kind):
+    """A video of the ``kind`` of BAD_VIDEOS, in ``tmp_path``."""
     video = tmp_path / "clip.mp4"
     if kind == "text":
         video.write_text("not a video")
@@ -62,14 +69,66 @@ def test_a_bad_video_is_refused_before_anything_is_written(tmp_path, caplog, kin
         for _ in range(20):
             writer.write(frame)
         writer.release()
-    out = tmp_path / "out"
+    return video
+
+
+def _cli_error(caplog, args):
+    """The one error ``dmvsnet ARGS`` logs (its exit code 2)."""
+    caplog.clear()
     with caplog.at_level(logging.ERROR):
-        assert main(["-q", "reconstruct", "--video", str(video), "--out", str(out)]) == 2
+        assert main(args) == 2
     errors = [r.getMessage() for r in caplog.records if r.levelno >= logging.ERROR]
-    assert len(errors) == 1 and str(video) in errors[0]
+    assert len(errors) == 1, errors
+    return errors[0]
+
+
+@pytest.mark.parametrize("kind", sorted(BAD_VIDEOS))
+def test_a_bad_video_is_refused_before_anything_is_written(tmp_path, caplog, kind):
+    video = _bad_video(tmp_path, kind)
+    out = tmp_path / "out"
+    error = _cli_error(caplog, ["-q", "reconstruct", "--video", str(video), "--out", str(out)])
+    assert str(video) in error and BAD_VIDEOS[kind] in error
     assert not out.exists()
-    assert {"missing": "no such video", "text": "cannot be read as a video", "still": "still image",
-            "tripod": "fewer than 2 usable frames"}[kind] in errors[0]
+
+
+@pytest.mark.parametrize("kind", sorted(BAD_VIDEOS))
+def test_the_api_refuses_a_bad_video_as_the_command_does(tmp_path, caplog, kind):
+    video = _bad_video(tmp_path, kind)
+    out = tmp_path / "out"
+    with pytest.raises(DMVSNetError) as refused:
+        dmvsnet.reconstruct(video=video, out=out)
+    assert not out.exists()
+    args = ["-q", "reconstruct", "--video", str(video), "--out", str(out)]
+    assert str(refused.value) == _cli_error(caplog, args)
+
+
+def test_the_api_refuses_what_the_command_cannot_be_given(tmp_path, caplog):
+    video = write_motorcycle_video(tmp_path / "clip.mp4", frames=4)
+    out = tmp_path / "out"
+    for kwargs, says in [({"images": tmp_path, "video": video}, "exactly one of images"),
+                         ({}, "exactly one of images"), ({"video": video}, "give out"),
+                         ({"images": tmp_path, "out": out, "max_frames": 5}, "to a video only")]:
+        with pytest.raises(DMVSNetError, match=says):
+            dmvsnet.reconstruct(**kwargs)
+    # a cap below 2 frames: the message --max-frames 1 gives
+    with pytest.raises(DMVSNetError) as refused:
+        dmvsnet.reconstruct(video=video, out=out, max_frames=1)
+    args = ["-q", "reconstruct", "--video", str(video), "--out", str(out), "--max-frames", "1"]
+    assert "max_frames" in str(refused.value) and str(refused.value) == _cli_error(caplog, args)
+    assert not out.exists()
+
+
+def test_the_api_reconstructs_a_video(tmp_path):
+    video = write_motorcycle_video(tmp_path / "clip.mp4")
+    chosen = [c.name for c in select_frames(video, FrameOptions(max_frames=4), progress=False).chosen]
+    res = dmvsnet.reconstruct(video=video, out=tmp_path / "out", max_frames=4, adapt_steps=0)
+    # the frames the command's selection picks (the cap's step spacing gives 3), written where it
+    # writes them, all placed
+    assert len(chosen) == 3 and res.frames == chosen
+    assert sorted(p.name for p in (tmp_path / "out" / "images").glob("*.jpg")) == sorted(chosen)
+    assert res.registered == res.photos == 3
+    assert len(read_ply(res.ply)) == res.points > 50
+    assert "Frames: 3 of the 30 frames of clip.mp4" in res.report.read_text()
 
 
 def test_images_and_video_are_one_or_the_other(tmp_path, capsys):
