@@ -38,9 +38,8 @@ from dmvsnet.data.mvs_folder import MVSFolderScene
 from dmvsnet.evaluation.stereo_pair import (MOTORCYCLE, motorcycle, pair_metrics, scaled, sgbm_depth,
                                             write_pair_scene)
 from dmvsnet.inference import PredictOptions
-from dmvsnet.inference.model import build_model, prepared_for
-from dmvsnet.inference.adapted import adapted_model
-from dmvsnet.inference.runner import predict_view
+from dmvsnet.inference.estimator import NetworkEstimator
+from dmvsnet.inference.model import build_estimator, prepared_for
 from dmvsnet.weights import SHIPPED_WEIGHTS
 
 
@@ -82,8 +81,9 @@ def main() -> int:
     with tempfile.TemporaryDirectory() as tmp:
         folder = write_pair_scene(Path(tmp) / "motorcycle", left, right, MOTORCYCLE, depth_range)
         for ckpt in args.checkpoint or [SHIPPED_WEIGHTS]:
-            model, opts = build_model(ckpt, PredictOptions(num_views=2, max_h=args.max_h, max_w=args.max_w,
-                                                           adapt=adapt), device, prefer_stored=True)
+            estimator, opts = build_estimator(ckpt, PredictOptions(num_views=2, max_h=args.max_h,
+                                                                   max_w=args.max_w, adapt=adapt),
+                                              device, prefer_stored=True)
             mo = opts.model
             scene = MVSFolderScene(folder, 2, args.max_h, args.max_w, mo.num_depth, mo.interval_scale,
                                    mo.inverse_depth)
@@ -91,15 +91,14 @@ def main() -> int:
             name = f"DMVSNet {Path(ckpt).name}"
             if adapt.enabled:
                 start = time.perf_counter()
-                own = adapted_model(model, scene, opts, device)
-                with torch.no_grad():
-                    depth, _ = predict_view(own, sample, device)
+                depth, _ = estimator.adapted_to(scene, opts).estimate(sample)
                 rows.append((f"{name}, adapted {adapt.steps} steps", depth, time.perf_counter() - start,
                              peak_mb()))
-                model = prepared_for(model, opts, device)
+                # the plain network, which build_estimator leaves unprepared when the options adapt
+                estimator = NetworkEstimator(prepared_for(estimator.network, opts, device), device,
+                                             opts.precision)
             start = time.perf_counter()
-            with torch.no_grad():
-                depth, _ = predict_view(model, sample, device)
+            depth, _ = estimator.estimate(sample)
             rows.append((name, depth, time.perf_counter() - start, peak_mb()))
         h, w = scene.size
         sx, sy = w / left.shape[1], h / left.shape[0]

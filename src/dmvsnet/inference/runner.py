@@ -10,12 +10,11 @@ from pathlib import Path
 from typing import List, Optional, Sequence, Tuple
 
 import numpy as np
-import torch
 from tqdm import tqdm
 
 from dmvsnet.data.mvs_folder import MVSFolderScene, ViewSample
 from dmvsnet.errors import DMVSNetError, PathLike
-from dmvsnet.inference.estimator import DepthEstimator, NetworkEstimator, check_adaptable
+from dmvsnet.inference.estimator import DepthEstimator, check_adaptable
 from dmvsnet.inference.manifest import (check_current, pfm_complete, remove_leftovers, scene_lock,
                                         settings_of, write_manifest)
 from dmvsnet.inference.options import PredictOptions
@@ -44,11 +43,6 @@ def output_paths(out_scene: Path, view: int) -> dict:
         "cam": out_scene / "cams" / f"{view:08d}_cam.txt",
         "image": out_scene / "images" / f"{view:08d}.jpg",
     }
-
-
-def predict_view(model, sample: ViewSample, device: torch.device, precision: str = "fp32"):
-    """(Kept for the adaptation benchmarks until they take estimators.) ``model`` a torch network."""
-    return NetworkEstimator(model, device, precision).estimate(sample)
 
 
 def drop_depths_behind_camera(depth: np.ndarray, conf: np.ndarray):
@@ -179,6 +173,6 @@ def list_scenes(data_root: PathLike, scenes: Optional[List[str]] = None) -> List
     return dirs
 
 
-__all__ = ["SceneResult", "output_paths", "predict_view", "drop_depths_behind_camera", "write_view",
+__all__ = ["SceneResult", "output_paths", "drop_depths_behind_camera", "write_view",
            "open_scene", "view_done", "plan_scene", "predict_views", "check_adaptable",
            "predict_scene", "list_scenes"]
