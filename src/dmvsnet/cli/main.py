@@ -28,7 +28,7 @@ COMMANDS: Dict[str, Tuple[str, str]] = {
                       "COLMAP sparse model + images -> MVSNet scene (images, cams, pair.txt)"),
     "synth": ("synth", "render synthetic multi-view scenes with exact depth (DTU / BlendedMVS layouts)"),
     "train": ("train", "train the network (DTU, BlendedMVS, synthetic; DDP via torchrun)"),
-    "export-weights": ("train", "write a training checkpoint's weights for inference"),
+    "export-weights": ("export_weights", "write a training checkpoint's weights for inference"),
     "export-onnx": ("export_onnx", "write the network as ONNX for COLMAP's learned-MVS estimator"),
     "view": ("view", "a local web viewer of a fused cloud, its cameras and depth maps"),
     "info": ("info", "parameters, MACs and implied settings of a checkpoint"),
