@@ -33,15 +33,14 @@ def build_inputs(path: Path, height: int, width: int, views: int) -> None:
     import cv2
     sys.path.insert(0, str(ROOT / "src"))
     from dmvsnet.data.mvs_folder import MVSFolderScene
+    from dmvsnet.geometry.camera import resized_intrinsics
     scene = MVSFolderScene(FIXTURE / "data" / "scan1", num_views=min(views, 4), max_h=128, max_w=160)
     s = scene.load(scene.pairs[0])
     ids = list(range(s.images.shape[0]))
     ids = (ids * views)[:views]  # repeat views when more are asked than the fixture has
     imgs = np.stack([cv2.resize(s.images[i].transpose(1, 2, 0), (width, height)).transpose(2, 0, 1)
                      for i in ids])
-    k = s.intrinsics[ids].copy()
-    k[:, 0] *= width / 160
-    k[:, 1] *= height / 128
+    k = resized_intrinsics(s.intrinsics[ids], s.images.shape[-2:], (height, width))
     np.savez(path, images=imgs[None].astype(np.float32), intrinsics=k[None].astype(np.float32),
              extrinsics=s.extrinsics[ids][None], planes=s.planes[None])
 

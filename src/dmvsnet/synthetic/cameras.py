@@ -12,6 +12,7 @@ from typing import List, Tuple
 
 import numpy as np
 
+from dmvsnet.geometry.camera import scaled_intrinsics
 from dmvsnet.synthetic.options import SynthOptions
 
 
@@ -190,7 +191,7 @@ def dtu_raw_intrinsic(intrinsic: np.ndarray, layout: RawLayout) -> np.ndarray:
     shifted = np.array(intrinsic, dtype=np.float64)
     shifted[0, 2] += layout.start_w
     shifted[1, 2] += layout.start_h
-    return np.diag([2.0, 2.0, 1.0]) @ shifted
+    return scaled_intrinsics(shifted, 2.0)
 
 
 def raw_pixel_coordinates(layout: RawLayout) -> Tuple[np.ndarray, np.ndarray]:
