@@ -40,6 +40,7 @@ import torch
 
 from dmvsnet.adaptation import AdaptOptions
 from dmvsnet.evaluation.alignment import refine_similarity, similarity_from_cameras
+from dmvsnet.evaluation.depth_metrics import depth_stats
 from dmvsnet.evaluation.tanks import TanksOptions, evaluate_tanks
 from dmvsnet.fusion import FusionOptions, fuse_scene
 from dmvsnet.geometry.backproject import depth_to_world
@@ -135,8 +136,8 @@ def depth_scores(truth: Path, out: Path) -> Dict[str, float]:
         valid = gt > 0
         ok = valid & (est > 0) & np.isfinite(est)
         scale = float(np.median(gt[ok] / est[ok])) if ok.any() else 1.0
-        within = ok & (np.abs(est * scale - gt) < 0.02 * gt)
-        shares.append((view, float(within.sum() / max(1, valid.sum()))))
+        stats = depth_stats(est * scale, gt, valid, thresholds=(0.02,), relative=True, estimated=ok)
+        shares.append((view, stats.share_under(0.02)))
     shares.sort()
     return {"first<2%": shares[0][1], "all<2%": float(np.mean([s for _, s in shares]))}
 
