@@ -102,7 +102,7 @@ def register(subparsers) -> None:
                         "way, what fusion reads (default 0: the paper's loss)")
     p.add_argument("--compiled-correlation", action=argparse.BooleanOptionalAction, default=None,
                    help="CPU: warp and correlate with the compiled kernel and its own backward instead of "
-                        "grid_sample (15-30%% faster steps; resume is then exact only to rounding)")
+                        "grid_sample (faster steps, docs/training.md; resume is then exact only to rounding)")
     p.add_argument("--device", help=f"{DEVICE_CHOICES} (default: CUDA when available; under torchrun each "
                                     "process takes the GPU of its LOCAL_RANK)")
     p.add_argument("--threads", type=positive_int, help="CPU threads per process (torch.set_num_threads)")

@@ -77,9 +77,9 @@ class DMVSNet(nn.Module):
         # for float32 CPU inference (the module's weights are then folded and it is for inference only)
         self.fast_inference = False
         # True: training on the CPU warps and correlates in the compiled loop with its own backward
-        # (15 % faster steps). Off by default: a run resumed in another process then differed from an
-        # uninterrupted one at 1e-6 (tests/training/test_resume.py, under pytest -n 2), so exact resume
-        # would not hold; grid_sample's backward repeats bit for bit.
+        # (faster steps: docs/training.md, "Training on a CPU"). Off by default: a run resumed in another
+        # process then differed from an uninterrupted one at 1e-6 (tests/training/test_resume.py, under
+        # pytest -n 2), so exact resume would not hold; grid_sample's backward repeats bit for bit.
         self.compiled_training = False
 
     @property

@@ -46,8 +46,8 @@ class TrainConfig(Options):
     max_bad_steps: a step whose loss is not finite is skipped (no update; BatchNorm statistics
     restored), up to this many in a run; 0 stops at the first, naming the samples.
     compiled_correlation: on CPU, warp and correlate with the compiled kernel and its own backward
-    instead of ``grid_sample`` (the same values to rounding, steps 15-30 % faster; a resumed run is then
-    not bit-identical to an uninterrupted one, so it may change on resume). keep_step_checkpoints:
+    instead of ``grid_sample`` (the same values to rounding, faster steps: docs/training.md; a resumed
+    run is then not bit-identical to an uninterrupted one, so it may change on resume). keep_step_checkpoints:
     keep each ``checkpoint_every`` checkpoint as ``step_{global_step:07d}.ckpt`` beside ``last.ckpt``.
     freeze_bn: BatchNorm layers normalise with their running statistics and keep them as they are
     (their scale and shift still learn): for fine-tuning at batch 1 or 2, where each step's own
