@@ -39,7 +39,9 @@ def _option_structs():
             continue
         for name, value in vars(importlib.import_module(module.name)).items():
             ours = isinstance(value, type) and value.__module__ == module.name and value is not Options
-            if ours and dataclasses.is_dataclass(value) and name.endswith(("Options", "Config")):
+            # a struct derived from the base under any name, and one named like a struct that is not
+            named = dataclasses.is_dataclass(value) and name.endswith(("Options", "Config"))
+            if ours and (named or issubclass(value, Options)):
                 found[name] = value
     return [found[name] for name in sorted(found)]
 
@@ -123,10 +125,9 @@ def test_bad_setting_is_named_at_construction_and_in_copies(cls, bad, setting, g
     assert all(getattr(made, k) == v for k, v in good.items())
     with pytest.raises(DMVSNetError, match=setting):
         dataclasses.replace(made, **bad)
-    if hasattr(made, "with_"):
-        with pytest.raises(DMVSNetError, match=setting):
-            made.with_(**bad)
-        assert made.with_(**good) == made and made.with_(**good) is not made
+    with pytest.raises(DMVSNetError, match=setting):
+        made.with_(**bad)
+    assert made.with_(**good) == made and made.with_(**good) is not made
 
 
 def test_photo_and_synth_keep_their_replace():
