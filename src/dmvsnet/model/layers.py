@@ -4,9 +4,10 @@ Attribute names (``conv``, ``bn``) follow the released checkpoints so their stat
 
 3-D convolutions on the CPU go through :func:`conv3d`: for a batch of one, PyTorch sends ungrouped 3-D
 convolutions of these small volumes to its reference kernel (and oneDNN's ungrouped kernel is slow at
-batch 1 too), while oneDNN's grouped kernel is 5-10x faster, forward and backward. A convolution equals
-a 2-group convolution of its input repeated twice, each group producing half of the output channels,
-so that is what runs; the arithmetic is the same up to float32 summation order.
+batch 1 too), while oneDNN's grouped kernel is much faster, forward and backward (docs/training.md,
+"Training on a CPU"). A convolution equals a 2-group convolution of its input repeated twice, each
+group producing half of the output channels, so that is what runs; the arithmetic is the same up to
+float32 summation order.
 """
 from __future__ import annotations
 

@@ -40,8 +40,8 @@ DEMO_MESH_DEPTH = 8
 class DemoOptions(Options):
     """views/height/width: the synthetic scene; num_views: views per prediction; precision: of the
     prediction (``fp32``, or an opt-in reduced one, see :mod:`dmvsnet.inference.precision`); mesh:
-    the cloud's surface (None: none), at octree depth 8 by default: 3-4 s of the demo's time where
-    ``dmvsnet mesh``'s depth 9 takes about 13 s (docs/mesh.md)."""
+    the cloud's surface (None: none), at octree depth 8 by default: a few seconds of the demo's time
+    where ``dmvsnet mesh``'s depth 9 takes several times as long (measured in docs/mesh.md)."""
 
     PREFIX = "demo"
 
