@@ -42,7 +42,7 @@ from dmvsnet.data.mvs_folder import ViewSample  # noqa: E402
 from dmvsnet.evaluation.depth_metrics import DepthStats, depth_stats  # noqa: E402
 from dmvsnet.inference import PredictOptions  # noqa: E402
 from dmvsnet.inference.model import build_model  # noqa: E402
-from dmvsnet.model.fast import prepare_for_inference  # noqa: E402
+from dmvsnet.model.inference_rewrite import prepare_for_inference  # noqa: E402
 from dmvsnet.synthetic.photo.dataset import write_photo_dataset  # noqa: E402
 from dmvsnet.synthetic.photo.options import PhotoOptions  # noqa: E402
 

@@ -113,7 +113,8 @@ def sample_loss(model: torch.nn.Module, sample: ViewSample, options: AdaptOption
 def _adaptable(model: torch.nn.Module, options: AdaptOptions) -> List[torch.nn.Parameter]:
     """Only the parameters of ``options.params`` require gradients (the graph then starts at them)."""
     if getattr(model, "fast_inference", False):
-        raise ValueError("adapt the plain network, before dmvsnet.model.fast.prepare_for_inference")
+        raise ValueError("adapt the plain network, before "
+                         "dmvsnet.model.inference_rewrite.prepare_for_inference")
     params = adapted_parameters(model, options.params)
     for p in model.parameters():
         p.requires_grad_(False)
@@ -140,7 +141,7 @@ def adapt_to_views(model: torch.nn.Module, samples: Sequence[ViewSample], option
     model.eval()
     params = _adaptable(model, options)
     # On the CPU the cost volumes are warped and correlated in the compiled loop with its own backward
-    # (grid_sample's backward runs on one thread): steps about 30 % faster. Its sums run in another
+    # (grid_sample's backward runs on one thread), which makes steps faster. Its sums run in another
     # order, so a run resumed in another process may adapt differently in the last bits.
     compiled = getattr(model, "compiled_training", None)
     if compiled is not None:

@@ -1,12 +1,12 @@
 """Keeping a scene's adaptation to the memory of one step.
 
 What a step holds is its autograd graph, freed by its backward pass; nothing is kept from one step to
-the next but the weights and Adam's two moments. The resident size still grew step by step (6.6 to
-9.2 GB over 30 steps of a 2-view 736x480 scene): glibc's allocator keeps the freed graph's pages in
+the next but the weights and Adam's two moments. The resident size still grew step by step (docs/adaptation.md
+has the figures): glibc's allocator keeps the freed graph's pages in
 its heaps and, as the next step's tensors come in other sizes and orders, takes new pages beside the
 fragmented ones. :func:`release_freed_memory` hands them back after each step.
 
-The graph itself is mostly the 3-D regularisers' activations (about 90 % of it). With
+The graph itself is mostly the 3-D regularisers' activations. With
 :func:`recomputed_regularisers` each regulariser keeps only its input volume and recomputes its
 activations during the backward pass, one regulariser at a time.
 """
