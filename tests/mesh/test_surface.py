@@ -92,7 +92,9 @@ def test_trimming_every_face_is_one_error(monkeypatch):
 @pytest.mark.parametrize("bad, setting", [({"depth": 3}, "mesh: depth"), ({"depth": 14}, "mesh: depth"),
                                           ({"faces": 2}, "mesh: faces"), ({"trim_cells": -1}, "trim_cells"),
                                           ({"density_quantile": 1.0}, "density_quantile"),
-                                          ({"point_weight": float("nan")}, "point_weight")])
+                                          ({"point_weight": float("nan")}, "point_weight"),
+                                          ({"max_depth": 14}, "mesh: max_depth"),
+                                          ({"cell_points": 0.0}, "cell_points")])
 def test_options_refuse_bad_values(bad, setting):
     with pytest.raises(DMVSNetError, match=setting):
         MeshOptions(**bad)

@@ -35,7 +35,7 @@ def run(args: argparse.Namespace) -> int:
     from dmvsnet.pipeline.demo import DEMO_MESH_DEPTH, DemoOptions, run_demo  # heavy: only when run
 
     resolve_device(args)
-    mesh = None if args.no_mesh else MeshOptions(depth=DEMO_MESH_DEPTH, threads=args.threads)
+    mesh = None if args.no_mesh else MeshOptions.from_points(max_depth=DEMO_MESH_DEPTH, threads=args.threads)
     opts = DemoOptions(views=args.views, height=args.height, width=args.width, seed=args.seed,
                        checkpoint=args.checkpoint, device=args.device, precision=args.precision, mesh=mesh)
     print_summary(run_demo(args.out, opts, overwrite=args.overwrite))

@@ -61,7 +61,8 @@ def run(args: argparse.Namespace) -> int:
         predict=PredictOptions.photos(num_views=args.num_views, device=args.device,
                                       adapt=adapt_from_args(args), **sizes),
         fusion=FusionOptions.photos(min_views=args.min_views, device=args.device),
-        checkpoint=args.checkpoint, mesh=None if args.no_mesh else MeshOptions(threads=args.threads),
+        checkpoint=args.checkpoint,
+        mesh=None if args.no_mesh else MeshOptions.from_points(threads=args.threads),
         frames=FrameOptions(max_frames=args.max_frames))
     res = reconstruct(args.images, args.out, opts, video=args.video)
     what = "frames" if args.video else "photos"

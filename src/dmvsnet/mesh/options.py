@@ -10,7 +10,10 @@ from dmvsnet.options import Options
 @dataclass(frozen=True)
 class MeshOptions(Options):
     """``depth``: octree depth of the Poisson solve (a grid of at most 2^depth cells along the
-    bounding box); ``point_weight``: the screening, how strongly the surface is held to the points
+    bounding box); None: chosen from the cloud (:func:`~dmvsnet.mesh.depth_choice.choose_depth`: the
+    finest depth, at most ``max_depth``, whose occupied cells hold ``cell_points`` points each on
+    average), as ``reconstruct`` and ``demo`` mesh; ``max_depth``, ``cell_points``: that choice's cap
+    and target; ``point_weight``: the screening, how strongly the surface is held to the points
     (0: plain Poisson); ``trim_cells``: faces with a vertex farther than this many octree cells from
     every point are removed (0: off); ``density_quantile``: vertices whose Poisson density (points
     behind them) is below this quantile are removed too (0: off); ``faces``: decimate to at most this
@@ -27,7 +30,9 @@ class MeshOptions(Options):
 
     PREFIX = "mesh"
 
-    depth: int = 9
+    depth: Optional[int] = 9
+    max_depth: int = 9
+    cell_points: float = 1.2
     point_weight: float = 100.0
     trim_cells: float = 4.0
     density_quantile: float = 0.0
@@ -37,15 +42,24 @@ class MeshOptions(Options):
 
     def check(self) -> "MeshOptions":
         """Raise one :class:`DMVSNetError` naming the first bad setting; return self."""
-        self.require_int("depth", at_least=4)
-        if self.depth > 13:  # 2^13 cells a side: past that the solver's memory outgrows a workstation
-            self.fail(f"depth must be at most 13, got {self.depth}")
+        # at most 2^13 cells a side: past that the solver's memory outgrows a workstation
+        for name in ("depth", "max_depth"):
+            self.require_int(name, at_least=4, optional=name == "depth")
+            value = getattr(self, name)
+            if value is not None and value > 13:
+                self.fail(f"{name} must be at most 13, got {value}")
+        self.require_positive("cell_points")
         self.require_non_negative("point_weight", "trim_cells")
         self.require_in_range("density_quantile", 0.0, 0.99)
         self.require_int("faces", at_least=4, optional=True, why=" (a tetrahedron)")
         self.require_int("normal_neighbours", at_least=3, why=" (a plane needs three points)")
         self.require_int("threads", at_least=0)
         return self
+
+    @classmethod
+    def from_points(cls, max_depth: int = 9, **changes) -> "MeshOptions":
+        """The depth chosen from the cloud, at most ``max_depth`` (``reconstruct``'s and ``demo``'s mesh)."""
+        return cls(depth=None, max_depth=max_depth, **changes)
 
 
 __all__ = ["MeshOptions"]

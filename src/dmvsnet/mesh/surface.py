@@ -16,6 +16,7 @@ import numpy as np
 
 from dmvsnet.errors import DMVSNetError, FormatError, PathLike
 from dmvsnet.io.ply import PointCloud, read_ply
+from dmvsnet.mesh.depth_choice import choose_depth
 from dmvsnet.mesh.export import check_outputs, write_meshes
 from dmvsnet.mesh.options import MeshOptions
 from dmvsnet.mesh.poisson import decimate, estimate_normals, manifold_edges, poisson_surface
@@ -54,12 +55,15 @@ def check_cloud(cloud: PointCloud, source: PathLike = "<points>") -> None:
 
 def mesh_cloud(cloud: PointCloud, options: Optional[MeshOptions] = None,
                source: PathLike = "<points>") -> Mesh:
-    """The trimmed, decimated and coloured Poisson mesh of ``cloud`` (checked first, :func:`check_cloud`)."""
+    """The trimmed, decimated and coloured Poisson mesh of ``cloud`` (checked first, :func:`check_cloud`);
+    ``stats["depth"]`` the octree depth solved at (``options.depth``, or the one chosen from the cloud)."""
     from scipy.spatial import cKDTree
 
     options = options or MeshOptions()
     check_cloud(cloud, source)
-    stats: Dict[str, float] = {"points": len(cloud)}
+    if options.depth is None:  # (the cloud decides: module doc of depth_choice)
+        options = options.with_(depth=choose_depth(cloud.points, options.cell_points, options.max_depth))
+    stats: Dict[str, float] = {"points": len(cloud), "depth": options.depth}
     t = time.perf_counter()
     normals = cloud.normals
     if normals is None:

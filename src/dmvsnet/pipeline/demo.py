@@ -40,8 +40,9 @@ DEMO_MESH_DEPTH = 8
 class DemoOptions(Options):
     """views/height/width: the synthetic scene; num_views: views per prediction; precision: of the
     prediction (``fp32``, or an opt-in reduced one, see :mod:`dmvsnet.inference.precision`); mesh:
-    the cloud's surface (None: none), at octree depth 8 by default: a few seconds of the demo's time
-    where ``dmvsnet mesh``'s depth 9 takes several times as long (measured in docs/mesh.md)."""
+    the cloud's surface (None: none), at the octree depth chosen from the cloud but at most 8: a few
+    seconds of the demo's time where ``dmvsnet mesh``'s depth 9 takes several times as long (measured
+    in docs/mesh.md)."""
 
     PREFIX = "demo"
 
@@ -55,7 +56,8 @@ class DemoOptions(Options):
     precision: str = "fp32"
     fusion: FusionOptions = field(default_factory=lambda: FusionOptions.dtu(min_views=3))
     stl_spacing: float = 0.5
-    mesh: Optional[MeshOptions] = field(default_factory=lambda: MeshOptions(depth=DEMO_MESH_DEPTH))
+    mesh: Optional[MeshOptions] = field(
+        default_factory=lambda: MeshOptions.from_points(max_depth=DEMO_MESH_DEPTH))
 
     def check(self) -> "DemoOptions":
         """Raise one :class:`DMVSNetError` naming the first bad setting and what it allows; return self."""

@@ -122,7 +122,7 @@ def mesh_stage(cloud: PointCloud, files: MeshFiles, options: MeshOptions) -> Mes
     mesh = mesh_cloud(cloud, options, files.cloud)
     write_meshes([files.ply, files.glb], mesh.vertices, mesh.faces, mesh.colors)
     seconds = time.perf_counter() - t
-    stats = {**mesh.stats, "depth": options.depth, "seconds": seconds}
+    stats = {**mesh.stats, "seconds": seconds}  # (its depth: the one solved at, chosen or given)
     with atomic_open(files.stamp, "w") as f:
         json.dump({**key, "stats": stats}, f, indent=1)
     return MeshStep(mesh, files, seconds, False, stats)

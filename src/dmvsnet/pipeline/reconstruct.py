@@ -46,7 +46,7 @@ class ReconstructOptions(Options):
     predict: PredictOptions = field(default_factory=PredictOptions.photos)
     fusion: FusionOptions = field(default_factory=FusionOptions.photos)
     checkpoint: Optional[str] = None
-    mesh: Optional[MeshOptions] = field(default_factory=MeshOptions)
+    mesh: Optional[MeshOptions] = field(default_factory=MeshOptions.from_points)
     frames: FrameOptions = field(default_factory=FrameOptions)
 
     def check(self) -> "ReconstructOptions":
