@@ -87,6 +87,10 @@ def test_recovered_cameras_match_the_true_ones(synthetic, sfm_scene):
     out, result = sfm_scene
     assert result.unregistered == [] and result.matcher == "exhaustive" and result.skipped == []
     assert pycolmap.Reconstruction(result.sparse_dir).num_reg_images() == NUM_VIEWS
+    # the cameras were refined on dense correspondences, and say so
+    flow = result.flow
+    assert flow.kept and flow.matches > 10000 and flow.error_after < flow.error_before
+    assert "refined on" in result.cameras_text()
     names, cams, s = assert_true_poses(out, scene)
     assert names == [f"view_{v:02d}.png" for v in range(NUM_VIEWS)]
     for v, (c, n) in enumerate(zip(cams, names)):

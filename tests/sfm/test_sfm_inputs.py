@@ -157,3 +157,15 @@ def test_matcher_choice():
             SfmOptions(exhaustive_max_images=bad)
     with pytest.raises(DMVSNetError, match="unknown matcher 'fast'; choose from auto, exhaustive"):
         SfmOptions(matcher="fast")
+
+
+def test_no_flow_refine_reaches_the_options():
+    from dmvsnet.cli.main import build_parser
+    from dmvsnet.cli.sfm import options_from_args
+
+    for command in (["sfm", "--images", "p", "--out", "o"], ["reconstruct", "--images", "p", "--out", "o"]):
+        def parsed(*flags):
+            return options_from_args(build_parser().parse_args(command + list(flags)))
+
+        assert parsed().flow_refinement is True
+        assert parsed("--no-flow-refine").flow_refinement is False

@@ -47,6 +47,9 @@ def add_sfm_args(p: argparse.ArgumentParser) -> None:
                    help="triangulation angle the first photo pair needs (default 16, COLMAP's)")
     p.add_argument("--no-relax", action="store_true",
                    help="do not map again with 2- and 0.5-degree first-pair angles if few photos are placed")
+    p.add_argument("--no-flow-refine", action="store_true",
+                   help="keep COLMAP's cameras as built instead of refining them on correspondences tracked "
+                        "by optical flow (photos a small step apart need the refinement most)")
 
 
 def options_from_args(args: argparse.Namespace):
@@ -66,6 +69,8 @@ def options_from_args(args: argparse.Namespace):
         changes["init_min_tri_angle"] = args.init_min_angle
     if getattr(args, "no_relax", False):
         changes["relax"] = False
+    if getattr(args, "no_flow_refine", False):
+        changes["flow_refinement"] = False
     if args.shared_camera is not None:
         changes["shared_camera"] = {"auto": None, "yes": True, "no": False}[args.shared_camera]
     changes["import_options"] = dataclasses.replace(

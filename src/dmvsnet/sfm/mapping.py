@@ -22,6 +22,7 @@ from tqdm import tqdm
 from dmvsnet.sfm.colmap_import import (ImportResult, registered_images,
                                         rescale_to_median_depth, write_scene)
 from dmvsnet.sfm.colmap_logging import colmap_logging
+from dmvsnet.sfm.flow_refinement import FlowRefinement, refine_with_flow
 from dmvsnet.sfm.intrinsics import IntrinsicsFit, refine_intrinsics
 # (the settings are re-exported: run_sfm takes them, and callers import both from here)
 from dmvsnet.sfm.options import (CLOSE_INIT_ANGLE, MATCHERS, MIN_PHOTOS, RELAXED_INIT_ANGLE, SFM_PRESETS,
@@ -53,6 +54,7 @@ class SfmResult:
         scene_import: what the scene writer wrote (view ids follow ``scene_import.image_names``).
         skipped: ``(name, why)`` of the folder's files that are not photos read (other formats).
         intrinsics: what the check of the cameras' intrinsics kept (None for two photos).
+        flow: what the refinement on dense correspondences did (None: not run).
         exif_focal: whether every camera started from a focal length in the photos' EXIF (else
             from COLMAP's guess, 1.2 times the longer side, which SfM then estimates).
     """
@@ -67,6 +69,7 @@ class SfmResult:
     skipped: List[Tuple[str, str]] = field(default_factory=list)
     intrinsics: Optional[IntrinsicsFit] = None
     exif_focal: bool = False
+    flow: Optional[FlowRefinement] = None
 
     def cameras_text(self) -> str:
         """A sentence for the report on how well the photos determine the cameras."""
@@ -74,6 +77,7 @@ class SfmResult:
                  "no focal length in the photos' EXIF: estimated from the photos alone (photos a small "
                  "step apart determine it least)")
         fit = f"; {self.intrinsics.describe()}" if self.intrinsics is not None else ""
+        fit += f"; {self.flow.describe()}" if self.flow is not None else ""
         return f"Cameras: {focal}{fit}; mean reprojection error {self.mean_reprojection_error:.2f} px."
 
     @property
@@ -289,6 +293,10 @@ def run_sfm(images_dir: PathLike, out_scene: PathLike, options: Optional[SfmOpti
         if len(registered) > 2:
             max_offset = 0.0 if options.refine_principal_point else options.principal_point_max_offset
             rec, intrinsics = refine_intrinsics(rec, max_offset, options.distortion_min_gain)
+        flow = None
+        if len(registered) > 2 and options.flow_refinement:
+            rec, flow = refine_with_flow(rec, photos)
+            log.info("%s", flow.describe())
         log.info("model: %d photos, %d points, mean reprojection error %.2f px", len(registered),
                  rec.num_points3D(), rec.compute_mean_reprojection_error())
         imp = options.import_options
@@ -303,7 +311,7 @@ def run_sfm(images_dir: PathLike, out_scene: PathLike, options: Optional[SfmOpti
                      num_points=rec.num_points3D(),
                      mean_reprojection_error=rec.compute_mean_reprojection_error(),
                      scene_import=scene_import, skipped=list(listing.skipped), intrinsics=intrinsics,
-                     exif_focal=all(cam.has_prior_focal_length for cam in rec.cameras.values()))
+                     exif_focal=all(cam.has_prior_focal_length for cam in rec.cameras.values()), flow=flow)
 
 
 __all__ = ["SfmOptions", "SFM_PRESETS", "SfmResult", "MATCHERS", "MIN_PHOTOS", "RELAXED_INIT_ANGLE",

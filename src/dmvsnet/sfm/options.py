@@ -48,6 +48,8 @@ class SfmOptions(Options):
             scene's ``import_options.max_size`` (``--max-size``) where that is smaller: features are
             not taken from pixels the scene does not keep.
         max_num_features: SIFT features per photo.
+        flow_refinement: once the model is built, refine its cameras on correspondences tracked by optical
+            flow (:mod:`dmvsnet.sfm.flow_refinement`; photos a small step apart need it most).
         init_min_tri_angle: median triangulation angle (degrees) the initial pair needs (COLMAP: 16).
         relax: while photos are left out, map again with an initial-pair angle of
             :data:`RELAXED_INIT_ANGLE` and lower inlier counts, then with :data:`CLOSE_INIT_ANGLE`, keeping
@@ -71,6 +73,7 @@ class SfmOptions(Options):
     distortion_min_gain: float = DISTORTION_GAIN
     max_image_size: int = 3200
     max_num_features: int = 8192
+    flow_refinement: bool = True
     init_min_tri_angle: float = 16.0
     relax: bool = True
     min_registered: int = MIN_PHOTOS
@@ -102,6 +105,7 @@ class SfmOptions(Options):
             fail(f"min_registered_fraction must be in (0, 1], got {self.min_registered_fraction}")
         self.require_threads()
         self.require_type("import_options", ImportOptions)
+        self.require_type("flow_refinement", bool)
         return self
 
     @classmethod

@@ -1,0 +1,120 @@
+"""Cameras fitted to dense correspondences by their Sampson distance (dmvsnet.sfm.flow_refinement)."""
+import itertools
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from dmvsnet.evaluation.camera_bound import camera_limited_depth, project
+from dmvsnet.sfm.flow_refinement import CameraSet, fit_cameras, pair_residuals, sampson_distance
+
+K = np.array([[1000.0, 0, 320], [0, 1000.0, 240], [0, 0, 1]])
+
+
+def look_at(centre, target=np.zeros(3)):
+    z = target - centre
+    z /= np.linalg.norm(z)
+    x = np.cross([0.0, 1.0, 0.0], z)
+    x /= np.linalg.norm(x)
+    rotation = np.stack([x, np.cross(z, x), z])
+    e = np.eye(4)
+    e[:3, :3], e[:3, 3] = rotation, -rotation @ centre
+    return e
+
+
+def sweep(n=5, seed=0):
+    """A hand-held sweep: centres within 4 % of the distance, all looking at the origin."""
+    rng = np.random.default_rng(seed)
+    offsets = rng.uniform(-0.4, 0.4, (n, 2))
+    return [look_at(np.array([dx, dy, -10.0])) for dx, dy in offsets]
+
+
+def surface_points(seed=0, n=2500):
+    rng = np.random.default_rng(seed)
+    xy = rng.uniform(-3, 3, (n, 2))
+    return np.column_stack([xy, np.sin(xy[:, 0]) + 0.5 * xy[:, 1] + rng.uniform(0, 2, n)])
+
+
+def correspondences(extrinsics, points, noise=0.0, seed=0):
+    rng = np.random.default_rng(seed)
+    pix = [project((K, e), points) for e in extrinsics]
+    def seen(p):
+        return p + rng.normal(0, noise, p.shape)
+
+    pairs = itertools.combinations(range(len(extrinsics)), 2)
+    return {(a, b): (seen(pix[a]), seen(pix[b])) for a, b in pairs}
+
+
+def test_sampson_distance_is_zero_on_exact_matches_and_grows_with_an_offset_across_the_line():
+    ea, eb = sweep(2)
+    points = surface_points()
+    pa, pb = project((K, ea), points), project((K, eb), points)
+    b_from_a = eb[:3, :3] @ ea[:3, :3].T
+    t = eb[:3, 3] - b_from_a @ ea[:3, 3]
+    assert np.abs(sampson_distance(K, K, b_from_a, t, pa, pb)).max() < 1e-6
+    assert np.abs(sampson_distance(K, K, b_from_a, 7.0 * t, pa, pb)).max() < 1e-6  # only t's direction
+    # moved across its epipolar line: the distance is linear in the offset and changes sign with it
+    cross = np.array([[0, -t[2], t[1]], [t[2], 0, -t[0]], [-t[1], t[0], 0]])
+    line = np.linalg.inv(K).T @ cross @ b_from_a @ np.linalg.inv(K) @ np.append(pa[0], 1)
+    normal = line[:2] / np.linalg.norm(line[:2])
+    d1 = sampson_distance(K, K, b_from_a, t, pa[:1], pb[:1] + normal)
+    d2 = sampson_distance(K, K, b_from_a, t, pa[:1], pb[:1] - 2 * normal)
+    assert 0.5 < abs(d1[0]) <= 1.0 + 1e-9 and np.isclose(d2[0], -2 * d1[0], rtol=1e-3)
+
+
+def camera_set(extrinsics, focal_scale=1.0):
+    k = K.copy()
+    k[0, 0] *= focal_scale
+    k[1, 1] *= focal_scale
+    rotations = [e[:3, :3] for e in extrinsics]
+    centres = [-e[:3, :3].T @ e[:3, 3] for e in extrinsics]
+    return CameraSet(rotations, centres, [k], [0] * len(extrinsics), [True])
+
+
+def perturbed(extrinsics, seed=1):
+    """The sweep with each camera but the first turned by about 0.1 degree and moved by about 1 % of the
+    baseline: an SfM model's kind of error."""
+    rng = np.random.default_rng(seed)
+    out = [extrinsics[0]]
+    for e in extrinsics[1:]:
+        turn = Rotation.from_rotvec(rng.normal(0, np.radians(0.1) / np.sqrt(3), 3)).as_matrix()
+        rotation = turn @ e[:3, :3]
+        centre = -e[:3, :3].T @ e[:3, 3] + rng.normal(0, 0.005, 3)
+        m = np.eye(4)
+        m[:3, :3], m[:3, 3] = rotation, -rotation @ centre
+        out.append(m)
+    return out
+
+
+def test_fit_recovers_the_cameras_and_the_depth_they_give():
+    truth = sweep()
+    points = surface_points()
+    matches = correspondences(truth, points, noise=0.1)
+    start = camera_set(perturbed(truth), focal_scale=1.03)
+    x = fit_cameras(start, matches)
+    rotations, centres, calibrations = start.moved(x)
+    assert np.allclose(x[:6], 0)  # photo 0 holds the frame
+    assert abs(calibrations[0, 0, 0] / K[0, 0] - 1) < 0.01  # 3 % off before
+    assert np.median(np.abs(pair_residuals(start, x, matches))) < 0.1
+    # the depth a perfect matcher gets with them: the truth's up to the model's scale (a plane at 10)
+    depth = np.full((48, 64), 10.0)
+    tenth = np.diag([0.1, 0.1, 1.0])  # (the cameras at a tenth of the size: quick)
+    fitted = [np.vstack([np.column_stack([r, -r @ c]), [0, 0, 0, 1]]) for r, c in zip(rotations, centres)]
+    before = perturbed(truth)
+    k_before = tenth @ start.calibrations[0]
+    k_after = tenth @ calibrations[0]
+    for view in range(1, len(truth)):
+        true_pair = (tenth @ K, truth[0]), (tenth @ K, truth[view])
+        a = camera_limited_depth(depth, *true_pair, (k_before, before[0]), (k_before, before[view]))
+        b = camera_limited_depth(depth, *true_pair, (k_after, fitted[0]), (k_after, fitted[view]))
+        assert np.ptp(b / np.median(b)) < 0.001 < 0.003 < np.ptp(a / np.median(a))
+
+
+def test_without_a_focal_to_fit_the_calibration_stays():
+    truth = sweep(4)
+    matches = correspondences(truth, surface_points())
+    start = CameraSet([e[:3, :3] for e in truth], [-e[:3, :3].T @ e[:3, 3] for e in truth], [K], [0] * 4,
+                      [False])
+    assert start.size == 24
+    x = fit_cameras(start, matches)
+    assert np.array_equal(start.moved(x)[2][0], K)
+    assert np.median(np.abs(pair_residuals(start, x, matches))) < 1e-4
