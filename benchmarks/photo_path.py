@@ -13,12 +13,15 @@ cameras. Variants (``--variant``, default all):
 - ``sfm``: ``reconstruct`` itself (SfM, prediction, fusion);
 - names with ``@WxH`` predict at most that size instead of the weights' declared size; names with
   ``+disp`` fuse with the depth check set from each pair's parallax (``FusionOptions.disparity_px``);
-  ``+adapt`` keeps ``reconstruct``'s default adaptation, the others run without it (``--adapt 0``).
+  ``+adapt`` keeps ``reconstruct``'s default adaptation, the others run without it (``--adapt 0``);
+  ``+noflow`` skips the refinement of the cameras on dense correspondences (``SfmOptions.flow_refinement``).
 
-Per scene and variant: the first view's depth within 2 % of the truth after scaling by its median
-(``first<2%``; a hole is a miss), the same over all views (``all<2%``), the share of depth-map pixels
-kept in the cloud (``kept``), and the cloud against the truth (the true depth maps lifted to points)
-after mapping it into the truth's frame with the similarity of its cameras
+Per scene and variant: what the cameras allow (``cams<2%``: the true correspondences of the first
+view with each other view triangulated with the scene's cameras, within 2 % after median scaling, the
+mean over the other views; 1 for the true cameras), the first view's depth within 2 % of the truth
+after scaling by its median (``first<2%``; a hole is a miss), the same over all views (``all<2%``),
+the share of depth-map pixels kept in the cloud (``kept``), and the cloud against the truth (the true
+depth maps lifted to points) after mapping it into the truth's frame with the similarity of its cameras
 (:func:`~dmvsnet.evaluation.alignment.similarity_from_cameras`; F-score ``F(cams)``), then with that
 similarity refined on the surface by ICP (:func:`~dmvsnet.evaluation.alignment.refine_similarity`, as
 Tanks and Temples refines its alignment): precision, recall and F-score at tau = 0.5 % of the median
@@ -40,13 +43,15 @@ import torch
 
 from dmvsnet.adaptation import AdaptOptions
 from dmvsnet.evaluation.alignment import refine_similarity, similarity_from_cameras
+from dmvsnet.evaluation.camera_bound import camera_limited_depth
 from dmvsnet.evaluation.depth_metrics import depth_stats
 from dmvsnet.evaluation.tanks import TanksOptions, evaluate_tanks
 from dmvsnet.fusion import FusionOptions, fuse_scene
 from dmvsnet.geometry.backproject import depth_to_world
 from dmvsnet.inference import PredictOptions, predict_scene
 from dmvsnet.inference.model import build_estimator
-from dmvsnet.io import read_cam, read_pfm
+from dmvsnet.geometry.camera import resized_intrinsics
+from dmvsnet.io import read_cam, read_image, read_pfm
 from dmvsnet.io.image_names import view_names
 from dmvsnet.io.ply import read_ply
 from dmvsnet.pipeline.reconstruct import ReconstructOptions, reconstruct
@@ -59,7 +64,7 @@ TAU = 0.005  # of the median true depth
 
 
 def parse_variant(name: str) -> dict:
-    flags = ("disp", "adapt", "pinhole", "pp", "raw")
+    flags = ("disp", "adapt", "pinhole", "pp", "raw", "noflow")
     m = re.fullmatch(r"(true|sfm)(?:@(\d+)x(\d+))?((?:\+(?:" + "|".join(flags) + "))*)", name)
     if not m:
         raise SystemExit(f"unknown variant {name!r}: (true|sfm)[@WxH]" + "".join(f"[+{f}]" for f in flags))
@@ -74,7 +79,7 @@ def options_for(variant: dict, disparity_px: float) -> ReconstructOptions:
     fusion = FusionOptions.dtu(min_views=3, **({"disparity_px": disparity_px} if variant["disp"] else {}))
     raw = {"principal_point_max_offset": 0.0, "distortion_min_gain": 0.0} if variant["raw"] else {}
     sfm = SfmOptions(camera_model="SIMPLE_PINHOLE" if variant["pinhole"] else SfmOptions.camera_model,
-                     refine_principal_point=variant["pp"], **raw)
+                     refine_principal_point=variant["pp"], flow_refinement=not variant["noflow"], **raw)
     return ReconstructOptions(sfm=sfm, predict=predict, fusion=fusion)
 
 
@@ -125,6 +130,16 @@ def truth_view(out: Path, view: int) -> int:
     return int(Path(name).stem) if name else view
 
 
+def scaled_share(est: np.ndarray, gt: np.ndarray) -> float:
+    """Share of the true depth's pixels within 2 % of ``est`` scaled by its median ratio to the truth
+    (a hole is a miss)."""
+    valid = gt > 0
+    ok = valid & (est > 0) & np.isfinite(est)
+    scale = float(np.median(gt[ok] / est[ok])) if ok.any() else 1.0
+    stats = depth_stats(est * scale, gt, valid, thresholds=(0.02,), relative=True, estimated=ok)
+    return stats.share_under(0.02)
+
+
 def depth_scores(truth: Path, out: Path) -> Dict[str, float]:
     import cv2
 
@@ -133,13 +148,31 @@ def depth_scores(truth: Path, out: Path) -> Dict[str, float]:
         view = int(path.stem)
         gt = read_pfm(truth / "rendered_depth_maps" / f"{truth_view(out, view):08d}.pfm")
         est = cv2.resize(read_pfm(path), (gt.shape[1], gt.shape[0]), interpolation=cv2.INTER_LINEAR)
-        valid = gt > 0
-        ok = valid & (est > 0) & np.isfinite(est)
-        scale = float(np.median(gt[ok] / est[ok])) if ok.any() else 1.0
-        stats = depth_stats(est * scale, gt, valid, thresholds=(0.02,), relative=True, estimated=ok)
-        shares.append((view, stats.share_under(0.02)))
+        shares.append((view, scaled_share(est, gt)))
     shares.sort()
     return {"first<2%": shares[0][1], "all<2%": float(np.mean([s for _, s in shares]))}
+
+
+def camera_scores(truth: Path, out: Path) -> Dict[str, float]:
+    """``cams<2%``: the first view's depth a perfect matcher would give with the scene's cameras (the
+    true correspondences with each other view triangulated with them), within 2 % after median scaling,
+    the mean over the other views: what the cameras allow any depth network."""
+    views = sorted(int(p.stem.split("_")[0]) for p in (out / "scene" / "cams").glob("*_cam.txt"))
+    first = truth_view(out, views[0])
+    gt = read_pfm(truth / "rendered_depth_maps" / f"{first:08d}.pfm")
+
+    def cams(folder: Path, view: int):
+        cam = read_cam(folder / "cams" / f"{view:08d}_cam.txt")
+        return cam.intrinsic, cam.extrinsic
+
+    def own(view: int):  # (the scene's images may be smaller than the rendered ones)
+        k, e = cams(out / "scene", view)
+        size = read_image(sorted((out / "scene" / "images").glob(f"{view:08d}.*"))[0]).shape[:2]
+        return resized_intrinsics(k, size, gt.shape), e
+
+    shares = [scaled_share(camera_limited_depth(gt, cams(truth, first), cams(truth, truth_view(out, v)),
+                                                own(views[0]), own(v)), gt) for v in views[1:]]
+    return {"cams<2%": float(np.mean(shares))}
 
 
 def cloud_scores(truth: Path, out: Path) -> Dict[str, float]:
@@ -214,15 +247,17 @@ def main() -> int:
             except Exception as e:  # a failed SfM is a result of the photo path, not of the benchmark
                 print(f"{scene_name(i)} {name}: failed: {e}")
                 continue
-            row = {"scene": scene_name(i), "variant": name, **depth_scores(truth, out),
-                   "kept": kept_share(out), **cloud_scores(truth, out), "seconds": time.perf_counter() - t,
+            row = {"scene": scene_name(i), "variant": name, **camera_scores(truth, out),
+                   **depth_scores(truth, out), "kept": kept_share(out), **cloud_scores(truth, out),
+                   "seconds": time.perf_counter() - t,
                    **{f"{k} (s)": v for k, v in stages.items()}}
             rows.append(row)
             print(" ".join(f"{k}={v:.3f}" if isinstance(v, float) else f"{k}={v}" for k, v in row.items()),
                   flush=True)
     print(f"\nmeans over {args.scenes} scenes ({args.size[1]}x{args.size[0]}, {args.views} photos, baseline "
           f"{args.baseline[0]}-{args.baseline[1]} of the distance), data in {work}")
-    keys = ("first<2%", "all<2%", "kept", "F(cams)", "precision", "recall", "F", "points", "seconds")
+    keys = ("cams<2%", "first<2%", "all<2%", "kept", "F(cams)", "precision", "recall", "F", "points",
+            "seconds")
     print(f"{'variant':<24}" + "".join(f"{k:>11}" for k in keys))
     for name, _ in variants:
         mine = [r for r in rows if r["variant"] == name]
