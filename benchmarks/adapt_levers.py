@@ -56,6 +56,8 @@ LEVERS: Dict[str, dict] = {
     "crop-bn-stop": dict(CROP, params="batchnorm", lr=1e-3, patience=4, min_delta=0.01),
     "crop-bn-consistency": dict(CROP, params="batchnorm", lr=1e-3, consistency_weight=1.0),
     "crop-bn-bracket": dict(CROP, params="batchnorm", lr=1e-3, bracket_weight=1e-3),
+    "crop-bn-centre": dict(CROP, params="batchnorm", lr=1e-3, photometric_depth="centre"),
+    "crop-all-centre": dict(CROP, photometric_depth="centre"),
     "whole-bn": dict(params="batchnorm", lr=1e-3),
     "crop-last": dict(CROP, params="last-stage", lr=1e-4),
     "crop-last-lr3": dict(CROP, params="last-stage", lr=3e-4),

@@ -97,3 +97,34 @@ def test_the_interval_term_adds_to_the_loss_of_the_last_stage(scene_and_model):
         matrices = model.source_from_reference(intrinsics, extrinsics, 1)
         term = float(interval_term(last, images, matrices, 0.85))
     assert term > 0 and joint == pytest.approx(plain + 0.01 * term, rel=1e-5)
+
+
+def test_the_centre_of_the_interval_is_what_the_photometric_loss_reads_when_asked(scene_and_model):
+    from dmvsnet.adaptation.loop import photometric_depths
+    from dmvsnet.model.dual_depth import branch_interval, interval_centre
+
+    samples, base = scene_and_model
+    dual = torch.tensor([1.0, 3.0, 10.0, 14.0]).view(1, 4, 1, 1).expand(1, 4, 2, 1).contiguous()
+    lo, hi = branch_interval(dual)
+    assert torch.equal(interval_centre(dual), (lo + hi) / 2)  # row 0 reads branch 1, row 1 branch 2
+    assert interval_centre(dual).flatten().tolist() == [2.0, 12.0]
+    assert interval_centre(dual[:, :2]).flatten().tolist() == [2.0, 2.0]
+    model = copy.deepcopy(base)
+    s0 = samples[0]
+    arrays = (s0.images, s0.intrinsics, s0.extrinsics, s0.planes)
+    images, k, e, planes = (torch.from_numpy(a).unsqueeze(0) for a in arrays)
+    with torch.no_grad():
+        stages = model(images, k, e, planes).stages
+    assert all(torch.equal(a, s.depth) for a, s in zip(photometric_depths(stages, "output"), stages))
+    centres = photometric_depths(stages, "centre")
+    last = stages[-1]
+    assert torch.equal(centres[-1], interval_centre(last.dual_refined))
+    assert not torch.equal(centres[-1], last.depth)
+    # read at the centre, the loss moves each branch's two depths alike: its width gets no gradient
+    dual = last.dual_refined.clone().requires_grad_(True)
+    (interval_centre(dual) ** 2).sum().backward()
+    first, second = dual.grad[:, 0:2], dual.grad[:, 2:4]  # (each branch's two depths)
+    assert torch.equal(first[:, 0], first[:, 1]) and torch.equal(second[:, 0], second[:, 1])
+    assert first.abs().sum() > 0 and second.abs().sum() > 0
+    with pytest.raises(DMVSNetError, match="photometric_depth"):
+        AdaptOptions(photometric_depth="median")

@@ -21,6 +21,7 @@ from dmvsnet.adaptation.plateau import Plateau
 from dmvsnet.adaptation.subsets import adapted_parameters, trained_stages
 from dmvsnet.data.mvs_folder import ViewSample
 from dmvsnet.errors import DMVSNetError
+from dmvsnet.model.dual_depth import interval_centre
 
 logger = logging.getLogger(__name__)
 
@@ -74,12 +75,13 @@ def step_loss(model: torch.nn.Module, sample: ViewSample, options: AdaptOptions,
         raise DMVSNetError(f"adapt: {len(options.stage_weights)} stage weights for a network of {n} stages")
     depths = [st.depth for st in out.stages]
     live = trained_stages(options.params, n)
+    read = photometric_depths(out.stages, options.photometric_depth)
     weights = [w if changed else 0.0 for w, changed in zip(options.stage_weights, live)]
     if not any(weights):
         raise DMVSNetError(f"adapt: the stage weights {tuple(options.stage_weights)} give no weight to the "
                            f"stages that the parameters '{options.params}' change")
     matrices = [model.source_from_reference(intrinsics, extrinsics, 2 ** (n - 1 - s)) for s in range(n)]
-    loss = photometric_loss(depths, images, matrices, weights, options.ssim_weight, options.smooth_weight)
+    loss = photometric_loss(read, images, matrices, weights, options.ssim_weight, options.smooth_weight)
     if options.bracket_weight:
         loss = loss + options.bracket_weight * interval_term(out.stages[-1], images, matrices[-1],
                                                              options.ssim_weight)
@@ -87,6 +89,14 @@ def step_loss(model: torch.nn.Module, sample: ViewSample, options: AdaptOptions,
         loss = loss + options.consistency_weight * consistency_loss(
             depths[-1], sample.view_ids, intrinsics[:, 0], extrinsics[:, 0], memory)
     return loss, depths[-1].detach()
+
+
+def photometric_depths(stages, which: str) -> List[torch.Tensor]:
+    """Per stage the ``(B, H, W)`` depth the photometric loss reads (:data:`PHOTOMETRIC_DEPTHS`): the
+    stage's output, or the centre of its dual-depth interval (of the cascade pass where there is one)."""
+    if which == "output":
+        return [st.depth for st in stages]
+    return [interval_centre(st.dual if st.dual_refined is None else st.dual_refined) for st in stages]
 
 
 def interval_term(stage, images: torch.Tensor, src_from_ref: Sequence[torch.Tensor], ssim_weight: float
@@ -197,5 +207,5 @@ def adapt_to_views(model: torch.nn.Module, samples: Sequence[ViewSample], option
     return result
 
 
-__all__ = ["AdaptResult", "StepCallback", "step_order", "step_loss", "interval_term", "sample_loss",
-           "adapt_to_views"]
+__all__ = ["AdaptResult", "StepCallback", "step_order", "step_loss", "photometric_depths", "interval_term",
+           "sample_loss", "adapt_to_views"]

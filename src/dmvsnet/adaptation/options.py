@@ -9,6 +9,8 @@ from dmvsnet.options import Options
 
 # which parameters the steps change (dmvsnet.adaptation.subsets)
 PARAM_SUBSETS = ("all", "batchnorm", "last-stage")
+# which depth of a stage the photometric loss reads (dmvsnet.adaptation.loop.photometric_depths)
+PHOTOMETRIC_DEPTHS = ("output", "centre")
 
 
 @dataclass(frozen=True)
@@ -41,6 +43,12 @@ class AdaptOptions(Options):
     keeps each branch's two depths around the photometrically best depth
     (:func:`~dmvsnet.adaptation.interval.photometric_interval_loss`; 0: none).
 
+    photometric_depth: which depth of each stage the photometric loss reads (:data:`PHOTOMETRIC_DEPTHS`):
+    ``output``, the stage's selected depth (the checkerboard selection pulls each branch's lower depth
+    to the photometric optimum at half the pixels and its upper depth at the other half, which closes
+    the interval); ``centre``, the middle of each pixel's dual-depth interval (moves the interval,
+    leaves its width to the network).
+
     recompute: the 3-D regularisers keep only their input for the backward pass and recompute the
     rest there (about half again the time of a step, under half its peak memory)."""
 
@@ -61,6 +69,7 @@ class AdaptOptions(Options):
     min_delta: float = 0.01
     consistency_weight: float = 0.0
     bracket_weight: float = 0.0
+    photometric_depth: str = "output"
     recompute: bool = False
 
     @classmethod
@@ -100,6 +109,7 @@ class AdaptOptions(Options):
         if (self.max_h is None) != (self.max_w is None):
             self.fail("give both max_h and max_w, or neither")
         self.require_one_of("params", PARAM_SUBSETS, "parameter subset (params)")
+        self.require_one_of("photometric_depth", PHOTOMETRIC_DEPTHS)
         for name in ("crop_h", "crop_w"):
             self.require_int(name, at_least=32, optional=True)
             value = getattr(self, name)
@@ -115,4 +125,4 @@ class AdaptOptions(Options):
         return self
 
 
-__all__ = ["AdaptOptions", "PARAM_SUBSETS"]
+__all__ = ["AdaptOptions", "PARAM_SUBSETS", "PHOTOMETRIC_DEPTHS"]

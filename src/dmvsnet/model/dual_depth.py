@@ -67,6 +67,21 @@ def min_select(dual: torch.Tensor) -> torch.Tensor:
     return branch_interval(dual)[0]
 
 
+def interval_centre(dual: torch.Tensor) -> torch.Tensor:
+    """The middle of each pixel's dual-depth interval, what the checkerboard selection oscillates around.
+
+    Args:
+        dual: ``(B, 4, H, W)`` (two branches, read as :func:`branch_interval` reads them), ``(B, 2, H, W)``
+            (one branch) or ``(B, 1, H, W)`` (single depth: the depth itself).
+    Returns:
+        ``(B, H, W)``.
+    """
+    if dual.shape[1] == 4:
+        lo, hi = branch_interval(dual)
+        return (lo + hi) / 2
+    return dual.mean(1)
+
+
 def interval_confidence(dual: torch.Tensor, interval: torch.Tensor, eps: float = 1e-5) -> torch.Tensor:
     """Confidence from the spread of the predicted depths (paper eq. 7).
 
@@ -84,4 +99,4 @@ def interval_confidence(dual: torch.Tensor, interval: torch.Tensor, eps: float =
 
 
 __all__ = ["checkerboard_mask", "depth_regression", "checkerboard_select", "branch_interval",
-           "dual_checkerboard_select", "min_select", "interval_confidence"]
+           "dual_checkerboard_select", "min_select", "interval_centre", "interval_confidence"]
