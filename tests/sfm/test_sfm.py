@@ -212,3 +212,13 @@ def test_overwrite_replaces_a_scene_sfm_wrote_also_one_of_an_earlier_version(syn
     assert len(read_image_names(out)) == 8 and (out / RECORD).is_file()
     assert len((out / "pair.txt").read_text().split()) > 8
 
+
+
+def test_flow_refinement_fits_at_most_its_budget_of_correspondences(synthetic, sfm_scene):
+    from dmvsnet.sfm.flow_refinement import refine_with_flow
+
+    _, result = sfm_scene
+    rec = pycolmap.Reconstruction(result.sparse_dir)
+    refined, info = refine_with_flow(rec, synthetic[1], max_matches=3000)
+    assert info.pairs >= NUM_VIEWS and info.matches <= max(3000, 500 * info.pairs) < result.flow.matches
+    assert refined is not rec or not info.kept  # (a copy when kept: the model given is left as it was)

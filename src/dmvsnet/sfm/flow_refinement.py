@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import copy
 import logging
+import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Dict, List, Sequence, Tuple
@@ -225,11 +226,12 @@ def _write_back(rec, camera_ids, image_ids, cameras: CameraSet, x: np.ndarray) -
 
 
 def refine_with_flow(rec: pycolmap.Reconstruction, photos_dir, settings: FlowSettings = FlowSettings(),
-                     per_photo: int = 4, max_error: float = 2.0, max_focal_change: float = 0.05
-                     ) -> Tuple[pycolmap.Reconstruction, FlowRefinement]:
+                     per_photo: int = 4, max_error: float = 2.0, max_focal_change: float = 0.05,
+                     max_matches: int = 200_000) -> Tuple[pycolmap.Reconstruction, FlowRefinement]:
     """``(model, what was done)``: ``rec`` with its cameras refined on dense correspondences where that
     holds (a copy; ``rec`` itself is not changed), else ``rec``. ``photos_dir``: the photos the model was
-    built from (its image names)."""
+    built from (its image names). At most ``max_matches`` correspondences in all are fitted (each pair's
+    share drawn at random): the fit's cost grows with them times the photos."""
     photos_dir = Path(photos_dir)
     image_ids = sorted(i for i, im in rec.images.items() if im.has_pose)
     if len(image_ids) < 3:
@@ -244,14 +246,20 @@ def refine_with_flow(rec: pycolmap.Reconstruction, photos_dir, settings: FlowSet
         gray = cv2.imread(str(photos_dir / rec.images[i].name), cv2.IMREAD_GRAYSCALE)
         small, factor = shrink_for_flow(gray, settings.max_size)
         grays.append(small)
+    began = time.perf_counter()
     matches = pair_correspondences(grays, factor, pairs, shared, settings)
+    tracked = time.perf_counter()
     camera_ids, cameras = _model_cameras(rec, image_ids)
     before = pair_residuals(cameras, np.zeros(cameras.size), matches)
     start, kept_matches = 0, {}
+    share = max(500, max_matches // len(matches))
+    draw = np.random.default_rng(0)
     for pair, (points_a, points_b) in matches.items():  # outliers under the starting cameras
-        inlier = np.abs(before[start:start + len(points_a)]) < max_error
+        inlier = np.flatnonzero(np.abs(before[start:start + len(points_a)]) < max_error)
         start += len(points_a)
-        if inlier.sum() >= 8:
+        if len(inlier) > share:
+            inlier = np.sort(draw.choice(inlier, share, replace=False))
+        if len(inlier) >= 8:
             kept_matches[pair] = (points_a[inlier], points_b[inlier])
     count = sum(len(m[0]) for m in kept_matches.values())
     focal_before = tuple(float(k[0, 0]) for k in cameras.calibrations)
@@ -259,6 +267,8 @@ def refine_with_flow(rec: pycolmap.Reconstruction, photos_dir, settings: FlowSet
         return rec, FlowRefinement(False, f"only {count} correspondences", len(kept_matches), count)
     error_before = float(np.median(np.abs(pair_residuals(cameras, np.zeros(cameras.size), kept_matches))))
     x = fit_cameras(cameras, kept_matches)
+    log.info("flow refinement: %d pairs tracked in %.1f s, %d correspondences fitted in %.1f s", len(matches),
+             tracked - began, count, time.perf_counter() - tracked)
     error_after = float(np.median(np.abs(pair_residuals(cameras, x, kept_matches))))
     focal_after = tuple(float(k[0, 0]) for k in cameras.moved(x)[2])
     change = max(abs(a / b - 1) for a, b in zip(focal_after, focal_before))
