@@ -80,7 +80,7 @@ def options_for(variant: dict, disparity_px: float) -> ReconstructOptions:
     raw = {"principal_point_max_offset": 0.0, "distortion_min_gain": 0.0} if variant["raw"] else {}
     sfm = SfmOptions(camera_model="SIMPLE_PINHOLE" if variant["pinhole"] else SfmOptions.camera_model,
                      refine_principal_point=variant["pp"], flow_refinement=not variant["noflow"], **raw)
-    return ReconstructOptions(sfm=sfm, predict=predict, fusion=fusion)
+    return ReconstructOptions(sfm=sfm, predict=predict, fusion=fusion, mesh=None)  # (the cloud is scored)
 
 
 def true_scene(truth: Path, folder: Path) -> Path:
