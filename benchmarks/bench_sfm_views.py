@@ -2,19 +2,20 @@
 photographic scene.
 
     python benchmarks/bench_sfm_views.py [--seed 5150 --scene 0] [--size 480 640] [--views 200]
-        [--counts 50 100 200] [--threads 1] [--keep DIR]
+        [--counts 50 100 200] [--threads 1] [--keep DIR] [--sfm-args=--no-flow-refine]
 
 1. One photographic synthetic scene (``dmvsnet synth --preset photo``'s generator, ``orbit`` layout)
    rendered at ``--size`` along the camera path of ``benchmarks/video_path.py`` (through the eight orbit
    centres at constant speed, a small hand-held wobble, one exposure for all views, no motion blur),
    ``--views`` views, written as JPEG photos (quality 95) named in path order.
 2. For each of ``--counts``: ``dmvsnet sfm`` (its ``main``, as the command line runs it, with its
-   defaults: the matcher by the photo count) on the first that many photos.
+   defaults: the matcher by the photo count; and ``--sfm-args``) on the first that many photos.
 
 Per count: the matcher the command chose, the photos it placed, and the time of its COLMAP stages,
 taken by timing pycolmap's feature extraction, matching and incremental mapping calls (mapping includes
-the relaxed retries); ``total`` is the whole command (photo preparation, intrinsics check, scene
-writing included), ``x50`` its factor against the smallest count.
+the relaxed retries); ``other`` the rest of the command (photo preparation, the checks and refinements
+of the cameras once the model is built, the scene's files), ``total`` the whole command, and its factor
+against the smallest count.
 
 Target (issue "Beyond one machine"): the time for 200 views at most 4x that for 50 (linear growth).
 """
@@ -30,7 +31,7 @@ import time
 from collections import defaultdict
 from pathlib import Path
 from types import SimpleNamespace
-from typing import Dict, Iterator
+from typing import Dict, Iterator, Sequence
 
 import cv2
 import numpy as np
@@ -88,8 +89,8 @@ def render_photos(work: Path, args) -> Path:
     return photos
 
 
-def run_count(photos: Path, work: Path, count: int, threads: int) -> Dict:
-    """``dmvsnet sfm`` on the first ``count`` photos; its figures."""
+def run_count(photos: Path, work: Path, count: int, threads: int, extra: Sequence[str] = ()) -> Dict:
+    """``dmvsnet sfm`` (with the options ``extra``) on the first ``count`` photos; its figures."""
     subset = work / f"first{count}"
     shutil.rmtree(subset, ignore_errors=True)
     subset.mkdir()
@@ -97,7 +98,7 @@ def run_count(photos: Path, work: Path, count: int, threads: int) -> Dict:
         (subset / p.name).symlink_to(p.resolve())
     out = work / f"scene{count}"
     shutil.rmtree(out, ignore_errors=True)
-    command = ["-q", "sfm", "--images", str(subset), "--out", str(out), "--threads", str(threads)]
+    command = ["-q", "sfm", "--images", str(subset), "--out", str(out), "--threads", str(threads), *extra]
     with timed_colmap() as (seconds, calls), contextlib.redirect_stdout(io.StringIO()):  # (its summary)
         t = time.perf_counter()
         code = dmvsnet_main(command)
@@ -105,7 +106,9 @@ def run_count(photos: Path, work: Path, count: int, threads: int) -> Dict:
     if code != 0:
         raise SystemExit(f"dmvsnet sfm on {count} photos failed (exit {code})")
     matcher = next(c for c in calls if STAGES[c] == "matching").removeprefix("match_")
-    return {"photos": count, "matcher": matcher, "placed": len(view_names(out)), **seconds, "total": total}
+    other = total - sum(seconds.values())  # photo preparation, camera refinements, the scene's files
+    return {"photos": count, "matcher": matcher, "placed": len(view_names(out)), **seconds, "other": other,
+            "total": total}
 
 
 def main() -> int:
@@ -117,6 +120,8 @@ def main() -> int:
     p.add_argument("--counts", type=int, nargs="+", default=[50, 100, 200], help="photos per SfM run")
     p.add_argument("--threads", type=int, default=1, help="sfm's --threads (default 1)")
     p.add_argument("--keep", help="keep the photos and scenes here (a rerun reuses the photos)")
+    p.add_argument("--sfm-args", default="",
+                   help="more options for sfm, as one string with '=': --sfm-args=\"--no-flow-refine ...\"")
     args = p.parse_args()
     logging.basicConfig(level=logging.WARNING)
     if max(args.counts) > args.views:
@@ -129,9 +134,10 @@ def main() -> int:
     print(f"{args.views} views of {size} in {photos} ({time.perf_counter() - t:.0f} s)")
     rows = []
     for count in sorted(args.counts):
-        rows.append(run_count(photos, work, count, args.threads))
+        rows.append(run_count(photos, work, count, args.threads, args.sfm_args.split()))
         row, first = rows[-1], rows[0]
-        stages = "  ".join(f"{k} {row[k]:6.1f} s" for k in ("features", "matching", "mapping", "total"))
+        columns = (*dict.fromkeys(STAGES.values()), "other", "total")
+        stages = "  ".join(f"{k} {row[k]:6.1f} s" for k in columns)
         print(f"{count:>4} photos: {row['matcher']:<10} placed {row['placed']:>3}  {stages}  "
               f"x{row['total'] / first['total']:.2f} against {first['photos']}", flush=True)
     return 0
