@@ -25,3 +25,9 @@ def test_adapt_alone_is_what_reconstruct_does_by_default():
 def test_adapt_with_a_number_or_none(argv, steps):
     assert _parse(argv).steps == steps
     assert _parse(argv, default_steps=30).steps == (30 if not argv else steps)
+
+
+def test_a_number_of_steps_keeps_the_setting_and_zero_is_off():
+    assert _parse(["--adapt", "12"]) == AdaptOptions.photos(steps=12)
+    assert _parse(["--adapt", "12", "--adapt-lr", "2e-4"]) == AdaptOptions.photos(steps=12, lr=2e-4)
+    assert _parse(["--adapt", "0", "--adapt-lr", "2e-4"]) == AdaptOptions.off()

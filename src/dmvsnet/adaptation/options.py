@@ -78,8 +78,12 @@ class AdaptOptions(Options):
 
     @classmethod
     def photos(cls, **changes) -> "AdaptOptions":
-        """The setting measured on held-out photographic scenes (docs/adaptation.md)."""
-        changes.setdefault("steps", 30)
+        """The setting chosen on held-out photographic scenes (docs/adaptation.md): 8 steps on crops of
+        the shipped weights' size (256x320), the BatchNorm scales and shifts only, at lr 1e-3, the
+        photometric loss read at the centre of each dual-depth interval (which keeps the interval)."""
+        for name, value in (("steps", 8), ("lr", 1e-3), ("params", "batchnorm"), ("crop_h", 256),
+                            ("crop_w", 320), ("photometric_depth", "centre")):
+            changes.setdefault(name, value)
         return cls(**changes)
 
     @property

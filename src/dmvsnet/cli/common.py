@@ -36,15 +36,19 @@ def add_adapt_args(parser: argparse.ArgumentParser, default_steps: int = 0) -> N
                              "steps, without ground truth (photometric consistency between the views; "
                              f"default {default}; --adapt alone: reconstruct's setting, "
                              f"{AdaptOptions.photos().steps} steps, docs/adaptation.md)")
-    parser.add_argument("--adapt-lr", type=float, default=AdaptOptions.lr,
-                        help=f"Adam learning rate of --adapt (default {AdaptOptions.lr:g})")
+    parser.add_argument("--adapt-lr", type=float, default=None,
+                        help=f"Adam learning rate of --adapt (default {AdaptOptions.photos().lr:g})")
 
 
 def adapt_from_args(args):
-    """The :class:`~dmvsnet.adaptation.AdaptOptions` of ``--adapt`` / ``--adapt-lr``, checked
-    (``--adapt`` with no number: :meth:`AdaptOptions.photos`, what ``reconstruct`` does)."""
+    """The :class:`~dmvsnet.adaptation.AdaptOptions` of ``--adapt`` / ``--adapt-lr``, checked:
+    :meth:`AdaptOptions.photos` (what ``reconstruct`` does) with ``--adapt``'s steps where it has a
+    number (0: off) and ``--adapt-lr``'s learning rate where given."""
     from dmvsnet.adaptation import AdaptOptions
 
+    lr = {} if args.adapt_lr is None else {"lr": args.adapt_lr}
+    if args.adapt == 0:
+        return AdaptOptions.off()
     if args.adapt is None:
-        return AdaptOptions.photos(lr=args.adapt_lr)
-    return AdaptOptions(steps=args.adapt, lr=args.adapt_lr).check()
+        return AdaptOptions.photos(**lr)
+    return AdaptOptions.photos(steps=args.adapt, **lr)
