@@ -36,8 +36,8 @@ _JIT = dict(cache=True, error_model="numpy")
 # than the bound keep the test exact (only less selective).
 MAX_CELLS_PER_AXIS = 256
 # Cells of the exact grid search per bound: 1 mm at DTU's 20 mm, about 25 points of a surface sampled
-# every 0.2 mm (the protocol's reduction). With the reads pruned by gap, 1 mm searched 6 to 8 % faster
-# than 0.8 mm (and 1.25 mm, 0.625 mm) on the benchmark's 1 M point cloud.
+# every 0.2 mm (the protocol's reduction). With the reads pruned by gap, 1 mm searched fastest of 0.625,
+# 0.8, 1 and 1.25 mm on the benchmark's 1 M point cloud (docs/performance.md).
 GRID_CELLS_PER_BOUND = 20
 _CHUNK_QUERIES = 4096
 # Rings of cells read around a query before it goes to the KD-tree: ring 2 settles the noise tails of a

@@ -140,7 +140,7 @@ def _layout(points, order):
 
 def column_bounds(points: np.ndarray):
     """Per-axis minimum and maximum of ``points`` (N, 3), N > 0: two (3,) arrays. Column by column,
-    since NumPy's ``min(axis=0)`` over rows of three takes 5 to 6 times longer (75 ms at 1 M points)."""
+    since NumPy's ``min(axis=0)`` over rows of three is several times slower (docs/performance.md)."""
     low = np.array([points[:, a].min() for a in range(points.shape[1])])
     high = np.array([points[:, a].max() for a in range(points.shape[1])])
     return low, high

@@ -20,8 +20,8 @@ class MeshOptions(Options):
     many faces (None: as reconstructed); ``normal_neighbours``: points per normal when the cloud has
     none; ``threads``: 0 for all cores.
 
-    Defaults measured on the demo's scene (docs/mesh.md, DTU overall of the mesh at depth 9): depth 9
-    meshes a million points in 12-21 s on 2 cores, depth 10 takes 3x as long for 0.04 mm; screening
+    Defaults measured on the demo's scene (docs/mesh.md, DTU overall of the mesh at depth 9, and the
+    times there): depth 10 takes 3x as long as 9 for 0.04 mm; screening
     100 gave 1.573 mm where Open3D's default 2 gave 1.70 and 10 gave 1.67 (a mesh held to the points
     keeps what the smoothing rounds off); trimming at 4 cells was best (1.5 cells: 1.599 mm, 3: 1.586,
     6: 1.577, 10: 1.596), keeping small filled holes and dropping the extrapolated sheets; a density

@@ -1,9 +1,9 @@
 """A lighter copy of a mesh for display: the report embeds its surface in the page, where a million
 faces would make a 15 MB file the browser parses before it draws anything.
 
-Quadric decimation keeps the shape best but took 17 s for the demo's 566,000 faces on 2 busy cores;
-vertex clustering (every vertex in a grid cell merged into one, at their mean) took 1 s for the same
-budget. A preview is looked at, not measured, so clustering it is.
+Quadric decimation keeps the shape best but is an order of magnitude slower than vertex clustering
+(every vertex in a grid cell merged into one, at their mean) for the same budget (docs/performance.md).
+A preview is looked at, not measured, so clustering it is.
 """
 from __future__ import annotations
 

@@ -42,11 +42,10 @@ def bilinear_tap(rot, trans, x, y, dd, w, h):
 
 
 # Reassociation lets LLVM vectorise each group's sum over its channels; contraction fuses the
-# multiply-adds. Both reach the inlined projection of bilinear_tap as well (kept inline: 20 % faster
-# than a call), so the taps differ from the backward pass's in-order ones by float32 rounding; the
-# volume differed from in-order arithmetic by 4e-7 at values up to 6. Neither flag assumes finite
-# values, so a NaN depth still falls outside every view. The kernel is 1.5 to 1.8x faster than with
-# in-order sums.
+# multiply-adds. Both reach the inlined projection of bilinear_tap as well (kept inline: faster than a
+# call), so the taps differ from the backward pass's in-order ones by float32 rounding; the volume
+# differed from in-order arithmetic by 4e-7 at values up to 6. Neither flag assumes finite values, so a
+# NaN depth still falls outside every view. The speed-ups are measured in docs/performance.md.
 _FAST_SUMS = {"reassoc", "contract"}
 
 

@@ -6,8 +6,8 @@
   ungrouped 3-D convolutions of a small ``N*C*D*H`` (the 2-channel first layer, the 4-hypothesis
   refinement volumes) to a slow reference kernel; the first layer, shared by both branches, reads
   its G input channels tiled to 2 groups of max(2, G) (zero weights on the copies where G is 1) so it
-  is grouped too. Two channels per group is the fastest layout measured for that layer (86 ms at
-  8x512x640 against 146 ms for 8 per group, 2 threads); the tiling is done a band at a time.
+  is grouped too. Two channels per group is the fastest layout measured for that layer
+  (docs/performance.md); the tiling is done a band at a time.
 * 3-D activations in channels-last layout; skip connections added in place.
 * Memory: the full-resolution ends of the 3-D CNN are computed in bands of rows, a large first layer
   is recomputed where read instead of held, the upsampling layers add into their skip connections
@@ -79,8 +79,9 @@ class FusedConv(nn.Module):
             y = fn(x, self.weight, self.bias, self.stride, self.padding, self.output_padding, self.groups)
         elif self.relu and _fuses_relu(x):
             # ReLU as oneDNN's post-op: applied while the output is in cache instead of a second pass
-            # over it (10 to 35 % faster for these layers; the values are oneDNN's convolution's, which
-            # PyTorch runs anyway except for small ungrouped layers it sends to its reference kernel).
+            # over it (faster for these layers, docs/performance.md; the values are oneDNN's
+            # convolution's, which PyTorch runs anyway except for small ungrouped layers it sends to its
+            # reference kernel).
             # Measured no faster for the transposed layers, nor for the skip additions as binary
             # post-ops, so those stay as they are.
             return _CONV_RELU(x, self.weight, self.bias, list(self.padding), list(self.stride),
