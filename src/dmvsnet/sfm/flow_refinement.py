@@ -21,6 +21,7 @@ percent (docs/photos.md). More observations pin that direction down. So, once th
 from __future__ import annotations
 
 import copy
+import dataclasses
 import logging
 import time
 from dataclasses import dataclass
@@ -231,7 +232,8 @@ def refine_with_flow(rec: pycolmap.Reconstruction, photos_dir, settings: FlowSet
     """``(model, what was done)``: ``rec`` with its cameras refined on dense correspondences where that
     holds (a copy; ``rec`` itself is not changed), else ``rec``. ``photos_dir``: the photos the model was
     built from (its image names). At most ``max_matches`` correspondences in all are fitted (each pair's
-    share drawn at random): the fit's cost grows with them times the photos."""
+    share drawn at random), and the corners tracked per photo are cut to about what that needs: the
+    cost of tracking and fitting then stays about the same whatever the number of photos."""
     photos_dir = Path(photos_dir)
     image_ids = sorted(i for i, im in rec.images.items() if im.has_pose)
     if len(image_ids) < 3:
@@ -247,7 +249,11 @@ def refine_with_flow(rec: pycolmap.Reconstruction, photos_dir, settings: FlowSet
         small, factor = shrink_for_flow(gray, settings.max_size)
         grays.append(small)
     began = time.perf_counter()
-    matches = pair_correspondences(grays, factor, pairs, shared, settings)
+    # each photo's corners are tracked into each of its pairs; no more are tracked than the fit takes
+    # (about half survive the checks): some 3 x max_matches tracks in all, whatever the photo count
+    corners = min(settings.corners, max(1000, 3 * max_matches // len(pairs)))
+    tracking = dataclasses.replace(settings, corners=corners)
+    matches = pair_correspondences(grays, factor, pairs, shared, tracking)
     tracked = time.perf_counter()
     camera_ids, cameras = _model_cameras(rec, image_ids)
     before = pair_residuals(cameras, np.zeros(cameras.size), matches)
