@@ -54,7 +54,7 @@ def load_model(checkpoint: Optional[PathLike] = None, device: str = "cpu", fast:
     (:mod:`dmvsnet.inference.precision`).
 
     The network is the one ``dmvsnet predict`` runs: loaded by the one loader
-    (:func:`dmvsnet.model.checkpoint.load_model`) and prepared for inference as ``predict`` prepares
+    (:func:`dmvsnet.model.checkpoint.load_network`) and prepared for inference as ``predict`` prepares
     it (:func:`dmvsnet.inference.model.build_estimator`)."""
     import torch
 

@@ -5,7 +5,7 @@ import pytest
 import torch
 
 from dmvsnet.errors import FormatError
-from dmvsnet.model import load_model
+from dmvsnet.model import load_network
 from dmvsnet.model.checkpoint import describe_state_dict, extract_state_dict, read_checkpoint
 
 
@@ -14,7 +14,7 @@ def test_accepts_module_prefix_and_bare_state_dict(parity_dir, tmp_path):
     torch.save({"model": {"module." + k: v for k, v in sd.items()}}, tmp_path / "ddp.ckpt")
     torch.save(dict(sd), tmp_path / "bare.pt")
     for name in ("ddp.ckpt", "bare.pt"):
-        m, _ = load_model(tmp_path / name)
+        m, _ = load_network(tmp_path / name)
         assert torch.equal(m.feature.conv0[0].conv.weight, sd["feature.conv0.0.conv.weight"])
 
 
@@ -25,7 +25,7 @@ def test_wrong_architecture_lists_differing_keys(parity_dir, tmp_path):
     sd["feature.out1.weight"] = torch.zeros(32, 32, 1, 1)
     torch.save({"model": sd}, tmp_path / "bad.ckpt")
     with pytest.raises(FormatError) as e:
-        load_model(tmp_path / "bad.ckpt")
+        load_network(tmp_path / "bad.ckpt")
     msg = str(e.value)
     assert "bad.ckpt" in msg and "cost_regularization.2.cosR_huge.prob.weight" in msg
     assert "extra.weight" in msg and "feature.out1.weight (32, 32, 1, 1) vs (64, 32, 1, 1)" in msg

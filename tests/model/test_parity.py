@@ -5,15 +5,15 @@ import torch
 
 from dmvsnet.data.mvs_folder import MVSFolderScene
 from dmvsnet.io import read_cam, read_pfm
-from dmvsnet.model import DMVSNet, count_parameters, load_model
+from dmvsnet.model import DMVSNet, count_parameters, load_network
 from dmvsnet.model.inference_rewrite import prepare_for_inference
 
 
 @pytest.fixture(scope="module")
 def nets(parity_dir):
-    plain, _ = load_model(parity_dir / "checkpoint.ckpt")
+    plain, _ = load_network(parity_dir / "checkpoint.ckpt")
     plain.eval()
-    fast, _ = load_model(parity_dir / "checkpoint.ckpt")
+    fast, _ = load_network(parity_dir / "checkpoint.ckpt")
     keys = list(fast.state_dict())
     fast_net = prepare_for_inference(fast)
     assert list(fast.state_dict()) == keys and not fast.fast_inference  # the trained module untouched
@@ -65,7 +65,7 @@ def test_bf16_cnns_stay_close_to_fp32_and_leave_the_rest_in_fp32(parity_dir, net
     """The opt-in bfloat16 feature and 3-D CNNs: weights in bfloat16, outputs float32, depth near the
     exact path's (not equal: bfloat16 keeps 8 bits of mantissa)."""
     _, fast = nets
-    plain, _ = load_model(parity_dir / "checkpoint.ckpt")
+    plain, _ = load_network(parity_dir / "checkpoint.ckpt")
     bf16 = prepare_for_inference(plain, torch.bfloat16)
     regnets = list(bf16.cost_regularization) + list(bf16.cost_regularization_refine)
     assert all(p.dtype == torch.bfloat16 for n in regnets for p in n.parameters())

@@ -6,7 +6,7 @@ from support.tiny_model import TINY, tiny_inputs
 from dmvsnet.errors import FormatError
 from dmvsnet.losses import LossOptions, dmvsnet_loss
 from dmvsnet.model import DMVSNet, ModelOptions, count_parameters, save_checkpoint
-from dmvsnet.model.checkpoint import infer_options, load_model
+from dmvsnet.model.checkpoint import infer_options, load_network
 from dmvsnet.model.options import VARIANTS
 from dmvsnet.model.variants import select_depth
 
@@ -39,18 +39,18 @@ def test_parameter_counts_against_the_paper():
 
 
 def test_full_model_still_loads_the_released_layout(parity_dir):
-    model, _ = load_model(parity_dir / "checkpoint.ckpt")  # strict: same keys and shapes as the release
+    model, _ = load_network(parity_dir / "checkpoint.ckpt")  # strict: same keys and shapes as the release
     assert model.options == ModelOptions.dtu() and infer_options(model.state_dict()).variant == "full"
 
 
 @pytest.mark.parametrize("variant", VARIANTS)
-def test_infer_options_and_load_model_recover_the_variant(tmp_path, variant):
+def test_infer_options_and_load_network_recover_the_variant(tmp_path, variant):
     model = DMVSNet(ModelOptions(variant=variant, base_channels=8))
     hint = variant if variant == "no-geometry-loss" else None
     assert infer_options(model.state_dict(), variant=hint).variant == variant
     path = tmp_path / "v.ckpt"
     save_checkpoint(path, model, 0, extra={"variant": variant})
-    loaded, _ = load_model(path, TINY)
+    loaded, _ = load_network(path, TINY)
     assert loaded.variant == variant and loaded.options.ndepths == TINY.ndepths
     model.eval()
     loaded.eval()

@@ -13,7 +13,7 @@ from dmvsnet.errors import FormatError
 from dmvsnet.inference import PredictOptions
 from dmvsnet.inference.model import build_model
 from dmvsnet.io import read_pfm
-from dmvsnet.model import DMVSNet, ModelOptions, load_model
+from dmvsnet.model import DMVSNet, ModelOptions, load_network
 from dmvsnet.model.checkpoint import read_checkpoint
 from dmvsnet.weights import SHIPPED_WEIGHTS, checkpoint_or_shipped
 
@@ -24,7 +24,7 @@ def test_shipped_weights_are_small_and_say_how_they_were_made():
     ckpt = read_checkpoint(path)
     assert ckpt["variant"] == "full" and "dmvsnet train" in ckpt["training"]["command"]
     assert "synthetic" in ckpt["training"]["data"]
-    model, _ = load_model()  # no path: the shipped weights
+    model, _ = load_network()  # no path: the shipped weights
     assert model.variant == "full" and model.options == ModelOptions.synthetic()
 
 
@@ -32,7 +32,7 @@ def test_missing_shipped_weights_are_named_by_every_loader(tmp_path, monkeypatch
     import dmvsnet.weights
 
     monkeypatch.setattr(dmvsnet.weights, "SHIPPED_WEIGHTS", tmp_path / "gone.pt")
-    for load in (lambda: load_model(), lambda: build_model(None, PredictOptions(), "cpu")):
+    for load in (lambda: load_network(), lambda: build_model(None, PredictOptions(), "cpu")):
         with pytest.raises(FormatError, match="gone.pt: the weights shipped with dmvsnet are missing"):
             load()
 
@@ -55,7 +55,7 @@ def test_shipped_weights_beat_an_untrained_network_on_a_new_scene(tmp_path):
     bar: measured 0.54x)."""
     scan = write_dtu_test_scene(tmp_path, SynthOptions.tiny(eval_assets=False), seed=424242)
     scene = MVSFolderScene(scan, num_views=5, max_h=128, max_w=160)
-    trained, _ = load_model()
+    trained, _ = load_network()
     torch.manual_seed(0)
     untrained = DMVSNet(ModelOptions.synthetic())
     a = _mean_error(trained.eval(), scene, 3)
@@ -67,7 +67,7 @@ def test_shipped_weights_beat_an_untrained_network_on_new_photographic_scenes(tm
     """On photographic scenes of a seed no training set used, rescaled as training and SfM scale."""
     out = write_photo_dataset(tmp_path / "photo", PhotoOptions.train(), 3, seed=31337, progress=False)
     data = BlendedMVSDataset(out, "all", 5, 192, 1.06, min_views=2, median_depth=600.0, inverse_depth=True)
-    trained, _ = load_model()
+    trained, _ = load_network()
     torch.manual_seed(0)
     untrained = DMVSNet(ModelOptions.synthetic())
     errors = []

@@ -3,7 +3,7 @@ import torch
 from support.tiny_model import TINY, tiny_inputs
 
 from dmvsnet.cli.main import main
-from dmvsnet.model import DMVSNet, load_model
+from dmvsnet.model import DMVSNet, load_network
 from dmvsnet.model.checkpoint import read_checkpoint
 from dmvsnet.training.config import TrainConfig
 from dmvsnet.training.state import Progress, save_training_state
@@ -28,7 +28,7 @@ def test_export_keeps_what_inference_needs(tmp_path):
     assert "optimizer" not in stored and stored["variant"] == "single-branch" and stored["epoch"] == 2
     assert stored["training"] == {"command": "dmvsnet train ..."} and state["variant"] == "single-branch"
     assert all(v.dtype == torch.float16 for k, v in stored["model"].items() if "num_batches" not in k)
-    loaded, _ = load_model(tmp_path / "w.pt")
+    loaded, _ = load_network(tmp_path / "w.pt")
     assert loaded.variant == "single-branch" and loaded.options.ndepths == TINY.ndepths
     model.eval()
     loaded.eval()

@@ -4,7 +4,7 @@ from __future__ import annotations
 import argparse
 import json
 
-from dmvsnet.model.checkpoint import describe_state_dict, extract_state_dict, load_model, read_checkpoint
+from dmvsnet.model.checkpoint import describe_state_dict, extract_state_dict, load_network, read_checkpoint
 from dmvsnet.model.macs import count_macs
 from dmvsnet.weights import checkpoint_or_shipped
 
@@ -24,7 +24,7 @@ def run(args: argparse.Namespace) -> int:
     ckpt = read_checkpoint(path)
     sd = extract_state_dict(ckpt, path)
     params, implied = describe_state_dict(sd)
-    model, _ = load_model(path, ckpt=ckpt)  # strict: a foreign checkpoint gets the keys that differ
+    model, _ = load_network(path, ckpt=ckpt)  # strict: a foreign checkpoint gets the keys that differ
     opts = model.options
     macs = count_macs(model.eval(), args.height, args.width, args.views)
     macs_thop = count_macs(model, args.height, args.width, args.views, convention="thop")

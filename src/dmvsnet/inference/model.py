@@ -11,7 +11,7 @@ from dmvsnet.errors import PathLike
 from dmvsnet.inference.estimator import NetworkEstimator
 from dmvsnet.inference.manifest import file_digest
 from dmvsnet.inference.options import PredictOptions
-from dmvsnet.model.checkpoint import load_model
+from dmvsnet.model.checkpoint import load_network
 from dmvsnet.model.inference_rewrite import prepare_for_inference
 from dmvsnet.weights import checkpoint_or_shipped
 from dmvsnet.weights.declared_size import check_inference_size
@@ -22,7 +22,7 @@ logger = logging.getLogger(__name__)
 def build_model(checkpoint: Optional[PathLike], options: PredictOptions, device: torch.device,
                 prefer_stored: bool = False) -> Tuple[torch.nn.Module, PredictOptions]:
     """The inference preparation on top of the one loader
-    (:func:`~dmvsnet.model.checkpoint.load_model`): the network of ``checkpoint`` (None: the shipped
+    (:func:`~dmvsnet.model.checkpoint.load_network`): the network of ``checkpoint`` (None: the shipped
     weights) in eval mode on ``device``, rewritten for fast inference as ``options`` asks; with
     ``options.adapt`` enabled the plain network, for :func:`~dmvsnet.inference.adapted.adapted_model`.
 
@@ -32,7 +32,7 @@ def build_model(checkpoint: Optional[PathLike], options: PredictOptions, device:
     """
     options.check()  # (a precision this device cannot run is refused, not silently replaced)
     path = checkpoint_or_shipped(checkpoint)
-    model, ckpt = load_model(path, options.model, prefer_stored=prefer_stored,
+    model, ckpt = load_network(path, options.model, prefer_stored=prefer_stored,
                              selection=options.model.selection)
     options = options.with_(model=model.options, weights=file_digest(path))
     options = _size_for_weights(options, ckpt.get("inference_size"), path)

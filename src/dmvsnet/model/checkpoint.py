@@ -218,7 +218,7 @@ def options_from_checkpoint(ckpt: Mapping[str, Any], path: PathLike = "<checkpoi
     return infer_options(extract_state_dict(ckpt, path), base, variant, path)
 
 
-def load_model(path: Optional[PathLike] = None, options: Optional[ModelOptions] = None, *,
+def load_network(path: Optional[PathLike] = None, options: Optional[ModelOptions] = None, *,
                prefer_stored: bool = False, selection: Optional[str] = None,
                ckpt: Optional[Mapping[str, Any]] = None) -> Tuple[DMVSNet, Dict[str, Any]]:
     """The one loader: checkpoint -> network. A :class:`~dmvsnet.model.network.DMVSNet` of whichever
@@ -250,4 +250,4 @@ def load_model(path: Optional[PathLike] = None, options: Optional[ModelOptions] 
 
 
 __all__ = ["read_checkpoint", "extract_state_dict", "check_compatible", "save_checkpoint",
-           "describe_state_dict", "infer_options", "options_from_checkpoint", "load_model"]
+           "describe_state_dict", "infer_options", "options_from_checkpoint", "load_network"]

@@ -16,7 +16,7 @@ from tqdm import tqdm
 
 from dmvsnet.errors import DMVSNetError
 from dmvsnet.losses import dmvsnet_loss
-from dmvsnet.model.checkpoint import check_compatible, extract_state_dict, load_model
+from dmvsnet.model.checkpoint import check_compatible, extract_state_dict, load_network
 from dmvsnet.model.network import DMVSNet
 from dmvsnet.training.batchnorm_stats import batchnorm_layers
 from dmvsnet.training.config import TrainConfig
@@ -71,7 +71,7 @@ class Trainer:
         model = DMVSNet(c.model)
         model.compiled_training = c.compiled_correlation
         if c.init and resume is None:
-            init, _ = load_model(c.init, c.model)
+            init, _ = load_network(c.init, c.model)
             # the architecture this run trains, not the checkpoint's: another one is refused, naming keys
             check_compatible(model, init.state_dict(), c.init)
             model.load_state_dict(init.state_dict(), strict=True)
