@@ -17,6 +17,7 @@ import cv2
 import numpy as np
 
 from dmvsnet.evaluation.depth_metrics import depth_stats
+from dmvsnet.evaluation.rectified_sgbm import sgbm_disparity
 from dmvsnet.geometry.camera import scaled_intrinsics
 from dmvsnet.io import write_cam, write_pair
 from dmvsnet.io.cams import CamFile
@@ -84,13 +85,7 @@ def write_pair_scene(folder: Path, left: np.ndarray, right: np.ndarray, calib: S
 def sgbm_depth(left: np.ndarray, right: np.ndarray, calib: StereoCalibration, block: int = 5,
                max_disparity: int = 96) -> np.ndarray:
     """Depth (H, W) float32 of the left view by OpenCV's StereoSGBM (HH mode); 0 where it finds none."""
-    matcher = cv2.StereoSGBM_create(minDisparity=0, numDisparities=max_disparity, blockSize=block,
-                                    P1=8 * 3 * block ** 2, P2=32 * 3 * block ** 2, disp12MaxDiff=1,
-                                    uniquenessRatio=10, speckleWindowSize=100, speckleRange=2,
-                                    mode=cv2.STEREO_SGBM_MODE_HH)
-    disparity = matcher.compute(left, right).astype(np.float32) / 16.0
-    disparity[disparity <= 0] = np.nan
-    return calib.depth(disparity)
+    return calib.depth(sgbm_disparity(left, right, 0, max_disparity, block))
 
 
 def scaled(calib: StereoCalibration, sx: float, sy: float) -> StereoCalibration:
