@@ -16,8 +16,9 @@ coverage, and the saddle-cell and one-sided ratios of the error against the trut
 ``--adapt-set`` changes its fields (Python literals, e.g. ``bracket_weight=0``). The adapted row's
 time is adaptation and prediction; beside it the plain network's prediction of the same view, its
 time, and the time's ratio. ``peak MB``: the process's largest resident size by the end of the row's
-work (the adaptation runs first, so the adapted row's figure is the adaptation's peak unless the
-plain prediction after it went higher; each row's own figure is printed). This pair is a check of
+work; the adaptation's own peak (the process's largest size by its end, before the adapted network
+predicts at full size) and time are printed after the table. Run ``--adapt`` in a process of its
+own to read that peak: the adaptation runs first, so it is not raised by earlier rows. This pair is a check of
 the setting chosen on synthetic scenes (docs/adaptation.md), not where to tune it.
 """
 from __future__ import annotations
@@ -76,7 +77,7 @@ def main() -> int:
     left, right, truth = motorcycle()
     z = truth[truth > 0]
     depth_range = (0.8 * float(z.min()), 1.2 * float(z.max()))
-    rows = []
+    rows, adapt_peaks = [], []
     device = torch.device("cpu")
     with tempfile.TemporaryDirectory() as tmp:
         folder = write_pair_scene(Path(tmp) / "motorcycle", left, right, MOTORCYCLE, depth_range)
@@ -90,10 +91,13 @@ def main() -> int:
             sample = scene.load(scene.pairs[0])
             name = f"DMVSNet {Path(ckpt).name}"
             if adapt.enabled:
-                start = time.perf_counter()
-                depth, _ = estimator.adapted_to(scene, opts).estimate(sample)
+                start, before = time.perf_counter(), peak_mb()
+                adapted = estimator.adapted_to(scene, opts)
+                adapt_peaks.append((name, before, peak_mb(), time.perf_counter() - start))
+                depth, _ = adapted.estimate(sample)
                 rows.append((f"{name}, adapted {adapt.steps} steps", depth, time.perf_counter() - start,
                              peak_mb()))
+                del adapted
                 # the plain network, which build_estimator leaves unprepared when the options adapt
                 estimator = NetworkEstimator(prepared_for(estimator.network, opts, device), device,
                                              opts.precision)
@@ -123,6 +127,9 @@ def main() -> int:
         m = pair_metrics(depth, truth_grid)
         print(f"{name:<48} {m['within']:>9.3f} {m['median_rel']:>10.4f} {m['coverage']:>8.3f} "
               f"{m['saddle_ratio']:>7.3f} {m['one_sided_ratio']:>9.3f} {seconds:>7.2f} {peak:>8.0f}")
+    for name, before, after, seconds in adapt_peaks:
+        print(f"{name}: adaptation alone {seconds:.1f} s, the process's peak {after:.0f} MB by its end "
+              f"({before:.0f} MB before it)")
     if adapt.enabled:
         plain = {name: seconds for name, _, seconds, _ in rows}
         for name, _, seconds, _ in rows:

@@ -11,6 +11,10 @@ cameras. Variants (``--variant``, default all):
 
 - ``true``: the scene with its true cameras, predicted and fused as ``reconstruct`` would;
 - ``sfm``: ``reconstruct`` itself (SfM, prediction, fusion);
+- ``sgbm``: the classical reference the photo path is held to: OpenCV's StereoSGBM on each view and
+  its pair file's first source, rectified with the true cameras, at the photos' full size
+  (:func:`~dmvsnet.evaluation.rectified_sgbm.sgbm_view_depth`); depth columns only (it makes no cloud);
+  ``sgbm+best`` takes for each view the source whose depth scores best against the truth;
 - names with ``@WxH`` predict at most that size instead of the weights' declared size; names with
   ``+disp`` fuse with the depth check set from each pair's parallax (``FusionOptions.disparity_px``);
   ``+adapt`` keeps ``reconstruct``'s default adaptation, the others run without it (``--adapt 0``);
@@ -51,7 +55,9 @@ from dmvsnet.geometry.backproject import depth_to_world
 from dmvsnet.inference import PredictOptions, predict_scene
 from dmvsnet.inference.model import build_estimator
 from dmvsnet.geometry.camera import resized_intrinsics
-from dmvsnet.io import read_cam, read_image, read_pfm
+from dmvsnet.evaluation.rectified_sgbm import sgbm_view_depth
+from dmvsnet.io import read_cam, read_image, read_pair, read_pfm, write_pfm
+from dmvsnet.io.images import read_image_uint8
 from dmvsnet.io.image_names import view_names
 from dmvsnet.io.ply import read_ply
 from dmvsnet.pipeline.reconstruct import ReconstructOptions, reconstruct
@@ -59,15 +65,16 @@ from dmvsnet.sfm.mapping import SfmOptions
 from dmvsnet.synthetic.photo.dataset import scene_name, write_photo_dataset
 from dmvsnet.synthetic.photo.options import PhotoOptions
 
-VARIANTS = ("true", "sfm", "true@1024x768", "sfm@1024x768", "true@1024x768+disp", "sfm@1024x768+disp")
+VARIANTS = ("sgbm", "true", "sfm", "true@1024x768", "sfm@1024x768", "true@1024x768+disp", "sfm@1024x768+disp")
 TAU = 0.005  # of the median true depth
 
 
 def parse_variant(name: str) -> dict:
-    flags = ("disp", "adapt", "pinhole", "pp", "raw", "noflow")
-    m = re.fullmatch(r"(true|sfm)(?:@(\d+)x(\d+))?((?:\+(?:" + "|".join(flags) + "))*)", name)
+    flags = ("disp", "adapt", "pinhole", "pp", "raw", "noflow", "best")
+    m = re.fullmatch(r"(true|sfm|sgbm)(?:@(\d+)x(\d+))?((?:\+(?:" + "|".join(flags) + "))*)", name)
     if not m:
-        raise SystemExit(f"unknown variant {name!r}: (true|sfm)[@WxH]" + "".join(f"[+{f}]" for f in flags))
+        raise SystemExit(f"unknown variant {name!r}: (true|sfm|sgbm)[@WxH]"
+                         + "".join(f"[+{f}]" for f in flags))
     return {"cameras": m.group(1), "size": (int(m.group(3)), int(m.group(2))) if m.group(2) else None,
             **{flag: f"+{flag}" in m.group(4) for flag in flags}}
 
@@ -115,6 +122,31 @@ def run_true(truth: Path, out: Path, opts: ReconstructOptions) -> Dict[str, floa
     fuse_scene(scene / "pair.txt", out / "depths" / "scene", out / "scene.ply", opts.fusion, progress=False)
     seconds["fuse"] = time.perf_counter() - t
     return seconds
+
+
+def run_sgbm(truth: Path, out: Path, best: bool) -> Dict[str, float]:
+    """StereoSGBM's depth of every view with the true cameras, from its first source, or (``best``)
+    from the source whose depth scores best against the truth (an oracle's choice: SGBM at its best)."""
+    out.mkdir(parents=True)
+    scene = true_scene(truth, out / "scene")
+    (out / "depths" / "scene" / "depth_est").mkdir(parents=True)
+    t = time.perf_counter()
+
+    def view(v: int):
+        return (read_cam(scene / "cams" / f"{v:08d}_cam.txt"),
+                read_image_uint8(next((scene / "images").glob(f"{v:08d}.*"))))
+
+    for pair in read_pair(scene / "pair.txt"):
+        (ref, image), candidates = view(pair.ref), []
+        far = ref.depth_max or ref.depth_min + ref.depth_interval * (ref.num_depth or 192)
+        for s in pair.srcs if best else pair.srcs[:1]:
+            src, src_image = view(s)
+            candidates.append(sgbm_view_depth(image, src_image, (ref.intrinsic, ref.extrinsic),
+                                              (src.intrinsic, src.extrinsic), (ref.depth_min, far)))
+        gt = read_pfm(truth / "rendered_depth_maps" / f"{truth_view(out, pair.ref):08d}.pfm")
+        depth = max(candidates, key=lambda d: scaled_share(d, gt))
+        write_pfm(out / "depths" / "scene" / "depth_est" / f"{pair.ref:08d}.pfm", depth)
+    return {"sgbm": time.perf_counter() - t}
 
 
 def run_sfm(photos: Path, out: Path, opts: ReconstructOptions) -> Dict[str, float]:
@@ -240,6 +272,8 @@ def main() -> int:
             try:
                 if "+disp" in name and (same_maps / "scene.ply").is_file():  # only the fusion differs
                     stages = refuse(same_maps, out, opts)
+                elif variant["cameras"] == "sgbm":
+                    stages = run_sgbm(truth, out, variant["best"])
                 elif variant["cameras"] == "true":
                     stages = run_true(truth, out, opts)
                 else:
@@ -247,9 +281,10 @@ def main() -> int:
             except Exception as e:  # a failed SfM is a result of the photo path, not of the benchmark
                 print(f"{scene_name(i)} {name}: failed: {e}")
                 continue
+            cloud = ({} if variant["cameras"] == "sgbm"
+                     else {"kept": kept_share(out), **cloud_scores(truth, out)})
             row = {"scene": scene_name(i), "variant": name, **camera_scores(truth, out),
-                   **depth_scores(truth, out), "kept": kept_share(out), **cloud_scores(truth, out),
-                   "seconds": time.perf_counter() - t,
+                   **depth_scores(truth, out), **cloud, "seconds": time.perf_counter() - t,
                    **{f"{k} (s)": v for k, v in stages.items()}}
             rows.append(row)
             print(" ".join(f"{k}={v:.3f}" if isinstance(v, float) else f"{k}={v}" for k, v in row.items()),
@@ -262,7 +297,7 @@ def main() -> int:
     for name, _ in variants:
         mine = [r for r in rows if r["variant"] == name]
         if mine:
-            print(f"{name:<24}" + "".join(f"{np.mean([r[k] for r in mine]):>11.3f}" for k in keys)
+            print(f"{name:<24}" + "".join(f"{np.mean([r.get(k, np.nan) for r in mine]):>11.3f}" for k in keys)
                   + ("" if len(mine) == args.scenes else f"  ({len(mine)} of {args.scenes} scenes)"))
     return 0
 

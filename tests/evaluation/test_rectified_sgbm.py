@@ -80,3 +80,6 @@ def test_disparity_misses_are_nan_and_the_range_rounds_up():
     with pytest.raises(ValueError, match="differ in size"):
         sgbm_view_depth(np.zeros((8, 8, 3), np.uint8), np.zeros((8, 9, 3), np.uint8),
                         (K, np.eye(4)), (K, np.eye(4)), (1.0, 2.0))
+    with pytest.raises(ValueError, match="uint8"):
+        sgbm_view_depth(np.zeros((8, 8, 3), np.float32), np.zeros((8, 8, 3), np.float32),
+                        (K, np.eye(4)), (K, np.eye(4)), (1.0, 2.0))

@@ -52,6 +52,8 @@ def sgbm_view_depth(ref_image: np.ndarray, src_image: np.ndarray, ref: Camera, s
         depth_range: ``(near, far)`` of the scene, which bounds the disparities searched.
     """
     h, w = ref_image.shape[:2]
+    if ref_image.dtype != np.uint8 or src_image.dtype != np.uint8:
+        raise ValueError(f"SGBM matches uint8 images, not {ref_image.dtype} and {src_image.dtype}")
     if src_image.shape[:2] != (h, w):
         raise ValueError(f"the views differ in size: {ref_image.shape[:2]} against {src_image.shape[:2]}")
     k_ref, k_src = (np.asarray(c[0], np.float64) for c in (ref, src))
