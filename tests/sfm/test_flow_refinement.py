@@ -2,10 +2,14 @@
 import itertools
 
 import numpy as np
+import pycolmap
 from scipy.spatial.transform import Rotation
 
 from dmvsnet.evaluation.camera_bound import camera_limited_depth, project
-from dmvsnet.sfm.flow_refinement import CameraSet, fit_cameras, pair_residuals, sampson_distance
+from support.colmap_models import ModelSpec, build_model, ring_cameras
+
+from dmvsnet.sfm.flow_refinement import (CameraSet, Tracks, fit_cameras, pair_residuals, refine_either,
+                                         sampson_distance)
 
 K = np.array([[1000.0, 0, 320], [0, 1000.0, 240], [0, 0, 1]])
 
@@ -118,3 +122,48 @@ def test_without_a_focal_to_fit_the_calibration_stays():
     x = fit_cameras(start, matches)
     assert np.array_equal(start.moved(x)[2][0], K)
     assert np.median(np.abs(pair_residuals(start, x, matches))) < 1e-4
+
+
+def _ring_model(camera_model: str, params, seed: int = 0):
+    """A COLMAP model of five ring cameras (tests/support) and exact dense tracks of 3000 surface points
+    between every pair, as the ``params`` camera (its distortion included) sees them."""
+    poses = ring_cameras(radius=600.0, ring_deg=4.0)
+    spec = ModelSpec([f"{v}.png" for v in range(5)], poses, [(camera_model, 640, 480, params)] * 5,
+                     seen_counts=[400] * 5, seed=seed)
+    rec = build_model(spec)
+    points = np.random.default_rng(seed).uniform(-120, 120, (3000, 3))
+    camera = rec.cameras[rec.images[1].camera_id]
+    pix = [camera.img_from_cam(points @ pose[:, :3].T + pose[:, 3]) for pose in poses]
+    matches = {(a, b): (pix[a], pix[b]) for a, b in itertools.combinations(range(5), 2)}
+    return rec, Tracks(sorted(rec.images), matches)
+
+
+def _with_camera(rec, model: str, params):
+    out = pycolmap.Reconstruction(rec)
+    for camera_id, camera in list(out.cameras.items()):
+        new = pycolmap.Camera.create_from_model_name(camera_id, model, 1.0, camera.width, camera.height)
+        new.params = list(params)
+        out.cameras[camera_id].model, out.cameras[camera_id].params = new.model, new.params
+    return out
+
+
+def test_a_distortion_traded_against_the_focal_length_is_dropped_where_the_tracks_fit_a_pinhole():
+    truth, tracks = _ring_model("SIMPLE_RADIAL", (800.0, 320.0, 240.0, 0.0))
+    # as COLMAP may build it from sparse points: the focal length 8 % long, a distortion to make up
+    built = _with_camera(truth, "SIMPLE_RADIAL", (864.0, 320.0, 240.0, 0.06))
+    pinhole = _with_camera(truth, "SIMPLE_RADIAL", (864.0, 320.0, 240.0, 0.0))
+    model, flow = refine_either(built, pinhole, tracks, max_focal_change=0.25)
+    assert flow.distortion_dropped and flow.kept
+    camera = next(iter(model.cameras.values()))
+    assert camera.params[3] == 0.0 and abs(camera.params[0] / 800.0 - 1) < 0.01
+    assert flow.error_after < 1e-4 < flow.error_before
+    assert "lens distortion dropped" in flow.describe()
+
+
+def test_a_real_distortion_is_kept_and_its_tracks_are_fitted_undistorted():
+    truth, tracks = _ring_model("SIMPLE_RADIAL", (800.0, 320.0, 240.0, 0.08))
+    pinhole = _with_camera(truth, "SIMPLE_RADIAL", (800.0, 320.0, 240.0, 0.0))
+    model, flow = refine_either(truth, pinhole, tracks)
+    assert not flow.distortion_dropped
+    assert next(iter(model.cameras.values())).params[3] == 0.08
+    assert flow.error_before < 1e-3  # the distortion taken out, the true cameras fit exactly

@@ -26,7 +26,7 @@ import logging
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Dict, List, Sequence, Tuple
+from typing import Dict, List, Optional, Sequence, Tuple
 
 import cv2
 import numpy as np
@@ -41,6 +41,11 @@ from dmvsnet.sfm.flow_matches import FlowSettings, covisible_pairs, pair_corresp
 log = logging.getLogger(__name__)
 
 Pair = Tuple[int, int]
+
+# A refined focal length is refused beyond this change: a bound on what is plausible, not a prior. On
+# rendered sweeps without EXIF COLMAP's focal length was off by up to 20 % where the dense tracks put it
+# within 3 % of the truth (docs/photos.md), so a tighter bound threw the better cameras away.
+MAX_FOCAL_CHANGE = 0.25
 
 
 @dataclass(frozen=True)
@@ -57,15 +62,18 @@ class FlowRefinement:
     error_after: float = float("nan")
     focal_before: Tuple[float, ...] = ()
     focal_after: Tuple[float, ...] = ()
+    distortion_dropped: bool = False
 
     def describe(self) -> str:
         if not self.matches:
             return f"cameras not refined on dense correspondences ({self.reason})"
         change = ", ".join(f"{a:.1f} -> {b:.1f} px" for a, b in zip(self.focal_before, self.focal_after))
         verdict = "refined" if self.kept else f"kept as built ({self.reason})"
+        dropped = ("; the lens distortion dropped: the dense tracks fit a camera without it as well"
+                   if self.distortion_dropped else "")
         return (f"cameras {verdict} on {self.matches} correspondences tracked by optical flow in "
                 f"{self.pairs} pairs: median epipolar (Sampson) distance {self.error_before:.3f} -> "
-                f"{self.error_after:.3f} px, focal length {change}")
+                f"{self.error_after:.3f} px, focal length {change}{dropped}")
 
 
 def sampson_distance(k_a: np.ndarray, k_b: np.ndarray, b_from_a: np.ndarray, translation: np.ndarray,
@@ -226,22 +234,29 @@ def _write_back(rec, camera_ids, image_ids, cameras: CameraSet, x: np.ndarray) -
         pycolmap.create_default_bundle_adjuster(options, config, rec).solve()
 
 
-def refine_with_flow(rec: pycolmap.Reconstruction, photos_dir, settings: FlowSettings = FlowSettings(),
-                     per_photo: int = 4, max_error: float = 2.0, max_focal_change: float = 0.05,
-                     max_matches: int = 200_000) -> Tuple[pycolmap.Reconstruction, FlowRefinement]:
-    """``(model, what was done)``: ``rec`` with its cameras refined on dense correspondences where that
-    holds (a copy; ``rec`` itself is not changed), else ``rec``. ``photos_dir``: the photos the model was
-    built from (its image names). At most ``max_matches`` correspondences in all are fitted (each pair's
-    share drawn at random), and the corners tracked per photo are cut to about what that needs: the
-    cost of tracking and fitting then stays about the same whatever the number of photos."""
+@dataclass
+class Tracks:
+    """Dense correspondences of a model's photo pairs: ``image_ids`` (the placed photos, in the order
+    the pair indices refer to) and, per pair of indices, ``(points_a, points_b)`` ``(N, 2)`` pixels."""
+
+    image_ids: List[int]
+    matches: Dict[Pair, Tuple[np.ndarray, np.ndarray]]
+
+
+def track_model(rec: pycolmap.Reconstruction, photos_dir, settings: FlowSettings = FlowSettings(),
+                per_photo: int = 4, max_matches: int = 200_000) -> Tracks:
+    """Corners tracked by optical flow between each placed photo and the ``per_photo`` photos it shares
+    most sparse points with; ``None`` matches where fewer than 3 photos are placed or none share points.
+    The corners tracked per photo are cut to about what ``max_matches`` fitted correspondences take
+    (about half survive the checks): some 3 x max_matches tracks in all, whatever the photo count."""
     photos_dir = Path(photos_dir)
     image_ids = sorted(i for i, im in rec.images.items() if im.has_pose)
     if len(image_ids) < 3:
-        return rec, FlowRefinement(False, "fewer than 3 photos placed")
-    observed, shared = _shared_observations(rec, image_ids, [])
+        return Tracks(image_ids, {})
+    observed, _ = _shared_observations(rec, image_ids, [])
     pairs = covisible_pairs(observed, per_photo)
     if not pairs:
-        return rec, FlowRefinement(False, "no photos share enough points")
+        return Tracks(image_ids, {})
     _, shared = _shared_observations(rec, image_ids, pairs)
     grays, factor = [], 1.0
     for i in image_ids:
@@ -249,13 +264,41 @@ def refine_with_flow(rec: pycolmap.Reconstruction, photos_dir, settings: FlowSet
         small, factor = shrink_for_flow(gray, settings.max_size)
         grays.append(small)
     began = time.perf_counter()
-    # each photo's corners are tracked into each of its pairs; no more are tracked than the fit takes
-    # (about half survive the checks): some 3 x max_matches tracks in all, whatever the photo count
     corners = min(settings.corners, max(1000, 3 * max_matches // len(pairs)))
     tracking = dataclasses.replace(settings, corners=corners)
     matches = pair_correspondences(grays, factor, pairs, shared, tracking)
-    tracked = time.perf_counter()
-    camera_ids, cameras = _model_cameras(rec, image_ids)
+    log.info("flow refinement: %d pairs tracked in %.1f s", len(matches), time.perf_counter() - began)
+    return Tracks(image_ids, matches)
+
+
+def _undistorted(rec: pycolmap.Reconstruction, tracks: Tracks) -> Dict[Pair, Tuple[np.ndarray, np.ndarray]]:
+    """The tracks where an ideal pinhole camera of each photo's calibration would see them: a camera with
+    lens distortion has it taken out (its distortion held as estimated), others are as tracked."""
+    def ideal(image_id: int, points: np.ndarray) -> np.ndarray:
+        camera = rec.cameras[rec.images[image_id].camera_id]
+        if not np.any(np.asarray(camera.params)[list(camera.extra_params_idxs())]):
+            return points
+        normalised = camera.cam_from_img(np.asarray(points, np.float64))
+        k = camera.calibration_matrix()
+        return normalised * np.diag(k)[:2] + k[:2, 2]
+
+    ids = tracks.image_ids
+    return {(a, b): (ideal(ids[a], pa), ideal(ids[b], pb)) for (a, b), (pa, pb) in tracks.matches.items()}
+
+
+def refine_on_tracks(rec: pycolmap.Reconstruction, tracks: Tracks, max_error: float = 2.0,
+                     max_focal_change: float = MAX_FOCAL_CHANGE, max_matches: int = 200_000
+                     ) -> Tuple[pycolmap.Reconstruction, FlowRefinement]:
+    """``(model, what was done)``: ``rec`` with its cameras fitted to ``tracks`` where that holds (a copy;
+    ``rec`` itself is not changed), else ``rec``. At most ``max_matches`` correspondences in all are
+    fitted (each pair's share drawn at random). Cameras with lens distortion keep it and their focal
+    length; their tracks are fitted with the distortion taken out."""
+    if len(tracks.image_ids) < 3:
+        return rec, FlowRefinement(False, "fewer than 3 photos placed")
+    if not tracks.matches:
+        return rec, FlowRefinement(False, "no photos share enough points")
+    matches = _undistorted(rec, tracks)
+    camera_ids, cameras = _model_cameras(rec, tracks.image_ids)
     before = pair_residuals(cameras, np.zeros(cameras.size), matches)
     start, kept_matches = 0, {}
     share = max(500, max_matches // len(matches))
@@ -272,9 +315,9 @@ def refine_with_flow(rec: pycolmap.Reconstruction, photos_dir, settings: FlowSet
     if count < 100:
         return rec, FlowRefinement(False, f"only {count} correspondences", len(kept_matches), count)
     error_before = float(np.median(np.abs(pair_residuals(cameras, np.zeros(cameras.size), kept_matches))))
+    began = time.perf_counter()
     x = fit_cameras(cameras, kept_matches)
-    log.info("flow refinement: %d pairs tracked in %.1f s, %d correspondences fitted in %.1f s", len(matches),
-             tracked - began, count, time.perf_counter() - tracked)
+    log.info("flow refinement: %d correspondences fitted in %.1f s", count, time.perf_counter() - began)
     error_after = float(np.median(np.abs(pair_residuals(cameras, x, kept_matches))))
     focal_after = tuple(float(k[0, 0]) for k in cameras.moved(x)[2])
     change = max(abs(a / b - 1) for a, b in zip(focal_after, focal_before))
@@ -285,9 +328,46 @@ def refine_with_flow(rec: pycolmap.Reconstruction, photos_dir, settings: FlowSet
     if change > max_focal_change:
         return rec, FlowRefinement(False, f"the focal length moved {100 * change:.1f} %", **summary)
     refined = copy.deepcopy(rec)
-    _write_back(refined, camera_ids, image_ids, cameras, x)
+    _write_back(refined, camera_ids, tracks.image_ids, cameras, x)
     return refined, FlowRefinement(True, "", **summary)
 
 
-__all__ = ["FlowRefinement", "sampson_distance", "CameraSet", "pair_residuals", "fit_cameras",
-           "refine_with_flow"]
+def refine_with_flow(rec: pycolmap.Reconstruction, photos_dir, settings: FlowSettings = FlowSettings(),
+                     per_photo: int = 4, max_error: float = 2.0,
+                     max_focal_change: float = MAX_FOCAL_CHANGE, max_matches: int = 200_000,
+                     pinhole: Optional[pycolmap.Reconstruction] = None, distortion_gain: float = 0.01
+                     ) -> Tuple[pycolmap.Reconstruction, FlowRefinement]:
+    """``(model, what was done)``: :func:`track_model` then :func:`refine_on_tracks` (module doc).
+
+    ``pinhole``: the same model without lens distortion, where ``rec`` has some. Both are fitted to
+    the same tracks, and the pinhole one is taken unless the distortion lowers the fitted epipolar
+    distance by at least ``distortion_gain`` (a share): a few thousand SIFT points can let a
+    distortion trade against the focal length, which the dense tracks across the whole frame pin down.
+    """
+    tracks = track_model(rec, photos_dir, settings, per_photo, max_matches)
+    return refine_either(rec, pinhole, tracks, max_error, max_focal_change, max_matches, distortion_gain)
+
+
+def refine_either(rec: pycolmap.Reconstruction, pinhole: Optional[pycolmap.Reconstruction], tracks: Tracks,
+                  max_error: float = 2.0, max_focal_change: float = MAX_FOCAL_CHANGE,
+                  max_matches: int = 200_000, distortion_gain: float = 0.01
+                  ) -> Tuple[pycolmap.Reconstruction, FlowRefinement]:
+    """:func:`refine_on_tracks` of ``rec``, and of ``pinhole`` where given, the latter taken unless the
+    distortion lowers the epipolar distance by ``distortion_gain`` (:func:`refine_with_flow`)."""
+    refined, flow = refine_on_tracks(rec, tracks, max_error, max_focal_change, max_matches)
+    if pinhole is None or not flow.matches:
+        return refined, flow
+    plain, plain_flow = refine_on_tracks(pinhole, tracks, max_error, max_focal_change, max_matches)
+    if not plain_flow.matches:
+        return refined, flow
+    with_distortion = flow.error_after if flow.kept else flow.error_before
+    without = plain_flow.error_after if plain_flow.kept else plain_flow.error_before
+    log.info("flow refinement: epipolar distance %.3f px with the lens distortion, %.3f px without",
+             with_distortion, without)
+    if without <= with_distortion * (1 + distortion_gain):
+        return plain, dataclasses.replace(plain_flow, distortion_dropped=True)
+    return refined, flow
+
+
+__all__ = ["FlowRefinement", "sampson_distance", "CameraSet", "pair_residuals", "fit_cameras", "Tracks",
+           "track_model", "refine_either", "MAX_FOCAL_CHANGE", "refine_on_tracks", "refine_with_flow"]

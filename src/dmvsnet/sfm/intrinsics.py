@@ -114,4 +114,10 @@ def refine_intrinsics(rec: pycolmap.Reconstruction, max_offset: float = MAX_OFFS
     return (refined if keep_distortion or not has_distortion else plain), fit
 
 
-__all__ = ["IntrinsicsFit", "refine_intrinsics", "MAX_OFFSET", "DISTORTION_GAIN"]
+def without_distortion(rec: pycolmap.Reconstruction, principal_point: bool) -> pycolmap.Reconstruction:
+    """A copy of ``rec`` with every lens distortion held at zero, adjusted again (focal lengths free;
+    principal points too where ``principal_point``)."""
+    return _adjusted(rec, principal_point=principal_point, distortion=False)[0]
+
+
+__all__ = ["IntrinsicsFit", "refine_intrinsics", "without_distortion", "MAX_OFFSET", "DISTORTION_GAIN"]

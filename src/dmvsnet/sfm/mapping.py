@@ -23,7 +23,7 @@ from dmvsnet.sfm.colmap_import import (ImportResult, registered_images,
                                         rescale_to_median_depth, write_scene)
 from dmvsnet.sfm.colmap_logging import colmap_logging
 from dmvsnet.sfm.flow_refinement import FlowRefinement, refine_with_flow
-from dmvsnet.sfm.intrinsics import IntrinsicsFit, refine_intrinsics
+from dmvsnet.sfm.intrinsics import IntrinsicsFit, refine_intrinsics, without_distortion
 # (the settings are re-exported: run_sfm takes them, and callers import both from here)
 from dmvsnet.sfm.options import (CLOSE_INIT_ANGLE, MATCHERS, MIN_PHOTOS, RELAXED_INIT_ANGLE, SFM_PRESETS,
                                  SfmOptions, check_camera_model)
@@ -295,7 +295,11 @@ def run_sfm(images_dir: PathLike, out_scene: PathLike, options: Optional[SfmOpti
             rec, intrinsics = refine_intrinsics(rec, max_offset, options.distortion_min_gain)
         flow = None
         if len(registered) > 2 and options.flow_refinement:
-            rec, flow = refine_with_flow(rec, photos)
+            # a kept distortion is tried against none on the dense tracks (flow_refinement)
+            gain = options.distortion_min_gain
+            pinhole = (without_distortion(rec, intrinsics.principal_point)
+                       if intrinsics is not None and intrinsics.distortion and gain > 0 else None)
+            rec, flow = refine_with_flow(rec, photos, pinhole=pinhole, distortion_gain=gain)
             log.info("%s", flow.describe())
         log.info("model: %d photos, %d points, mean reprojection error %.2f px", len(registered),
                  rec.num_points3D(), rec.compute_mean_reprojection_error())
