@@ -1,4 +1,5 @@
-"""Cameras fitted to dense correspondences by their Sampson distance (dmvsnet.sfm.flow_refinement)."""
+"""Cameras fitted to dense correspondences by their Sampson distance (dmvsnet.sfm.epipolar_fit,
+dmvsnet.sfm.flow_refinement)."""
 import itertools
 
 import numpy as np
@@ -7,46 +8,10 @@ from scipy.spatial.transform import Rotation
 
 from dmvsnet.evaluation.camera_bound import camera_limited_depth, project
 from support.colmap_models import ModelSpec, build_model, ring_cameras
+from support.sweeps import K, correspondences, sweep, surface_points
 
-from dmvsnet.sfm.flow_refinement import (CameraSet, Tracks, fit_cameras, pair_residuals, refine_either,
-                                         sampson_distance)
-
-K = np.array([[1000.0, 0, 320], [0, 1000.0, 240], [0, 0, 1]])
-
-
-def look_at(centre, target=np.zeros(3)):
-    z = target - centre
-    z /= np.linalg.norm(z)
-    x = np.cross([0.0, 1.0, 0.0], z)
-    x /= np.linalg.norm(x)
-    rotation = np.stack([x, np.cross(z, x), z])
-    e = np.eye(4)
-    e[:3, :3], e[:3, 3] = rotation, -rotation @ centre
-    return e
-
-
-def sweep(n=5, seed=0):
-    """A hand-held sweep: centres within 4 % of the distance, all looking at the origin."""
-    rng = np.random.default_rng(seed)
-    offsets = rng.uniform(-0.4, 0.4, (n, 2))
-    return [look_at(np.array([dx, dy, -10.0])) for dx, dy in offsets]
-
-
-def surface_points(seed=0, n=2500):
-    rng = np.random.default_rng(seed)
-    xy = rng.uniform(-3, 3, (n, 2))
-    return np.column_stack([xy, np.sin(xy[:, 0]) + 0.5 * xy[:, 1] + rng.uniform(0, 2, n)])
-
-
-def correspondences(extrinsics, points, noise=0.0, seed=0):
-    rng = np.random.default_rng(seed)
-    pix = [project((K, e), points) for e in extrinsics]
-    def seen(p):
-        return p + rng.normal(0, noise, p.shape)
-
-    pairs = itertools.combinations(range(len(extrinsics)), 2)
-    return {(a, b): (seen(pix[a]), seen(pix[b])) for a, b in pairs}
-
+from dmvsnet.sfm.epipolar_fit import CameraSet, fit_cameras, pair_residuals, sampson_distance
+from dmvsnet.sfm.flow_refinement import Tracks, refine_either
 
 def test_sampson_distance_is_zero_on_exact_matches_and_grows_with_an_offset_across_the_line():
     ea, eb = sweep(2)
