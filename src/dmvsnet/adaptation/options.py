@@ -80,9 +80,11 @@ class AdaptOptions(Options):
     def photos(cls, **changes) -> "AdaptOptions":
         """The setting chosen on held-out photographic scenes (docs/adaptation.md): 8 steps on crops of
         the shipped weights' size (256x320), the BatchNorm scales and shifts only, at lr 1e-3, the
-        photometric loss read at the centre of each dual-depth interval (which keeps the interval)."""
+        photometric loss read at the centre of each dual-depth interval (which keeps the interval),
+        the 3-D regularisers recomputed in the backward pass (the same gradients in less memory, for a
+        little more time: docs/adaptation.md)."""
         for name, value in (("steps", 8), ("lr", 1e-3), ("params", "batchnorm"), ("crop_h", 256),
-                            ("crop_w", 320), ("photometric_depth", "centre")):
+                            ("crop_w", 320), ("photometric_depth", "centre"), ("recompute", True)):
             changes.setdefault(name, value)
         return cls(**changes)
 
