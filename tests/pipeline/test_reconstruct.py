@@ -102,27 +102,6 @@ def test_reconstruct_adapts_to_the_photos_by_default(tmp_path, monkeypatch):
     assert pipeline.ReconstructOptions().predict.adapt == AdaptOptions.photos()
 
 
-def test_larger_depth_maps_only_where_the_photos_pin_the_focal_length_down(tmp_path):
-    from dmvsnet.pipeline.reconstruct import ReconstructOptions
-    from dmvsnet.sfm.camera_checks import write_camera_checks
-    from dmvsnet.sfm.focal_profile import FocalProfile
-
-    options = ReconstructOptions()
-    assert options.predict_for(tmp_path) is options.predict  # (no note: not measured)
-    write_camera_checks(tmp_path, FocalProfile(0.05, 0.2, 0.2, 0.2))
-    assert options.predict_for(tmp_path) is options.predict
-    write_camera_checks(tmp_path, FocalProfile(0.05, 0.2, 0.3, 0.3))
-    larger = options.predict_for(tmp_path)
-    assert (larger.max_h, larger.max_w, larger.size_from_weights) == (768, 1024, False)
-    assert larger.adapt == options.predict.adapt
-    chosen = options.with_(predict=options.predict.with_(max_h=320, max_w=480, size_from_weights=False))
-    assert chosen.predict_for(tmp_path) is chosen.predict  # a size the user set stays
-    assert options.with_(determined_size=None).predict_for(tmp_path) is options.predict
-    for bad in ((768,), (768, 16), [768, 1024], (768.0, 1024)):
-        with pytest.raises(DMVSNetError, match="determined_size"):
-            ReconstructOptions(determined_size=bad)
-
-
 def _tree(root):
     return {p.relative_to(root).as_posix(): p.read_bytes() for p in root.rglob("*") if p.is_file()}
 

@@ -91,10 +91,8 @@ def test_recovered_cameras_match_the_true_ones(synthetic, sfm_scene):
     flow = result.flow
     assert flow.kept and flow.matches > 10000 and flow.error_after < flow.error_before
     assert "refined on" in result.cameras_text()
-    # how well the photos pin the focal length down is measured, said, and kept in the scene
+    # how well the photos pin the focal length down is measured and said
     assert flow.focal is not None and flow.focal.describe() in result.cameras_text()
-    from dmvsnet.sfm.camera_checks import focal_determined
-    assert focal_determined(out) is flow.focal.determined
     names, cams, s = assert_true_poses(out, scene)
     assert names == [f"view_{v:02d}.png" for v in range(NUM_VIEWS)]
     for v, (c, n) in enumerate(zip(cams, names)):

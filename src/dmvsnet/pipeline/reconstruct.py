@@ -6,11 +6,10 @@ import logging
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Dict, List, Optional, Set, Tuple
+from typing import Dict, List, Optional, Set
 
 import torch
 
-from dmvsnet.sfm.camera_checks import focal_determined
 from dmvsnet.sfm.mapping import SfmOptions, run_sfm
 from dmvsnet.options import Options
 from dmvsnet.errors import DMVSNetError
@@ -49,10 +48,6 @@ class ReconstructOptions(Options):
     checkpoint: Optional[str] = None
     mesh: Optional[MeshOptions] = field(default_factory=MeshOptions.from_points)
     frames: FrameOptions = field(default_factory=FrameOptions)
-    # where the photos pin the focal length down (sfm.camera_checks) and the prediction keeps the
-    # weights' size, depth maps of up to (height, width) instead: they measured better with cameras
-    # that hold, and fail with cameras that do not (docs/photos.md); None: always the weights' size
-    determined_size: Optional[Tuple[int, int]] = (768, 1024)
 
     def check(self) -> "ReconstructOptions":
         """That each step's options are the right kind, and the prediction's are valid (before SfM)."""
@@ -62,20 +57,8 @@ class ReconstructOptions(Options):
                 raise DMVSNetError(f"reconstruct: {name} must be a {kind.__name__}, "
                                    f"got {type(getattr(self, name)).__name__}")
         self.require_type("mesh", (MeshOptions, type(None)))
-        size = self.determined_size
-        if size is not None and not (isinstance(size, tuple) and len(size) == 2
-                                     and all(isinstance(v, int) and v >= 32 for v in size)):
-            self.fail(f"determined_size must be None or (height, width) of at least 32 each, got {size!r}")
         self.predict.check()
         return self
-
-    def predict_for(self, scene: Path) -> PredictOptions:
-        """The prediction's options for ``scene``: ``determined_size`` where it applies (class doc)."""
-        if (self.determined_size is None or not self.predict.size_from_weights
-                or focal_determined(scene) is not True):
-            return self.predict
-        h, w = self.determined_size
-        return self.predict.with_(max_h=h, max_w=w, size_from_weights=False)
 
 
 @dataclass
@@ -161,11 +144,7 @@ def _reconstruct(folder: OutFolder, images: Path, options: ReconstructOptions,
     t = time.perf_counter()
     logger.info("2/5 depth maps")
     device = torch.device(options.predict.device)
-    predict = options.predict_for(scene)
-    if predict is not options.predict:
-        logger.info("the photos pin the focal length down: depth maps of up to %dx%d",
-                    predict.max_w, predict.max_h)
-    estimator, popts = build_estimator(options.checkpoint, predict, device, prefer_stored=True)
+    estimator, popts = build_estimator(options.checkpoint, options.predict, device, prefer_stored=True)
     predict_scene(estimator, scene, out / "depths", popts, progress=progress)
     folder.record()
     seconds["predict"] = time.perf_counter() - t
@@ -217,13 +196,6 @@ def _reconstruct(folder: OutFolder, images: Path, options: ReconstructOptions,
     else:
         r.text("Predicted by the network as trained, on synthetic scenes only (--adapt 0); adapting it to "
                "the photos (the default) is more accurate on real photos.", note=True)
-    size = options.predict_for(scene)
-    if size is not options.predict:
-        r.text(f"Depth maps of up to {size.max_w}x{size.max_h} pixels: the photos pin the focal length "
-               "down, and larger maps are more accurate with cameras that hold.")
-    elif options.predict.size_from_weights and options.determined_size is not None:
-        r.text("Depth maps at the weights' size: larger ones need a focal length the photos pin down "
-               "(see Cameras above).")
     n = len(list((out / "depths" / "scene" / "depth_est").glob("*.pfm")))
     names = view_names(scene)
     view_section(r, out / "depths" / "scene", sorted({0, n // 2, n - 1}), names=names,

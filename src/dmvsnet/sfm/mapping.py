@@ -21,7 +21,6 @@ from tqdm import tqdm
 
 from dmvsnet.sfm.colmap_import import (ImportResult, registered_images,
                                         rescale_to_median_depth, write_scene)
-from dmvsnet.sfm.camera_checks import write_camera_checks
 from dmvsnet.sfm.colmap_logging import colmap_logging
 from dmvsnet.sfm.flow_refinement import FlowRefinement, refine_with_flow
 from dmvsnet.sfm.intrinsics import IntrinsicsFit, refine_intrinsics, without_distortion
@@ -310,7 +309,6 @@ def run_sfm(images_dir: PathLike, out_scene: PathLike, options: Optional[SfmOpti
         (tmp / SPARSE_DIR).mkdir()
         rec.write(tmp / SPARSE_DIR)
         scene_import = write_scene(rec, photos, tmp, imp)
-        write_camera_checks(tmp, flow.focal if flow is not None else None)
         shutil.rmtree(work)
     scene_import.scene, scene_import.world_scale = Path(out_scene), scale
     return SfmResult(scene=Path(out_scene), photos=names, unregistered=unregistered, matcher=matcher,

@@ -12,7 +12,6 @@ SCENE_FILES = (
     r"pair\.txt",
     r"image_names\.json",
     r"image_names\.txt",  # earlier versions' names file
-    r"camera_checks\.json",  # how well the photos determine the cameras (sfm.camera_checks)
     # the COLMAP model sfm keeps (pycolmap 3.12 and later add rigs and frames)
     r"sparse/(cameras|images|points3D|rigs|frames)\.bin",
 )
