@@ -20,16 +20,17 @@ cameras. Variants (``--variant``, default all):
   ``+adapt`` keeps ``reconstruct``'s default adaptation, the others run without it (``--adapt 0``);
   ``+noflow`` skips the refinement of the cameras on dense correspondences (``SfmOptions.flow_refinement``).
 
-Per scene and variant: what the cameras allow (``cams<2%``: the true correspondences of the first
-view with each other view triangulated with the scene's cameras, within 2 % after median scaling, the
-mean over the other views; 1 for the true cameras), the first view's depth within 2 % of the truth
-after scaling by its median (``first<2%``; a hole is a miss), the same over all views (``all<2%``),
-the share of depth-map pixels kept in the cloud (``kept``), and the cloud against the truth (the true
-depth maps lifted to points) after mapping it into the truth's frame with the similarity of its cameras
-(:func:`~dmvsnet.evaluation.alignment.similarity_from_cameras`; F-score ``F(cams)``), then with that
-similarity refined on the surface by ICP (:func:`~dmvsnet.evaluation.alignment.refine_similarity`, as
-Tanks and Temples refines its alignment): precision, recall and F-score at tau = 0.5 % of the median
-true depth, the Tanks and Temples measure. Then the mean over scenes.
+Per scene and variant: what the cameras allow (``cams<2%``: the true correspondences of the first view
+with each other view triangulated with the scene's cameras, within 2 % after median scaling, the mean
+over the other views; 1 for the true cameras), the first view's depth within 2 % of the truth after
+scaling by its median (``first<2%``; a hole is a miss), the same over all views (``all<2%``), the share
+of depth-map pixels kept in the cloud (``kept``), the depth maps' width (``width``), and the cloud
+against the truth (the true depth maps lifted to points) after mapping it into the truth's frame with
+the similarity of its cameras (:func:`~dmvsnet.evaluation.alignment.similarity_from_cameras`; F-score
+``F(cams)``), then with that similarity refined on the surface by ICP
+(:func:`~dmvsnet.evaluation.alignment.refine_similarity`, as Tanks and Temples refines its alignment):
+precision, recall and F-score at tau = 0.5 % of the median true depth, the Tanks and Temples measure.
+Then the mean over scenes.
 """
 from __future__ import annotations
 
@@ -175,14 +176,16 @@ def scaled_share(est: np.ndarray, gt: np.ndarray) -> float:
 def depth_scores(truth: Path, out: Path) -> Dict[str, float]:
     import cv2
 
-    shares = []
+    shares, width = [], 0
     for path in sorted((out / "depths" / "scene" / "depth_est").glob("*.pfm")):
         view = int(path.stem)
         gt = read_pfm(truth / "rendered_depth_maps" / f"{truth_view(out, view):08d}.pfm")
-        est = cv2.resize(read_pfm(path), (gt.shape[1], gt.shape[0]), interpolation=cv2.INTER_LINEAR)
+        est = read_pfm(path)
+        width = max(width, est.shape[1])
+        est = cv2.resize(est, (gt.shape[1], gt.shape[0]), interpolation=cv2.INTER_LINEAR)
         shares.append((view, scaled_share(est, gt)))
     shares.sort()
-    return {"first<2%": shares[0][1], "all<2%": float(np.mean([s for _, s in shares]))}
+    return {"first<2%": shares[0][1], "all<2%": float(np.mean([s for _, s in shares])), "width": width}
 
 
 def camera_scores(truth: Path, out: Path) -> Dict[str, float]:
@@ -292,7 +295,7 @@ def main() -> int:
     print(f"\nmeans over {args.scenes} scenes ({args.size[1]}x{args.size[0]}, {args.views} photos, baseline "
           f"{args.baseline[0]}-{args.baseline[1]} of the distance), data in {work}")
     keys = ("cams<2%", "first<2%", "all<2%", "kept", "F(cams)", "precision", "recall", "F", "points",
-            "seconds")
+            "width", "seconds")
     print(f"{'variant':<24}" + "".join(f"{k:>11}" for k in keys))
     for name, _ in variants:
         mine = [r for r in rows if r["variant"] == name]
