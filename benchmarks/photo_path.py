@@ -18,7 +18,9 @@ cameras. Variants (``--variant``, default all):
 - names with ``@WxH`` predict at most that size instead of the weights' declared size; names with
   ``+disp`` fuse with the depth check set from each pair's parallax (``FusionOptions.disparity_px``);
   ``+adapt`` keeps ``reconstruct``'s default adaptation, the others run without it (``--adapt 0``);
-  ``+noflow`` skips the refinement of the cameras on dense correspondences (``SfmOptions.flow_refinement``).
+  ``+noflow`` skips the refinement of the cameras on dense correspondences (``SfmOptions.flow_refinement``);
+  ``+exif`` gives the photos the EXIF tag a phone writes, the 35 mm equivalent focal length (the true
+  one, rounded to a whole millimetre as cameras store it), which COLMAP takes as its prior.
 
 Per scene and variant: what the cameras allow (``cams<2%``: the true correspondences of the first view
 with each other view triangulated with the scene's cameras, within 2 % after median scaling, the mean
@@ -71,7 +73,7 @@ TAU = 0.005  # of the median true depth
 
 
 def parse_variant(name: str) -> dict:
-    flags = ("disp", "adapt", "pinhole", "pp", "raw", "noflow", "best")
+    flags = ("disp", "adapt", "pinhole", "pp", "raw", "noflow", "best", "exif")
     m = re.fullmatch(r"(true|sfm|sgbm)(?:@(\d+)x(\d+))?((?:\+(?:" + "|".join(flags) + "))*)", name)
     if not m:
         raise SystemExit(f"unknown variant {name!r}: (true|sfm|sgbm)[@WxH]"
@@ -89,6 +91,31 @@ def options_for(variant: dict, disparity_px: float) -> ReconstructOptions:
     sfm = SfmOptions(camera_model="SIMPLE_PINHOLE" if variant["pinhole"] else SfmOptions.camera_model,
                      refine_principal_point=variant["pp"], flow_refinement=not variant["noflow"], **raw)
     return ReconstructOptions(sfm=sfm, predict=predict, fusion=fusion, mesh=None)  # (the cloud is scored)
+
+
+def with_focal_exif(jpeg: bytes, focal_35mm: int) -> bytes:
+    """The JPEG with an EXIF block holding ``FocalLengthIn35mmFilm``, its image data untouched (an APP1
+    segment inserted after the JFIF header, so nothing is encoded again)."""
+    from PIL import Image
+
+    exif = Image.Exif()
+    exif.get_ifd(0x8769)[0xA405] = focal_35mm  # Exif IFD, FocalLengthIn35mmFilm
+    payload = exif.tobytes()  # starts with b"Exif\0\0"
+    at = 2 + (2 + int.from_bytes(jpeg[4:6], "big") if jpeg[2:4] == b"\xff\xe0" else 0)
+    return jpeg[:at] + b"\xff\xe1" + (len(payload) + 2).to_bytes(2, "big") + payload + jpeg[at:]
+
+
+def write_photos(truth: Path, photos: Path, exif: bool) -> None:
+    """The rendered views as photos ``000.jpg ...`` without cameras (with ``exif``: and the tag above)."""
+    photos.mkdir(parents=True)
+    for jpg in sorted((truth / "blended_images").glob("*.jpg")):
+        data = jpg.read_bytes()
+        if exif:
+            k = read_cam(truth / "cams" / f"{int(jpg.stem):08d}_cam.txt").intrinsic
+            h, w = read_image_uint8(jpg).shape[:2]
+            # the 35 mm equivalent is defined on the frame's diagonal (36 x 24 mm), as COLMAP reads it
+            data = with_focal_exif(data, round(float(k[0, 0]) * np.hypot(36.0, 24.0) / np.hypot(w, h)))
+        (photos / f"{int(jpg.stem):03d}.jpg").write_bytes(data)
 
 
 def true_scene(truth: Path, folder: Path) -> Path:
@@ -261,12 +288,10 @@ def main() -> int:
     rows = []
     for i in range(args.scenes):
         truth = data / scene_name(i)
-        photos = work / "photos" / scene_name(i)
-        if not photos.is_dir():
-            photos.mkdir(parents=True)
-            for jpg in sorted((truth / "blended_images").glob("*.jpg")):
-                shutil.copy(jpg, photos / f"{int(jpg.stem):03d}.jpg")
         for name, variant in variants:
+            photos = work / ("photos+exif" if variant["exif"] else "photos") / scene_name(i)
+            if not photos.is_dir():
+                write_photos(truth, photos, variant["exif"])
             out = work / "runs" / scene_name(i) / name
             shutil.rmtree(out, ignore_errors=True)
             opts = options_for(variant, args.disparity_px)

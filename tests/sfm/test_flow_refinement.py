@@ -11,7 +11,8 @@ from support.colmap_models import ModelSpec, build_model, ring_cameras
 from support.sweeps import K, correspondences, sweep, surface_points
 
 from dmvsnet.sfm.epipolar_fit import CameraSet, fit_cameras, pair_residuals, sampson_distance
-from dmvsnet.sfm.flow_refinement import Tracks, refine_either
+from dmvsnet.sfm.flow_refinement import Tracks, _model_cameras, refine_either, refine_on_tracks
+
 
 def test_sampson_distance_is_zero_on_exact_matches_and_grows_with_an_offset_across_the_line():
     ea, eb = sweep(2)
@@ -132,3 +133,37 @@ def test_a_real_distortion_is_kept_and_its_tracks_are_fitted_undistorted():
     assert not flow.distortion_dropped
     assert next(iter(model.cameras.values())).params[3] == 0.08
     assert flow.error_before < 1e-3  # the distortion taken out, the true cameras fit exactly
+
+
+def _turned(rec, degrees: float, shift: float, seed: int):
+    """``rec`` with every pose but the first turned by about ``degrees`` and moved by about ``shift``."""
+    out = pycolmap.Reconstruction(rec)
+    rng = np.random.default_rng(seed)
+    for i in sorted(out.images)[1:]:
+        pose = out.images[i].cam_from_world().matrix()
+        turn = Rotation.from_rotvec(rng.normal(0, np.radians(degrees), 3)).as_matrix()
+        out.frames[out.images[i].frame_id].rig_from_world = pycolmap.Rigid3d(
+            pycolmap.Rotation3d(turn @ pose[:, :3]), pose[:, 3] + rng.normal(0, shift, 3))
+    return out
+
+
+def _worst_turn(model, truth) -> float:
+    """The largest angle (degrees) between a pose of ``model`` and the same photo's in ``truth``."""
+    def rotation(rec, i):
+        return rec.images[i].cam_from_world().matrix()[:, :3]
+    return max(np.degrees(np.linalg.norm(Rotation.from_matrix(rotation(model, i) @ rotation(truth, i).T)
+                                         .as_rotvec())) for i in truth.images)
+
+
+def test_a_second_fit_takes_back_the_correspondences_the_first_cameras_put_too_far_off():
+    truth, tracks = _ring_model("SIMPLE_PINHOLE", (800.0, 320.0, 240.0))
+    start = _turned(truth, 0.05, 3.0, seed=3)
+    _, cameras = _model_cameras(start, tracks.image_ids)
+    residuals = pair_residuals(cameras, np.zeros(cameras.size), tracks.matches)
+    assert np.mean(np.abs(residuals) > 2.0) > 0.3  # left out of the first fit (max_error 2 px)
+    once, flow_once = refine_on_tracks(start, tracks, rounds=1)
+    twice, flow_twice = refine_on_tracks(start, tracks, rounds=2)
+    assert flow_once.kept and flow_twice.kept
+    # exact tracks: the first fit, on the correspondences its start let in, ends off; the second has them all
+    assert _worst_turn(once, truth) > 0.1 and abs(flow_once.focal_after[0] / 800.0 - 1) > 0.05
+    assert _worst_turn(twice, truth) < 1e-4 and abs(flow_twice.focal_after[0] / 800.0 - 1) < 1e-4

@@ -31,6 +31,10 @@ def test_photos_a_small_step_apart_leave_it_free_and_the_report_says_so():
     profile = focal_profile(cameras(truth), correspondences(truth, surface_points(), noise=0.05))
     assert abs(profile.rise) < MIN_RISE and not profile.determined
     assert "do not pin the focal length down" in profile.describe() and "EXIF" in profile.describe()
+    # photos that carry an EXIF focal length are not asked for one
+    with_exif = focal_profile(cameras(truth), correspondences(truth, surface_points(), noise=0.05), exif=True)
+    assert not with_exif.determined and "EXIF" not in with_exif.describe()
+    assert "further apart" in with_exif.describe()
 
 
 def test_no_profile_without_a_fitted_focal_length_and_the_rise_is_relative():

@@ -63,6 +63,11 @@ class CameraSet:
             calibrations[camera, 1, 1] *= np.exp(x[6 * n + i])
         return rotations, centres, calibrations
 
+    def at(self, x: np.ndarray) -> "CameraSet":
+        """The cameras moved by ``x`` as a new set (the same focal lengths refined): a new start."""
+        return CameraSet(*self.moved(x), self.camera_of,
+                         [c in self.focal_index for c in range(len(self.calibrations))])
+
     def columns(self, photo: int) -> List[int]:
         """The parameters a photo's residuals depend on."""
         own = list(range(6 * photo, 6 * photo + 6))

@@ -14,7 +14,10 @@ percent (docs/photos.md). More observations pin that direction down. So, once th
    scale) and, for distortion-free cameras, the focal lengths are fitted by least squares of the Sampson
    distance (:func:`sampson_distance`), the first-order distance of a correspondence to its epipolar
    geometry, which needs no 3-D points;
-4. the sparse points are fitted again to the new cameras, and the refined cameras are kept only where
+4. with ``rounds`` over 1, steps 2-3 are done again from the fitted cameras, the correspondences left
+   out chosen anew under them: the first choice, made under COLMAP's cameras, leaves out true
+   correspondences those cameras put over ``max_error`` off (one fit by default: ``FIT_ROUNDS``);
+5. the sparse points are fitted again to the new cameras, and the refined cameras are kept only where
    the correspondences' median Sampson distance fell and no focal length moved more than
    ``max_focal_change``.
 """
@@ -45,6 +48,11 @@ Pair = Tuple[int, int]
 # rendered sweeps without EXIF COLMAP's focal length was off by up to 20 % where the dense tracks put it
 # within 3 % of the truth (docs/photos.md), so a tighter bound threw the better cameras away.
 MAX_FOCAL_CHANGE = 0.25
+# Fits in all, each after the correspondences were chosen again under the cameras of the last (step 4 of
+# the module doc). From a start that put 40 % of exact tracks over max_error, two fits recover the
+# cameras where one does not (tests); on rendered sweeps a second fit moved what the cameras allow by
+# +0.11, -0.00 and -0.13 (docs/photos.md): there the tracks' own errors, not the choice, limit the fit.
+FIT_ROUNDS = 1
 
 
 @dataclass(frozen=True)
@@ -178,57 +186,67 @@ def _undistorted(rec: pycolmap.Reconstruction, tracks: Tracks) -> Dict[Pair, Tup
     return {(a, b): (ideal(ids[a], pa), ideal(ids[b], pb)) for (a, b), (pa, pb) in tracks.matches.items()}
 
 
+def _inliers(cameras: CameraSet, x: np.ndarray, matches, max_error: float, share: int) -> Dict:
+    """The correspondences within ``max_error`` of their epipolar geometry under ``cameras`` moved by
+    ``x``, at most ``share`` a pair (drawn at random, the same draw each time), pairs with 8 or more."""
+    residuals = pair_residuals(cameras, x, matches)
+    start, kept, draw = 0, {}, np.random.default_rng(0)
+    for pair, (points_a, points_b) in matches.items():
+        inlier = np.flatnonzero(np.abs(residuals[start:start + len(points_a)]) < max_error)
+        start += len(points_a)
+        if len(inlier) > share:
+            inlier = np.sort(draw.choice(inlier, share, replace=False))
+        if len(inlier) >= 8:
+            kept[pair] = (points_a[inlier], points_b[inlier])
+    return kept
+
+
 def refine_on_tracks(rec: pycolmap.Reconstruction, tracks: Tracks, max_error: float = 2.0,
-                     max_focal_change: float = MAX_FOCAL_CHANGE, max_matches: int = 200_000
-                     ) -> Tuple[pycolmap.Reconstruction, FlowRefinement]:
+                     max_focal_change: float = MAX_FOCAL_CHANGE, max_matches: int = 200_000,
+                     rounds: int = FIT_ROUNDS) -> Tuple[pycolmap.Reconstruction, FlowRefinement]:
     """``(model, what was done)``: ``rec`` with its cameras fitted to ``tracks`` where that holds (a copy;
     ``rec`` itself is not changed), else ``rec``. At most ``max_matches`` correspondences in all are
-    fitted (each pair's share drawn at random). Cameras with lens distortion keep it and their focal
-    length; their tracks are fitted with the distortion taken out."""
+    fitted (each pair's share drawn at random), in ``rounds`` fits (module doc, step 4). Cameras with
+    lens distortion keep it and their focal length; their tracks are fitted with the distortion taken
+    out. The distances before and after are medians over the first round's correspondences."""
     if len(tracks.image_ids) < 3:
         return rec, FlowRefinement(False, "fewer than 3 photos placed")
     if not tracks.matches:
         return rec, FlowRefinement(False, "no photos share enough points")
     matches = _undistorted(rec, tracks)
     camera_ids, cameras = _model_cameras(rec, tracks.image_ids)
-    before = pair_residuals(cameras, np.zeros(cameras.size), matches)
-    start, kept_matches = 0, {}
     share = max(500, max_matches // len(matches))
-    draw = np.random.default_rng(0)
-    for pair, (points_a, points_b) in matches.items():  # outliers under the starting cameras
-        inlier = np.flatnonzero(np.abs(before[start:start + len(points_a)]) < max_error)
-        start += len(points_a)
-        if len(inlier) > share:
-            inlier = np.sort(draw.choice(inlier, share, replace=False))
-        if len(inlier) >= 8:
-            kept_matches[pair] = (points_a[inlier], points_b[inlier])
-    count = sum(len(m[0]) for m in kept_matches.values())
+    first = _inliers(cameras, np.zeros(cameras.size), matches, max_error, share)
+    count = sum(len(m[0]) for m in first.values())
     focal_before = tuple(float(k[0, 0]) for k in cameras.calibrations)
     if count < 100:
-        return rec, FlowRefinement(False, f"only {count} correspondences", len(kept_matches), count)
-    error_before = float(np.median(np.abs(pair_residuals(cameras, np.zeros(cameras.size), kept_matches))))
+        return rec, FlowRefinement(False, f"only {count} correspondences", len(first), count)
+    error_before = float(np.median(np.abs(pair_residuals(cameras, np.zeros(cameras.size), first))))
     began = time.perf_counter()
-    x = fit_cameras(cameras, kept_matches)
-    log.info("flow refinement: %d correspondences fitted in %.1f s", count, time.perf_counter() - began)
-    error_after = float(np.median(np.abs(pair_residuals(cameras, x, kept_matches))))
-    focal_after = tuple(float(k[0, 0]) for k in cameras.moved(x)[2])
+    fitted, last = cameras, first
+    for round_ in range(rounds):
+        if round_:
+            last = _inliers(fitted, np.zeros(fitted.size), matches, max_error, share)
+        fitted = fitted.at(fit_cameras(fitted, last))
+    log.info("flow refinement: %d correspondences fitted in %d rounds in %.1f s", count, rounds,
+             time.perf_counter() - began)
+    error_after = float(np.median(np.abs(pair_residuals(fitted, np.zeros(fitted.size), first))))
+    focal_after = tuple(float(k[0, 0]) for k in fitted.calibrations)
     change = max(abs(a / b - 1) for a, b in zip(focal_after, focal_before))
-    summary = dict(pairs=len(kept_matches), matches=count, error_before=error_before, error_after=error_after,
+    summary = dict(pairs=len(first), matches=count, error_before=error_before, error_after=error_after,
                    focal_before=focal_before, focal_after=focal_after)
     reason = ("the epipolar distance did not fall" if not error_after < error_before else
               f"the focal length moved {100 * change:.1f} %" if change > max_focal_change else "")
     kept = not reason
     # how well the photos pin the focal length of the cameras kept down (focal_profile)
-    final = cameras.moved(x if kept else np.zeros(cameras.size))
-    profile = focal_profile(CameraSet(*final, cameras.camera_of, [c in cameras.focal_index for c in
-                                                                  range(len(cameras.calibrations))]),
-                            kept_matches)
+    profile = focal_profile(fitted if kept else cameras, last if kept else first,
+                            exif=all(rec.cameras[c].has_prior_focal_length for c in camera_ids))
     if profile is not None and not profile.determined:
         log.warning("%s", profile.describe())
     if not kept:
         return rec, FlowRefinement(False, reason, focal=profile, **summary)
     refined = copy.deepcopy(rec)
-    _write_back(refined, camera_ids, tracks.image_ids, cameras, x)
+    _write_back(refined, camera_ids, tracks.image_ids, fitted, np.zeros(fitted.size))
     return refined, FlowRefinement(True, "", focal=profile, **summary)
 
 

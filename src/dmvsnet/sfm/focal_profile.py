@@ -30,12 +30,14 @@ MIN_RISE = 0.05  # a median Sampson distance that rises less than this share at 
 @dataclass(frozen=True)
 class FocalProfile:
     """The median Sampson distance (pixels) with the poses fitted at the model's focal length
-    (``error``) and at ``(1 -/+ step)`` times it (``lower``, ``upper``)."""
+    (``error``) and at ``(1 -/+ step)`` times it (``lower``, ``upper``); ``exif``: the focal length
+    started from the photos' EXIF (which the advice then does not ask for)."""
 
     step: float
     error: float
     lower: float
     upper: float
+    exif: bool = False
 
     @property
     def rise(self) -> float:
@@ -51,16 +53,17 @@ class FocalProfile:
         if self.determined:
             return (f"the photos pin the focal length down (held {off} off, the epipolar distance rises "
                     f"{100 * self.rise:.0f} %)")
+        fix = ("photos taken further apart and from more directions fix it" if self.exif else
+               "photos with EXIF, or taken further apart and from more directions, fix it")
         return (f"the photos do not pin the focal length down: held {off} off, the epipolar distance rises "
-                f"only {100 * self.rise:.0f} %, so depth maps may bend by a few percent; photos with EXIF, "
-                "or taken further apart and from more directions, fix it")
+                f"only {100 * self.rise:.0f} %, so depth maps may bend by a few percent; {fix}")
 
 
 def focal_profile(cameras: CameraSet, matches: Matches, step: float = STEP, max_matches: int = 20_000,
-                  evaluations: int = 30, seed: int = 0) -> Optional[FocalProfile]:
+                  evaluations: int = 30, seed: int = 0, exif: bool = False) -> Optional[FocalProfile]:
     """The profile of ``cameras`` (the fitted ones) on at most ``max_matches`` of ``matches``, drawn
     evenly over the pairs; None where no camera's focal length is fitted (lens distortion, whose
-    coefficient is tied to the focal length it was estimated with)."""
+    coefficient is tied to the focal length it was estimated with). ``exif``: see FocalProfile."""
     if not cameras.focal_index or not matches:
         return None
     per_pair = max(50, max_matches // len(matches))
@@ -77,7 +80,7 @@ def focal_profile(cameras: CameraSet, matches: Matches, step: float = STEP, max_
                          [False] * len(calibrations))
         return float(np.median(np.abs(pair_residuals(held, fit_cameras(held, sample, evaluations), sample))))
 
-    return FocalProfile(step, held_at(1.0), held_at(1 - step), held_at(1 + step))
+    return FocalProfile(step, held_at(1.0), held_at(1 - step), held_at(1 + step), exif)
 
 
 __all__ = ["FocalProfile", "focal_profile", "STEP", "MIN_RISE"]
