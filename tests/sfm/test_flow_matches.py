@@ -30,6 +30,28 @@ def test_tracked_corners_move_by_the_shift():
     np.testing.assert_allclose(np.median(motion, axis=0), [3.3, -1.7], atol=0.06)
 
 
+def test_faint_texture_gives_no_corners_since_its_tracks_land_off():
+    rng = np.random.default_rng(5)
+    a = texture().astype(np.float32)
+    a[:, 160:] = 128 + 0.03 * (a[:, 160:] - 128)  # the right half's texture at 3 % of the contrast
+    b = shifted(a, 2.3, 0.8)
+
+    def noisy(image):
+        return np.clip(image + rng.normal(0, 1.0, image.shape), 0, 255).astype(np.uint8)
+
+    a, b = noisy(a), noisy(b)
+    errors = {}
+    for quality in (0.001, FlowSettings.quality):
+        settings = FlowSettings(quality=quality)
+        corners = detect_corners(a, settings)
+        kept, there = track(a, b, corners, settings)
+        error = np.linalg.norm(there - corners[kept] - [2.3, 0.8], axis=1)
+        errors[quality] = (corners[:, 0] > 160, error[corners[kept, 0] > 170], error[corners[kept, 0] < 150])
+    faint, faint_error, strong_error = errors[0.001]
+    assert faint.mean() > 0.05 and np.median(faint_error) > 3 * np.median(strong_error)  # what it avoids
+    assert errors[FlowSettings.quality][0].mean() < 0.01
+
+
 def test_tracks_into_other_content_are_dropped():
     a = texture()
     b = shifted(a, 2.0, 0.0)

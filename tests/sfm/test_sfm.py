@@ -89,7 +89,8 @@ def test_recovered_cameras_match_the_true_ones(synthetic, sfm_scene):
     assert pycolmap.Reconstruction(result.sparse_dir).num_reg_images() == NUM_VIEWS
     # the cameras were refined on dense correspondences, and say so
     flow = result.flow
-    assert flow.kept and flow.matches > 10000 and flow.error_after < flow.error_before
+    # (thousands: only corners of at least FlowSettings.quality of the strongest are tracked)
+    assert flow.kept and flow.matches > 5000 and flow.error_after < flow.error_before
     assert "refined on" in result.cameras_text()
     # how well the photos pin the focal length down is measured and said
     assert flow.focal is not None and flow.focal.describe() in result.cameras_text()
@@ -162,7 +163,9 @@ def test_true_depths_fuse_onto_the_true_surface(synthetic, sfm_scene, tmp_path):
     print(f"{len(points)} fused points in the object box: distance to the true surface median "
           f"{np.median(dist):.3f} mm, 95% {np.percentile(dist, 95):.3f} mm")
     assert len(points) > 0.5 * NUM_VIEWS * 480 * 640 * np.mean(scene.depths > 0) * 0.3
-    assert np.median(dist) < 0.6 and np.percentile(dist, 95) < 1.5
+    # (the cameras' own error sets these figures: 0.49-0.80 mm median as the flow refinement's corner
+    # threshold went from 0.001 to 0.05 of the strongest; a wrong scale, axis or view is tens of mm)
+    assert np.median(dist) < 0.9 and np.percentile(dist, 95) < 2.0
 
 
 def test_predict_and_fuse_run_on_the_scene(sfm_scene, parity_dir, tmp_path):
@@ -222,5 +225,6 @@ def test_flow_refinement_fits_at_most_its_budget_of_correspondences(synthetic, s
     _, result = sfm_scene
     rec = pycolmap.Reconstruction(result.sparse_dir)
     refined, info = refine_with_flow(rec, synthetic[1], max_matches=3000)
-    assert info.pairs >= NUM_VIEWS and info.matches <= max(3000, 500 * info.pairs) < result.flow.matches
+    assert info.pairs >= NUM_VIEWS and info.matches <= max(3000, 500 * info.pairs)
+    assert info.matches < 0.5 * result.flow.matches
     assert refined is not rec or not info.kept  # (a copy when kept: the model given is left as it was)

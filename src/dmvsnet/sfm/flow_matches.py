@@ -22,12 +22,19 @@ _LK_CRITERIA = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, 40, 0.01)
 
 @dataclass(frozen=True)
 class FlowSettings:
-    """corners: Shi-Tomasi corners per photo (at most); min_distance: pixels between corners (at the
-    flow's size); window: Lucas-Kanade window (pixels); levels: pyramid levels; max_fb: largest distance
-    (pixels at the flow's size) between a corner and where tracking it there and back lands;
-    max_size: photos are tracked at most this long side (coordinates scaled back)."""
+    """corners: Shi-Tomasi corners per photo (at most); quality: the weakest corner's score as a share of
+    the photo's strongest; min_distance: pixels between corners (at the flow's size); window:
+    Lucas-Kanade window (pixels); levels: pyramid levels; max_fb: largest distance (pixels at the
+    flow's size) between a corner and where tracking it there and back lands; max_size: photos are
+    tracked at most this long side (coordinates scaled back)."""
 
     corners: int = 20000
+    # Weak corners pass the there-and-back check yet land a pixel or more off, pulled towards where they
+    # started (the pair's affine motion): on a rendered pair, tracked from the true positions, corners of
+    # 0.001 of the strongest score landed a median 1.16 px off, those of 0.05 0.27 px. What the fitted
+    # cameras allowed on 6 rendered sweeps rose from 0.744 to 0.879 (docs/photos.md, the 3 held out while
+    # choosing 0.05: 0.749 to 0.856).
+    quality: float = 0.05
     min_distance: int = 3
     window: int = 21
     levels: int = 5
@@ -49,7 +56,8 @@ def shrink_for_flow(gray: np.ndarray, max_size: int) -> Tuple[np.ndarray, float]
 def detect_corners(gray: np.ndarray, settings: FlowSettings) -> np.ndarray:
     """``(N, 2)`` float32 OpenCV pixel coordinates of up to ``settings.corners`` corners, refined to
     sub-pixel positions."""
-    found = cv2.goodFeaturesToTrack(gray, settings.corners, 0.001, settings.min_distance, blockSize=5)
+    found = cv2.goodFeaturesToTrack(gray, settings.corners, settings.quality, settings.min_distance,
+                                    blockSize=5)
     if found is None:
         return np.zeros((0, 2), np.float32)
     found = cv2.cornerSubPix(gray, found, (4, 4), (-1, -1), _LK_CRITERIA)
