@@ -30,6 +30,7 @@ from dmvsnet.sfm.options import (CLOSE_INIT_ANGLE, MATCHERS, MIN_PHOTOS, RELAXED
 from dmvsnet.sfm.two_view import two_view_model
 from dmvsnet.sfm.image_set import PhotoListing, common_size, exif_camera, scan_images, verify_images
 from dmvsnet.sfm.photo_prep import prepare_photos
+from dmvsnet.sfm.plausible import implausible
 from dmvsnet.errors import DMVSNetError, PathLike
 from dmvsnet.io.image_names import check_image_names
 from dmvsnet.pipeline.whole_out import whole_out_folder
@@ -196,17 +197,23 @@ def sparse_reconstruction(images_dir: PathLike, names: Sequence[str], work: Path
         def placed(rec) -> int:  # (as run_sfm counts them: posed and seeing enough points)
             return 0 if rec is None else len(registered_images(rec, options.import_options.min_view_points))
 
-        # each relaxed attempt runs while photos are left out, and the model placing the most is kept:
-        # photos a small step apart place a few with a 2-degree first pair and all with 0.5 degrees
+        def rank(rec) -> Tuple[bool, int]:  # cameras a lens could have first, then photos placed
+            return rec is not None and implausible(rec) is None, placed(rec)
+
+        # each relaxed attempt runs while photos are left out or the cameras are implausible, and the
+        # best ranked model is kept: photos a small step apart place a few with a 2-degree first pair
+        # and all with 0.5 degrees
         for angle in (RELAXED_INIT_ANGLE, CLOSE_INIT_ANGLE) if options.relax else ():
-            if placed(best) >= len(names) or angle >= options.init_min_tri_angle:
+            if rank(best) == (True, len(names)) or angle >= options.init_min_tri_angle:
                 continue
-            log.info("%d of %d photos placed; mapping again for nearby viewpoints (initial-pair angle %g "
-                     "degrees instead of %g)", placed(best), len(names), angle, options.init_min_tri_angle)
+            log.info("%d of %d photos placed%s; mapping again for nearby viewpoints (initial-pair angle %g "
+                     "degrees instead of %g)", placed(best), len(names),
+                     f", with {implausible(best)}" if best is not None and implausible(best) else "",
+                     angle, options.init_min_tri_angle)
             shutil.rmtree(work / "models")
             (work / "models").mkdir()
             retry = _map(database, images_dir, work / "models", relaxed(mapping, angle), len(names))
-            if placed(retry) > placed(best):
+            if rank(retry) > rank(best):
                 best = retry
     return best, matcher
 
@@ -284,6 +291,12 @@ def run_sfm(images_dir: PathLike, out_scene: PathLike, options: Optional[SfmOpti
         failure = registration_failure(names, registered, work / "database.db", options)
         if failure:
             raise DMVSNetError(f"{images_dir}: {failure}")
+        wrong = implausible(rec)
+        if wrong:  # (depth maps made with such cameras fail every check that follows)
+            raise DMVSNetError(f"{images_dir}: SfM placed {len(registered)} of {len(names)} photos, but with "
+                               f"{wrong}: the photos do not determine the cameras. Take them further apart "
+                               f"(a step sideways of a tenth of the distance or more between neighbours), or "
+                               f"photos that carry their focal length in EXIF")
         unregistered = [n for n in names if n not in set(registered)]
         if unregistered:
             log.warning("%d photo(s) could not be placed and are left out: %s", len(unregistered),
