@@ -51,7 +51,8 @@ MAX_FOCAL_CHANGE = 0.25
 # Fits in all, each after the correspondences were chosen again under the cameras of the last (step 4 of
 # the module doc). From a start that put 40 % of exact tracks over max_error, two fits recover the
 # cameras where one does not (tests); on rendered sweeps a second fit moved what the cameras allow by
-# +0.11, -0.00 and -0.13 (docs/photos.md): there the tracks' own errors, not the choice, limit the fit.
+# +0.11, -0.00 and -0.13 (docs/runs/photo-path-cameras.md): there the tracks' own errors, not the
+# choice, limit the fit.
 FIT_ROUNDS = 1
 
 
