@@ -33,3 +33,23 @@ def test_a_distortion_past_colmaps_own_bound_is_named():
     why = implausible(model("SIMPLE_RADIAL", (1500.0, 512.0, 384.0, 1.86)))
     assert why is not None and "distortion of 1.86" in why
     assert implausible(model("RADIAL", (1500.0, 512.0, 384.0, 0.2, -1.2))) is not None
+
+
+def test_sfm_refuses_a_model_with_implausible_cameras_and_writes_nothing(tmp_path, monkeypatch):
+    import cv2
+    from support.colmap_models import smooth_texture
+
+    from dmvsnet.errors import DMVSNetError
+    from dmvsnet.sfm import mapping
+
+    photos = tmp_path / "photos"
+    photos.mkdir()
+    for v in range(5):
+        cv2.imwrite(str(photos / f"{v}.jpg"), smooth_texture(768, 1024, seed=v))
+    built = model("SIMPLE_RADIAL", (5463.0, 512.0, 384.0, 1.86))  # all 5 placed, as COLMAP may return it
+    monkeypatch.setattr(mapping, "sparse_reconstruction", lambda *args: (built, "exhaustive"))
+    with pytest.raises(DMVSNetError) as error:
+        mapping.run_sfm(photos, tmp_path / "scene")
+    assert str(photos) in str(error.value) and "5463 px" in str(error.value)
+    assert "further apart" in str(error.value) and "EXIF" in str(error.value)
+    assert not (tmp_path / "scene").exists()
