@@ -103,6 +103,23 @@ def affine_guess(points_a: np.ndarray, points_b: np.ndarray) -> Optional[np.ndar
     return matrix
 
 
+def track_into(grays: Sequence[np.ndarray], factor: float, a: int, b: int, corners: np.ndarray,
+               shared: Optional[Tuple[np.ndarray, np.ndarray]], settings: FlowSettings
+               ) -> Tuple[np.ndarray, np.ndarray]:
+    """``corners`` ``(N, 2)`` of ``grays[a]`` (OpenCV coordinates at the flow's size) tracked into
+    ``grays[b]``, started by the affine motion of ``shared`` (the pair's shared sparse observations,
+    COLMAP coordinates at the photos' size; None: where they are). Returns ``(kept (M,) indices into
+    corners, their positions in b (M, 2))``, COLMAP coordinates at the photos' size (``factor`` scales
+    the flow's to the photos')."""
+    guess = None
+    if shared is not None:
+        matrix = affine_guess(shared[0] / factor - 0.5, shared[1] / factor - 0.5)
+        if matrix is not None:
+            guess = corners @ matrix[:, :2].T + matrix[:, 2]
+    kept, there = track(grays[a], grays[b], corners, settings, guess)
+    return kept, (there.astype(np.float64) + 0.5) * factor
+
+
 def pair_correspondences(grays: Sequence[np.ndarray], factor: float, pairs: Sequence[Tuple[int, int]],
                          shared: Dict[Tuple[int, int], Tuple[np.ndarray, np.ndarray]],
                          settings: FlowSettings) -> Dict[Tuple[int, int], Tuple[np.ndarray, np.ndarray]]:
@@ -116,14 +133,8 @@ def pair_correspondences(grays: Sequence[np.ndarray], factor: float, pairs: Sequ
         if a not in corners:
             corners[a] = detect_corners(grays[a], settings)
         c = corners[a]
-        guess = None
-        seen = shared.get((a, b))
-        if seen is not None:
-            matrix = affine_guess(seen[0] / factor - 0.5, seen[1] / factor - 0.5)
-            if matrix is not None:
-                guess = c @ matrix[:, :2].T + matrix[:, 2]
-        kept, there = track(grays[a], grays[b], c, settings, guess)
-        out[(a, b)] = ((c[kept].astype(np.float64) + 0.5) * factor, (there.astype(np.float64) + 0.5) * factor)
+        kept, there = track_into(grays, factor, a, b, c, shared.get((a, b)), settings)
+        out[(a, b)] = ((c[kept].astype(np.float64) + 0.5) * factor, there)
     return out
 
 
@@ -140,4 +151,4 @@ def covisible_pairs(observed: Sequence[set], per_photo: int, min_shared: int = 1
 
 
 __all__ = ["FlowSettings", "shrink_for_flow", "detect_corners", "track", "affine_guess",
-           "pair_correspondences", "covisible_pairs"]
+           "track_into", "pair_correspondences", "covisible_pairs"]
