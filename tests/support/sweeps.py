@@ -5,8 +5,10 @@ from __future__ import annotations
 import itertools
 
 import numpy as np
+import pycolmap
 
 from dmvsnet.evaluation.camera_bound import project
+from dmvsnet.sfm.star_tracks import StarTracks
 
 K = np.array([[1000.0, 0, 320], [0, 1000.0, 240], [0, 0, 1]])
 
@@ -43,3 +45,32 @@ def correspondences(extrinsics, points, noise=0.0, seed=0):
 
     pairs = itertools.combinations(range(len(extrinsics)), 2)
     return {(a, b): (seen(pix[a]), seen(pix[b])) for a, b in pairs}
+
+
+def sweep_model(extrinsics, focal=K[0, 0], names=None, radial=None):
+    """A model of pinhole cameras at ``extrinsics`` (no sparse points); ``radial``: a SIMPLE_RADIAL
+    camera with this distortion instead."""
+    rec = pycolmap.Reconstruction()
+    model = "SIMPLE_PINHOLE" if radial is None else "SIMPLE_RADIAL"
+    camera = pycolmap.Camera.create_from_model_name(1, model, focal, 640, 480)
+    camera.params = [focal, K[0, 2], K[1, 2]] + ([] if radial is None else [radial])
+    rec.add_camera_with_trivial_rig(camera)
+    for i, e in enumerate(extrinsics):
+        name = names[i] if names else f"{i}.jpg"
+        rec.add_image_with_trivial_frame(pycolmap.Image(name=name, camera_id=1, image_id=i + 1),
+                                         pycolmap.Rigid3d(e[:3]))
+    return rec
+
+
+def exact_tracks(rec, points, noise=0.0, seed=0):
+    """Each point seen in every photo of ``rec``, where its camera puts it (plus ``noise`` px)."""
+    rng = np.random.default_rng(seed)
+    names = [rec.images[i].name for i in sorted(rec.images)]
+    track, view, xy = [], [], []
+    for v, i in enumerate(sorted(rec.images)):
+        pose = rec.images[i].cam_from_world().matrix()
+        seen = rec.cameras[1].img_from_cam(points @ pose[:, :3].T + pose[:, 3])
+        track.append(np.arange(len(points)))
+        view.append(np.full(len(points), v))
+        xy.append(seen + rng.normal(0, noise, seen.shape))
+    return StarTracks(names, np.concatenate(track), np.concatenate(view), np.concatenate(xy))
