@@ -47,7 +47,7 @@ def test_sfm_refuses_a_model_with_implausible_cameras_and_writes_nothing(tmp_pat
     for v in range(5):
         cv2.imwrite(str(photos / f"{v}.jpg"), smooth_texture(768, 1024, seed=v))
     built = model("SIMPLE_RADIAL", (5463.0, 512.0, 384.0, 1.86))  # all 5 placed, as COLMAP may return it
-    monkeypatch.setattr(mapping, "sparse_reconstruction", lambda *args: (built, "exhaustive"))
+    monkeypatch.setattr(mapping, "sparse_reconstruction", lambda *args: (built, "exhaustive", None))
     with pytest.raises(DMVSNetError) as error:
         mapping.run_sfm(photos, tmp_path / "scene")
     assert str(photos) in str(error.value) and "5463 px" in str(error.value)

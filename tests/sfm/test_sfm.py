@@ -120,6 +120,16 @@ def save_as_phone_would(folder, v, image):
     return f"view_{v:02d}.png"
 
 
+def test_the_photos_are_mapped_again_and_the_model_that_explains_their_tracks_is_kept(sfm_scene):
+    _, result = sfm_scene
+    choice = result.mapping
+    # a well-spread rendered set: the second run finds the first's model again, and mapping stops
+    assert choice is not None and len(choice.costs) == 2, choice
+    assert choice.costs[choice.kept] == min(choice.costs)
+    assert choice.costs[choice.kept] < 1.0 and choice.tracks > 5000  # (px^2: sub-pixel tracks)
+    assert choice.describe() in result.cameras_text()
+
+
 def test_turned_jpegs_webp_and_16_bit_photos_give_the_true_cameras(synthetic, tmp_path):
     """SfM on the photos as a phone's folder holds them reads each upright and at 8 bits: the same
     cameras as from the plain PNGs, the scene's images upright; the stray file is reported."""

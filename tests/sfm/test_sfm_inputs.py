@@ -169,3 +169,20 @@ def test_no_flow_refine_reaches_the_options():
 
         assert parsed().flow_refinement is True
         assert parsed("--no-flow-refine").flow_refinement is False
+
+
+def test_mapping_runs_reach_the_options_and_are_checked():
+    from dmvsnet.cli.main import build_parser
+    from dmvsnet.cli.sfm import options_from_args
+
+    for command in (["sfm", "--images", "p", "--out", "o"], ["reconstruct", "--images", "p", "--out", "o"]):
+        def parsed(*flags):
+            return options_from_args(build_parser().parse_args(command + list(flags)))
+
+        assert parsed().mapping_runs == 8
+        assert parsed("--mapping-runs", "1").mapping_runs == 1
+    for bad in (0, 2.5, True):
+        with pytest.raises(DMVSNetError, match="mapping_runs must be an integer of at least 1"):
+            SfmOptions(mapping_runs=bad)
+    with pytest.raises(DMVSNetError, match="runs_max_photos must be an integer of at least 3"):
+        SfmOptions(runs_max_photos=2)

@@ -47,6 +47,10 @@ def add_sfm_args(p: argparse.ArgumentParser) -> None:
                    help="triangulation angle the first photo pair needs (default 16, COLMAP's)")
     p.add_argument("--no-relax", action="store_true",
                    help="do not map again with 2- and 0.5-degree first-pair angles if few photos are placed")
+    p.add_argument("--mapping-runs", type=positive_int, default=None, metavar="N",
+                   help="map up to N times from different first pairs and keep the model that best "
+                        "explains dense tracks of the photos, stopping once two runs agree (default 8, for "
+                        "sets of up to 50 photos; 1: map once)")
     p.add_argument("--no-flow-refine", action="store_true",
                    help="keep COLMAP's cameras as built instead of refining them on correspondences tracked "
                         "by optical flow (photos a small step apart need the refinement most)")
@@ -69,6 +73,8 @@ def options_from_args(args: argparse.Namespace):
         changes["init_min_tri_angle"] = args.init_min_angle
     if getattr(args, "no_relax", False):
         changes["relax"] = False
+    if getattr(args, "mapping_runs", None) is not None:
+        changes["mapping_runs"] = args.mapping_runs
     if getattr(args, "no_flow_refine", False):
         changes["flow_refinement"] = False
     if args.shared_camera is not None:

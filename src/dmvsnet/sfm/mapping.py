@@ -12,6 +12,7 @@ from __future__ import annotations
 import logging
 import math
 import shutil
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Dict, List, Optional, Sequence, Tuple
@@ -23,6 +24,7 @@ from dmvsnet.sfm.colmap_import import (ImportResult, registered_images,
                                         rescale_to_median_depth, write_scene)
 from dmvsnet.sfm.colmap_logging import colmap_logging
 from dmvsnet.sfm.flow_refinement import FlowRefinement, refine_with_flow
+from dmvsnet.sfm.model_choice import MappingChoice, choose_model, initial_pairs
 from dmvsnet.sfm.intrinsics import IntrinsicsFit, refine_intrinsics, without_distortion
 # (the settings are re-exported: run_sfm takes them, and callers import both from here)
 from dmvsnet.sfm.options import (CLOSE_INIT_ANGLE, MATCHERS, MIN_PHOTOS, RELAXED_INIT_ANGLE, SFM_PRESETS,
@@ -58,6 +60,7 @@ class SfmResult:
         flow: what the refinement on dense correspondences did (None: not run).
         exif_focal: whether every camera started from a focal length in the photos' EXIF (else
             from COLMAP's guess, 1.2 times the longer side, which SfM then estimates).
+        mapping: which of several runs of the mapper gave the model (None: it ran once).
     """
 
     scene: Path
@@ -71,13 +74,15 @@ class SfmResult:
     intrinsics: Optional[IntrinsicsFit] = None
     exif_focal: bool = False
     flow: Optional[FlowRefinement] = None
+    mapping: Optional[MappingChoice] = None
 
     def cameras_text(self) -> str:
         """A sentence for the report on how well the photos determine the cameras."""
         focal = ("focal length from the photos' EXIF, refined" if self.exif_focal else
                  "no focal length in the photos' EXIF: estimated from the photos alone (photos a small "
                  "step apart determine it least)")
-        fit = f"; {self.intrinsics.describe()}" if self.intrinsics is not None else ""
+        fit = f"; {self.mapping.describe()}" if self.mapping is not None else ""
+        fit += f"; {self.intrinsics.describe()}" if self.intrinsics is not None else ""
         fit += f"; {self.flow.describe()}" if self.flow is not None else ""
         return f"Cameras: {focal}{fit}; mean reprojection error {self.mean_reprojection_error:.2f} px."
 
@@ -171,8 +176,11 @@ def _match(database: Path, matcher: str, matching, options: SfmOptions) -> None:
 
 
 def sparse_reconstruction(images_dir: PathLike, names: Sequence[str], work: PathLike, shared_camera: bool,
-                          options: SfmOptions) -> Tuple[Optional[pycolmap.Reconstruction], str]:
-    """Features, matches and incremental mapping in ``work``; the largest model (None: no model)."""
+                          options: SfmOptions
+                          ) -> Tuple[Optional[pycolmap.Reconstruction], str, Optional[MappingChoice]]:
+    """Features, matches and incremental mapping in ``work``: ``(model, matcher, choice)``, the model
+    kept (the largest of a run; None: no model) and, where the mapper ran more than once, which run's
+    model was kept and why (:mod:`~dmvsnet.sfm.model_choice`)."""
     images_dir, work = Path(images_dir), Path(work)
     (work / "models").mkdir(parents=True, exist_ok=True)
     database = work / "database.db"
@@ -190,9 +198,11 @@ def sparse_reconstruction(images_dir: PathLike, names: Sequence[str], work: Path
         if len(names) == 2:
             log.info("two photos: relative pose and triangulation")
             pair_mapping = relaxed(mapping) if options.relax else mapping
-            return two_view_model(database, images_dir, work, pair_mapping), matcher
+            return two_view_model(database, images_dir, work, pair_mapping), matcher, None
         log.info("incremental mapping")
+        began = time.perf_counter()
         best = _map(database, images_dir, work / "models", mapping, len(names))
+        last_angle: Optional[float] = None  # of the last relaxed attempt
 
         def placed(rec) -> int:  # (as run_sfm counts them: posed and seeing enough points)
             return 0 if rec is None else len(registered_images(rec, options.import_options.min_view_points))
@@ -210,12 +220,36 @@ def sparse_reconstruction(images_dir: PathLike, names: Sequence[str], work: Path
                      "degrees instead of %g)", placed(best), len(names),
                      f", with {implausible(best)}" if best is not None and implausible(best) else "",
                      angle, options.init_min_tri_angle)
-            shutil.rmtree(work / "models")
-            (work / "models").mkdir()
-            retry = _map(database, images_dir, work / "models", relaxed(mapping, angle), len(names))
+            retry = _map(database, images_dir, _fresh(work / "models"), relaxed(mapping, angle), len(names))
+            last_angle = angle
             if rank(retry) > rank(best):
                 best = retry
-    return best, matcher
+
+        first_seconds = time.perf_counter() - began
+        runs = options.mapping_runs if len(names) <= options.runs_max_photos else 1
+        starts = initial_pairs(database) if runs > 1 else []
+
+        def again(run: int):  # the last attempt's settings (relaxed as far as needed), another start
+            again_mapping = _pycolmap_options(options)[3]
+            again_mapping.random_seed = options.seed + run
+            # one model from the given start; a run that fails to grow can take many times a good one
+            again_mapping.multiple_models = False
+            again_mapping.init_num_trials = 10
+            again_mapping.max_runtime_seconds = max(10, round(3 * first_seconds))
+            if run <= len(starts):
+                again_mapping.init_image_id1, again_mapping.init_image_id2 = starts[run - 1]
+            if options.relax:  # (a pair chosen for its matches need not see 16 degrees)
+                relaxed(again_mapping, last_angle or RELAXED_INIT_ANGLE)
+            return _map(database, images_dir, _fresh(work / "models"), again_mapping, len(names))
+
+        best, choice = choose_model(best, again, images_dir, runs)
+    return best, matcher, choice
+
+
+def _fresh(folder: Path) -> Path:
+    shutil.rmtree(folder, ignore_errors=True)
+    folder.mkdir(parents=True)
+    return folder
 
 
 def _map(database: Path, images_dir: Path, models_dir: Path, mapping, count: int):
@@ -285,7 +319,7 @@ def run_sfm(images_dir: PathLike, out_scene: PathLike, options: Optional[SfmOpti
         names = listing.names
         work = tmp / "_sfm"
         photos = prepare_photos(images_dir, names, work / "photos", options.import_options.max_size)
-        rec, matcher = sparse_reconstruction(photos, names, work, shared, options)
+        rec, matcher, choice = sparse_reconstruction(photos, names, work, shared, options)
         registered = ([im.name for im in registered_images(rec, options.import_options.min_view_points)]
                       if rec is not None else [])
         failure = registration_failure(names, registered, work / "database.db", options)
@@ -328,7 +362,8 @@ def run_sfm(images_dir: PathLike, out_scene: PathLike, options: Optional[SfmOpti
                      num_points=rec.num_points3D(),
                      mean_reprojection_error=rec.compute_mean_reprojection_error(),
                      scene_import=scene_import, skipped=list(listing.skipped), intrinsics=intrinsics,
-                     exif_focal=all(cam.has_prior_focal_length for cam in rec.cameras.values()), flow=flow)
+                     exif_focal=all(cam.has_prior_focal_length for cam in rec.cameras.values()), flow=flow,
+                     mapping=choice)
 
 
 __all__ = ["SfmOptions", "SFM_PRESETS", "SfmResult", "MATCHERS", "MIN_PHOTOS", "RELAXED_INIT_ANGLE",

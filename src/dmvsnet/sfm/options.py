@@ -54,6 +54,11 @@ class SfmOptions(Options):
         relax: while photos are left out, map again with an initial-pair angle of
             :data:`RELAXED_INIT_ANGLE` and lower inlier counts, then with :data:`CLOSE_INIT_ANGLE`, keeping
             the model that places the most.
+        mapping_runs: the mapper runs up to this many times with different seeds, each model scored on
+            the same dense tracks and the best kept, stopping once two runs agree
+            (:mod:`dmvsnet.sfm.model_choice`); 1: once.
+        runs_max_photos: only photo sets of up to this many photos are mapped more than once (larger
+            ones take longest to map, and place their photos further apart).
         min_registered, min_registered_fraction: fewer registered photos than either is a failure.
         num_threads: CPU threads for COLMAP (-1: all).
         seed: COLMAP's random seed, for repeatable models.
@@ -76,6 +81,8 @@ class SfmOptions(Options):
     flow_refinement: bool = True
     init_min_tri_angle: float = 16.0
     relax: bool = True
+    mapping_runs: int = 8
+    runs_max_photos: int = 50
     min_registered: int = MIN_PHOTOS
     min_registered_fraction: float = 0.5
     num_threads: int = -1
@@ -95,7 +102,7 @@ class SfmOptions(Options):
         self.require_int("exhaustive_max_images", at_least=2,
                          why=" (up to it every pair of photos is matched, sequentially beyond)")
         for name, low in (("sequential_overlap", 1), ("max_image_size", 32), ("max_num_features", 1),
-                          ("min_registered", 2)):
+                          ("min_registered", 2), ("mapping_runs", 1), ("runs_max_photos", 3)):
             self.require_int(name, at_least=low)
         if not 0 <= self.principal_point_max_offset < 0.5:
             fail(f"principal_point_max_offset must be in [0, 0.5), got {self.principal_point_max_offset}")
