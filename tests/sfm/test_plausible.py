@@ -53,3 +53,8 @@ def test_sfm_refuses_a_model_with_implausible_cameras_and_writes_nothing(tmp_pat
     assert str(photos) in str(error.value) and "5463 px" in str(error.value)
     assert "further apart" in str(error.value) and "EXIF" in str(error.value)
     assert not (tmp_path / "scene").exists()
+    # photos that gave COLMAP their focal length are not told to carry it
+    built.cameras[1].has_prior_focal_length = True
+    with pytest.raises(DMVSNetError, match="further apart") as error:
+        mapping.run_sfm(photos, tmp_path / "scene")
+    assert "EXIF" not in str(error.value)

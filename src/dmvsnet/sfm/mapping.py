@@ -327,10 +327,11 @@ def run_sfm(images_dir: PathLike, out_scene: PathLike, options: Optional[SfmOpti
             raise DMVSNetError(f"{images_dir}: {failure}")
         wrong = implausible(rec)
         if wrong:  # (depth maps made with such cameras fail every check that follows)
+            exif = all(cam.has_prior_focal_length for cam in rec.cameras.values())
             raise DMVSNetError(f"{images_dir}: SfM placed {len(registered)} of {len(names)} photos, but with "
                                f"{wrong}: the photos do not determine the cameras. Take them further apart "
-                               f"(a step sideways of a tenth of the distance or more between neighbours), or "
-                               f"photos that carry their focal length in EXIF")
+                               f"(a step sideways of a tenth of the distance or more between neighbours)"
+                               + ("" if exif else ", or photos that carry their focal length in EXIF"))
         unregistered = [n for n in names if n not in set(registered)]
         if unregistered:
             log.warning("%d photo(s) could not be placed and are left out: %s", len(unregistered),
