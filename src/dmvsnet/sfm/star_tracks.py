@@ -3,15 +3,15 @@
 Photos a small step apart let COLMAP's incremental mapper settle, run to run, on models that fit their
 own few hundred sparse points equally well and yet differ in every depth map: on a rendered sweep of 8
 photos, 11 runs with different seeds gave 5 that placed 2 photos, 4 that placed all 8 with cameras
-allowing 0.6-3 % of the first view's depth within 2 %, and 2 whose cameras, refined on dense
-correspondences, allowed 91-92 % (docs/photos.md). What tells them apart is a larger sample of the
-images: corners of each photo tracked by optical flow into the photos it overlaps most
-(:func:`star_tracks`), each track triangulated with the model's cameras and its reprojection error
-measured (:func:`track_errors`). The tracks do not depend on the model's geometry (they follow the
-images), so one set scores every model of the same photos; the score is the robust mean
-:func:`tracks_cost`, in which a track the model cannot explain costs as much as an outlier. On that
-sweep the true cameras cost 0.68, the two good models 0.72-0.74 and the others 2.3-3.4 (px squared,
-threshold 2 px).
+allowing 0.6-13 % of the first view's depth within 2 %, and 2 whose cameras, refined on dense
+correspondences, allowed 91-92 % (docs/runs/photo-path-mapping.md). What tells them apart is a larger
+sample of the images: corners of each photo tracked by optical flow into the photos it overlaps most
+(:func:`star_tracks`), each track triangulated with the model's cameras and its reprojection errors
+measured (:func:`observation_errors`). The tracks follow the images, not the model's geometry, so one
+set scores every model of the same photos; the score is the robust mean :func:`tracks_cost`, in which
+an observation the model cannot explain costs as much as an outlier. On that sweep the true cameras
+cost 0.51, the two good models 0.55-0.56 (0.505 once refined on dense correspondences) and the others
+2.5-3.5 (pixels squared, outliers beyond 2 px).
 """
 from __future__ import annotations
 
