@@ -110,3 +110,16 @@ def test_starts_are_the_best_matched_pairs_spread_over_the_photos(tmp_path):
     order = [tuple(sorted(index[i] for i in pair)) for pair in initial_pairs(tmp_path / "database.db")]
     # the best matched pair, then the best one sharing no photo with it, then (none left) by matches
     assert order == [(0, 1), (2, 3), (1, 2), (0, 3), (3, 4), (0, 4)]  # (1, 4): too few matches
+
+
+def test_a_kept_model_that_explains_the_tracks_poorly_is_said_to(sweep_runs, caplog):
+    models, tracks = sweep_runs
+    again, _ = runner([models[0.3]])
+    with caplog.at_level("WARNING", logger="dmvsnet.sfm.model_choice"):
+        _, choice = choose_model(models[0.3], again, None, runs=2, track_source=lambda rec: tracks)
+    assert min(choice.costs) > model_choice.POOR_COST and choice.poor
+    assert "no run explains the photos well" in choice.describe()
+    assert any("no run explains" in r.message for r in caplog.records if r.levelname == "WARNING")
+    again, _ = runner([models["truth"]])
+    _, good = choose_model(models["truth"], again, None, runs=2, track_source=lambda rec: tracks)
+    assert not good.poor and "explains the photos well" not in good.describe()

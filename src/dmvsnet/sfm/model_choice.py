@@ -32,6 +32,9 @@ log = logging.getLogger(__name__)
 # costs were within 0.3 % of each other (two poor models).
 AGREE_PX = 0.5
 AGREE_SHARE = 0.02
+# Above this cost (px^2) the kept model explains its tracks poorly: on the rendered sweeps good models
+# cost 0.34-0.92 and poor ones 1.68-3.98 (docs/runs/photo-path-mapping.md)
+POOR_COST = 1.5
 
 
 @dataclass(frozen=True)
@@ -44,10 +47,19 @@ class MappingChoice:
     kept: int
     tracks: int
 
+    @property
+    def poor(self) -> bool:
+        """Whether even the kept model explains the tracks poorly (:data:`POOR_COST`)."""
+        kept = self.costs[self.kept]
+        return kept is not None and kept > POOR_COST
+
     def describe(self) -> str:
         shown = ", ".join("not scored" if c is None else f"{c:.2f}" for c in self.costs)
+        warning = (f"; no run explains the photos well (every cost over {POOR_COST:g}, where cameras that "
+                   f"hold cost under 1): depth maps may bend, photos further apart or with EXIF help"
+                   if self.poor else "")
         return (f"mapped {len(self.costs)} times, each model scored on {self.tracks} dense tracks (robust "
-                f"mean squared reprojection error, px^2: {shown}); kept run {self.kept + 1}")
+                f"mean squared reprojection error, px^2: {shown}); kept run {self.kept + 1}{warning}")
 
 
 def initial_pairs(database: Path, min_inliers: int = 100) -> List[Tuple[int, int]]:
@@ -125,8 +137,8 @@ def choose_model(first: Model, map_again: Callable[[int], Model], photos_dir: Pa
         errors.append(None)
     choice = MappingChoice([None if e is None else cost(k) for k, e in enumerate(errors)], best,
                            tracks.count if tracks is not None else 0)
-    log.info("%s", choice.describe())
+    (log.warning if choice.poor else log.info)("%s", choice.describe())
     return models[best], choice
 
 
-__all__ = ["MappingChoice", "choose_model", "initial_pairs", "AGREE_PX", "AGREE_SHARE"]
+__all__ = ["MappingChoice", "choose_model", "initial_pairs", "AGREE_PX", "AGREE_SHARE", "POOR_COST"]
