@@ -38,3 +38,18 @@ def test_advice_says_when_the_spacing_limits_depth(tmp_path, baseline, words):
         assert advice is None
     else:
         assert words in advice
+
+
+def test_the_angle_is_taken_at_the_predicted_depth_where_the_maps_exist(tmp_path):
+    from dmvsnet.io import write_pfm
+
+    scene = _scene(tmp_path, baseline=5.0)  # the depth range's mid depth: 100
+    maps = tmp_path / "depth_est"
+    maps.mkdir()
+    depth = np.full((48, 64), 50.0, np.float32)  # the surface at 50, where the range says 100
+    depth[:4] = 0.0  # (holes do not count)
+    write_pfm(maps / "00000000.pfm", depth)
+    rows = view_angles(scene, depth_maps=maps)
+    assert rows[0][2] == pytest.approx(math.degrees(math.atan(5.0 / 50.0)), rel=1e-4)
+    assert rows[1][2] == pytest.approx(math.degrees(math.atan(5.0 / 100.0)), rel=1e-4)  # no map: the range
+    assert baseline_summary(scene, depth_maps=maps).max_angle_deg == pytest.approx(rows[0][2])

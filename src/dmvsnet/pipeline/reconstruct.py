@@ -178,7 +178,8 @@ def _reconstruct(folder: OutFolder, images: Path, options: ReconstructOptions,
     if frames is not None:
         frames_section(r, frames, set(view_names(scene).values()))
     r.text(cameras)
-    spacing = baseline_summary(scene, _depth_width(out / "depths" / "scene"))
+    depths = out / "depths" / "scene"
+    spacing = baseline_summary(scene, _depth_width(depths), depths / "depth_est")
     if spacing is not None:
         r.text(f"Spacing of the photos: neighbouring photos see the scene under a median angle of "
                f"{spacing.angle_deg:.1f} degrees ({spacing.min_angle_deg:.1f}-{spacing.max_angle_deg:.1f}); "

@@ -4,7 +4,7 @@ Depth from two views is triangulation: a view whose best source sees a surface p
 angle moves that point by few pixels per unit of depth (little parallax), so a matching error of a
 fraction of a pixel becomes a large depth error; a large angle makes the views look too different to
 match. Each reference view is summarised with its first source (the one it is predicted with first):
-the triangulation angle at the scene's typical depth and the parallax in pixels of the depth maps.
+the triangulation angle at the view's typical depth and the parallax in pixels of the depth maps.
 """
 from __future__ import annotations
 
@@ -17,7 +17,7 @@ import numpy as np
 
 from dmvsnet.errors import PathLike
 from dmvsnet.evaluation.alignment import camera_center
-from dmvsnet.io import read_cam, read_pair
+from dmvsnet.io import read_cam, read_pair, read_pfm
 
 # below / above these median triangulation angles (degrees) the report warns
 TOO_CLOSE_DEG = 2.0
@@ -52,16 +52,30 @@ class BaselineSummary:
         return None
 
 
-def view_angles(scene: PathLike, width: Optional[int] = None) -> List[tuple]:
+def _typical_depth(cam, depth_map: Optional[Path]) -> float:
+    """The reference's median predicted depth where its map exists, else the geometric mean of its
+    depth range (sparse points that reach towards the cameras stretch that range: one SfM model's
+    range put the mean at a quarter of the surface's depth)."""
+    if depth_map is not None and depth_map.is_file():
+        depth = read_pfm(depth_map)
+        valid = depth[np.isfinite(depth) & (depth > 0)]
+        if valid.size:
+            return float(np.median(valid))
+    return math.sqrt(max(cam.depth_min, 1e-12) * max(cam.depth_max or cam.depth_min * 2, 1e-12))
+
+
+def view_angles(scene: PathLike, width: Optional[int] = None, depth_maps: Optional[PathLike] = None
+                ) -> List[tuple]:
     """``(ref, src, angle_deg, parallax_px)`` for each reference view and its first source, at the
-    geometric mean of the reference's depth range; ``width``: of the depth maps (default the cams')."""
+    reference's typical depth (:func:`_typical_depth`; ``depth_maps``: a folder of ``%08d.pfm`` maps);
+    ``width``: of the depth maps (default the cams')."""
     scene = Path(scene)
     rows = []
     for pair in read_pair(scene / "pair.txt"):
         if not pair.srcs:
             continue
         ref, src = (read_cam(scene / "cams" / f"{v:08d}_cam.txt") for v in (pair.ref, pair.srcs[0]))
-        depth = math.sqrt(max(ref.depth_min, 1e-12) * max(ref.depth_max or ref.depth_min * 2, 1e-12))
+        depth = _typical_depth(ref, Path(depth_maps) / f"{pair.ref:08d}.pfm" if depth_maps else None)
         c_ref, c_src = camera_center(ref.extrinsic), camera_center(src.extrinsic)
         axis = ref.extrinsic[2, :3].astype(np.float64)  # the reference's viewing direction (world)
         point = c_ref + depth * axis
@@ -76,9 +90,10 @@ def view_angles(scene: PathLike, width: Optional[int] = None) -> List[tuple]:
     return rows
 
 
-def baseline_summary(scene: PathLike, width: Optional[int] = None) -> Optional[BaselineSummary]:
+def baseline_summary(scene: PathLike, width: Optional[int] = None, depth_maps: Optional[PathLike] = None
+                     ) -> Optional[BaselineSummary]:
     """The medians of :func:`view_angles`, or None for a scene with no view pairs."""
-    rows = view_angles(scene, width)
+    rows = view_angles(scene, width, depth_maps)
     if not rows:
         return None
     angles = np.array([r[2] for r in rows])
