@@ -30,7 +30,8 @@ from dmvsnet.sfm.colmap_logging import colmap_logging
 from dmvsnet.sfm.image_set import Size, common_size, plain_jpeg
 from dmvsnet.options import Options
 from dmvsnet.errors import DMVSNetError, FormatError, PathLike
-from dmvsnet.geometry.view_selection import depth_range_from_depths, select_views, view_selection_scores
+from dmvsnet.geometry.view_selection import select_views, view_selection_scores
+from dmvsnet.sfm.depth_ranges import range_points, view_depth_range
 from dmvsnet.io.cams import CamFile, write_cam
 from dmvsnet.io.image_names import check_image_names, write_image_names
 from dmvsnet.io.images import image_size, read_image_uint8, resize_rgb8, write_image
@@ -272,17 +273,6 @@ def sparse_visibility(rec: pycolmap.Reconstruction, views: Sequence[pycolmap.Ima
     return points, vis
 
 
-def view_depth_range(points: np.ndarray, seen: np.ndarray, E: np.ndarray, num_depth: int = 192
-                     ) -> Tuple[float, float]:
-    """``(depth_min, depth_interval)`` of one view from the depths of the sparse points it observes.
-
-    Args:
-        points: (P, 3) world points; seen: (P,) bool, the view's observations; E: (4, 4) world-to-camera.
-    """
-    z = points[seen] @ E[2, :3] + E[2, 3]
-    return depth_range_from_depths(z, num_depth=num_depth)
-
-
 def rescale_to_median_depth(rec: pycolmap.Reconstruction, median_depth: float, min_points: int = 0) -> float:
     """Scale ``rec``'s world in place (about the origin) so the median over views of each view's median
     observed point depth is ``median_depth``; returns the factor."""
@@ -349,7 +339,7 @@ def write_scene(rec: pycolmap.Reconstruction, images_dir: PathLike, scene: PathL
     cams = []
     for v, (im, camera) in enumerate(zip(views, cameras)):
         E, K = colmap_extrinsic(im), colmap_intrinsic(camera, size)
-        dmin, dint = view_depth_range(points, vis[v], E, options.num_depth)
+        dmin, dint = view_depth_range(points, range_points(vis, v), E, options.num_depth)
         cams.append(CamFile(extrinsic=E, intrinsic=K, depth_min=dmin, depth_interval=dint))
     centers = np.array([im.projection_center() for im in views])
     pairs = pair_views(points, vis, centers, options)
@@ -393,6 +383,6 @@ def import_colmap(model_dir: PathLike, images_dir: PathLike, out_scene: PathLike
 
 
 __all__ = ["ImportOptions", "ImportResult", "read_model", "registered_images", "colmap_intrinsic",
-           "colmap_extrinsic", "sparse_visibility", "view_depth_range", "rescale_to_median_depth",
+           "colmap_extrinsic", "sparse_visibility", "rescale_to_median_depth",
            "pair_views", "write_scene",
            "import_colmap", "PINHOLE_MODELS"]
