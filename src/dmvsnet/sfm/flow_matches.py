@@ -138,17 +138,45 @@ def pair_correspondences(grays: Sequence[np.ndarray], factor: float, pairs: Sequ
     return out
 
 
+def sparse_observations(rec, image_ids: Sequence[int]) -> List[Dict[int, np.ndarray]]:
+    """Per image of the model ``rec`` (a pycolmap Reconstruction), in ``image_ids``' order: its sparse
+    observations, point id -> ``(2,)`` COLMAP pixel coordinates."""
+    return [{p.point3D_id: p.xy for p in rec.images[i].points2D if p.has_point3D()} for i in image_ids]
+
+
+def shared_observations(observed: Sequence[Dict[int, np.ndarray]], a: int, b: int
+                        ) -> Tuple[np.ndarray, np.ndarray]:
+    """``(in a (K, 2), in b (K, 2))``: the sparse points photos a and b both see
+    (:func:`sparse_observations`), which start the tracking between them."""
+    common = sorted(observed[a].keys() & observed[b].keys())
+    return (np.array([observed[a][p] for p in common]).reshape(-1, 2),
+            np.array([observed[b][p] for p in common]).reshape(-1, 2))
+
+
+def best_partners(observed: Sequence[set], a: int, count: int, min_shared: int = 15) -> List[int]:
+    """The (up to ``count``) photos photo ``a`` shares the most sparse points with (at least
+    ``min_shared``), most first. ``observed[i]``: the sparse point ids photo i sees."""
+    shared = sorted(((len(observed[a] & other), b) for b, other in enumerate(observed) if b != a),
+                    reverse=True)
+    return [b for n, b in shared[:count] if n >= min_shared]
+
+
 def covisible_pairs(observed: Sequence[set], per_photo: int, min_shared: int = 15) -> List[Tuple[int, int]]:
-    """Each photo with the (up to ``per_photo``) photos it shares the most sparse points with (at least
-    ``min_shared``), as unordered pairs ``(a, b)``, a < b, each once. ``observed[i]``: the sparse point
-    ids photo i sees."""
-    pairs = set()
-    for a, points in enumerate(observed):
-        counts = [(len(points & other), b) for b, other in enumerate(observed) if b != a]
-        best = sorted((c for c in counts if c[0] >= min_shared), reverse=True)[:per_photo]
-        pairs.update((min(a, b), max(a, b)) for _, b in best)
-    return sorted(pairs)
+    """Each photo with its :func:`best_partners`, as unordered pairs ``(a, b)``, a < b, each once."""
+    return sorted({(min(a, b), max(a, b)) for a in range(len(observed))
+                   for b in best_partners(observed, a, per_photo, min_shared)})
+
+
+def photos_for_flow(paths: Sequence, max_size: int) -> Tuple[List[np.ndarray], float]:
+    """``(grey images, factor)``: the photos at ``paths`` read in grey and shrunk by
+    :func:`shrink_for_flow` (one size: the factor of the last)."""
+    grays, factor = [], 1.0
+    for path in paths:
+        small, factor = shrink_for_flow(cv2.imread(str(path), cv2.IMREAD_GRAYSCALE), max_size)
+        grays.append(small)
+    return grays, factor
 
 
 __all__ = ["FlowSettings", "shrink_for_flow", "detect_corners", "track", "affine_guess",
-           "track_into", "pair_correspondences", "covisible_pairs"]
+           "track_into", "pair_correspondences", "sparse_observations", "shared_observations",
+           "best_partners", "covisible_pairs", "photos_for_flow"]

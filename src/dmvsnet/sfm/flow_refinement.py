@@ -31,13 +31,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Dict, List, Optional, Sequence, Tuple
 
-import cv2
 import numpy as np
 import pycolmap
 
 from dmvsnet.sfm.colmap_logging import colmap_logging
 from dmvsnet.sfm.epipolar_fit import CameraSet, fit_cameras, pair_residuals
-from dmvsnet.sfm.flow_matches import FlowSettings, covisible_pairs, pair_correspondences, shrink_for_flow
+from dmvsnet.sfm.flow_matches import (FlowSettings, covisible_pairs, pair_correspondences, photos_for_flow,
+                                      shared_observations, sparse_observations)
 from dmvsnet.sfm.focal_profile import FocalProfile, focal_profile
 
 log = logging.getLogger(__name__)
@@ -102,16 +102,6 @@ def _model_cameras(rec: pycolmap.Reconstruction, image_ids: Sequence[int]):
     return camera_ids, CameraSet(rotations, centres, calibrations, camera_of, distortion_free)
 
 
-def _shared_observations(rec: pycolmap.Reconstruction, image_ids: Sequence[int], pairs: Sequence[Pair]):
-    by_point = [{p.point3D_id: p.xy for p in rec.images[i].points2D if p.has_point3D()} for i in image_ids]
-    shared = {}
-    for a, b in pairs:
-        common = sorted(by_point[a].keys() & by_point[b].keys())
-        shared[(a, b)] = (np.array([by_point[a][p] for p in common]).reshape(-1, 2),
-                          np.array([by_point[b][p] for p in common]).reshape(-1, 2))
-    return [set(p) for p in by_point], shared
-
-
 def _write_back(rec, camera_ids, image_ids, cameras: CameraSet, x: np.ndarray) -> None:
     rotations, centres, calibrations = cameras.moved(x)
     for k, i in enumerate(image_ids):
@@ -154,16 +144,12 @@ def track_model(rec: pycolmap.Reconstruction, photos_dir, settings: FlowSettings
     image_ids = sorted(i for i, im in rec.images.items() if im.has_pose)
     if len(image_ids) < 3:
         return Tracks(image_ids, {})
-    observed, _ = _shared_observations(rec, image_ids, [])
-    pairs = covisible_pairs(observed, per_photo)
+    observed = sparse_observations(rec, image_ids)
+    pairs = covisible_pairs([set(o) for o in observed], per_photo)
     if not pairs:
         return Tracks(image_ids, {})
-    _, shared = _shared_observations(rec, image_ids, pairs)
-    grays, factor = [], 1.0
-    for i in image_ids:
-        gray = cv2.imread(str(photos_dir / rec.images[i].name), cv2.IMREAD_GRAYSCALE)
-        small, factor = shrink_for_flow(gray, settings.max_size)
-        grays.append(small)
+    shared = {(a, b): shared_observations(observed, a, b) for a, b in pairs}
+    grays, factor = photos_for_flow([photos_dir / rec.images[i].name for i in image_ids], settings.max_size)
     began = time.perf_counter()
     corners = min(settings.corners, max(1000, 3 * max_matches // len(pairs)))
     tracking = dataclasses.replace(settings, corners=corners)

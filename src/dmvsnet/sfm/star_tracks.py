@@ -19,13 +19,13 @@ import logging
 import time
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import List, Sequence
+from typing import List
 
-import cv2
 import numpy as np
 import pycolmap
 
-from dmvsnet.sfm.flow_matches import FlowSettings, detect_corners, shrink_for_flow, track_into
+from dmvsnet.sfm.flow_matches import (FlowSettings, best_partners, detect_corners, photos_for_flow,
+                                      shared_observations, sparse_observations, track_into)
 
 log = logging.getLogger(__name__)
 
@@ -57,10 +57,6 @@ class StarTracks:
         return int(self.track.max()) + 1 if len(self.track) else 0
 
 
-def _observed(rec: pycolmap.Reconstruction, image_ids: Sequence[int]) -> List[dict]:
-    return [{p.point3D_id: p.xy for p in rec.images[i].points2D if p.has_point3D()} for i in image_ids]
-
-
 def star_tracks(rec: pycolmap.Reconstruction, photos_dir, corners: int = STAR_CORNERS,
                 partners: int = STAR_PARTNERS, settings: FlowSettings = FlowSettings()) -> StarTracks:
     """Corners of each placed photo of ``rec`` tracked into the (up to ``partners``) photos it shares the
@@ -69,25 +65,17 @@ def star_tracks(rec: pycolmap.Reconstruction, photos_dir, corners: int = STAR_CO
     tracking; its cameras play no part."""
     photos_dir = Path(photos_dir)
     image_ids = sorted(i for i, im in rec.images.items() if im.has_pose)
-    observed = _observed(rec, image_ids)
+    observed = sparse_observations(rec, image_ids)
+    point_ids = [set(o) for o in observed]
     settings = replace(settings, corners=corners)
     began = time.perf_counter()
-    grays, factor = [], 1.0
-    for i in image_ids:
-        gray = cv2.imread(str(photos_dir / rec.images[i].name), cv2.IMREAD_GRAYSCALE)
-        small, factor = shrink_for_flow(gray, settings.max_size)
-        grays.append(small)
+    grays, factor = photos_for_flow([photos_dir / rec.images[i].name for i in image_ids], settings.max_size)
     tracks, views, points, next_track = [], [], [], 0
     for a in range(len(image_ids)):
-        shared = sorted(((len(observed[a].keys() & observed[b].keys()), b) for b in range(len(image_ids))
-                         if b != a), reverse=True)
         found = detect_corners(grays[a], settings)
         owner = np.full(len(found), -1)
-        for count, b in shared[:partners]:
-            if count < 15:
-                break
-            common = sorted(observed[a].keys() & observed[b].keys())
-            seen = (np.array([observed[a][p] for p in common]), np.array([observed[b][p] for p in common]))
+        for b in best_partners(point_ids, a, partners):
+            seen = shared_observations(observed, a, b)
             kept, there = track_into(grays, factor, a, b, found, seen, settings)
             new = kept[owner[kept] < 0]  # the corner's first partner opens its track
             owner[new] = next_track + np.arange(len(new))
