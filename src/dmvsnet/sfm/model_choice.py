@@ -95,7 +95,7 @@ def choose_model(first: Model, map_again: Callable[[int], Model], photos_dir: Pa
                  track_source: Optional[Callable[[pycolmap.Reconstruction], StarTracks]] = None
                  ) -> Tuple[Model, Optional[MappingChoice]]:
     """``(model, what was done)``: ``first`` and up to ``runs - 1`` more models from ``map_again(k)`` (k =
-    1, 2, ...: another seed), the best scored plausible one kept (module doc); ``(first, None)`` when
+    1, 2, ...: another start), the best scored plausible one kept (module doc); ``(first, None)`` when
     ``runs`` is 1. The tracks come from the model placing the most photos (3 or more; taken again when a
     later one places more); ``track_source`` makes them (default :func:`star_tracks` of the photos)."""
     if runs <= 1:
@@ -132,7 +132,7 @@ def choose_model(first: Model, map_again: Callable[[int], Model], photos_dir: Pa
         settled = order(best)[0] and any(agree(best, k) for k in range(len(models)) if k != best)
         if len(models) >= runs or settled:
             break
-        log.info("mapping again with another seed (%d of at most %d runs)", len(models) + 1, runs)
+        log.info("mapping again from another start (%d of at most %d runs)", len(models) + 1, runs)
         models.append(map_again(len(models)))
         errors.append(None)
     choice = MappingChoice([None if e is None else cost(k) for k, e in enumerate(errors)], best,

@@ -54,7 +54,7 @@ class SfmOptions(Options):
         relax: while photos are left out, map again with an initial-pair angle of
             :data:`RELAXED_INIT_ANGLE` and lower inlier counts, then with :data:`CLOSE_INIT_ANGLE`, keeping
             the model that places the most.
-        mapping_runs: the mapper runs up to this many times with different seeds, each model scored on
+        mapping_runs: the mapper runs up to this many times from different starts, each model scored on
             the same dense tracks and the best kept, stopping once two runs agree
             (:mod:`dmvsnet.sfm.model_choice`); 1: once.
         runs_max_photos: only photo sets of up to this many photos are mapped more than once (larger
