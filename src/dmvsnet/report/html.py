@@ -43,6 +43,16 @@ def png_data_uri(image: np.ndarray) -> str:
     return "data:image/png;base64," + base64.b64encode(buf.getvalue()).decode("ascii")
 
 
+def fit_width(image: np.ndarray, max_w: int) -> np.ndarray:
+    """An (H, W, 3) or (H, W) uint8 image shrunk by area averaging to at most ``max_w`` wide (as it is
+    when it fits)."""
+    h, w = image.shape[:2]
+    if w <= max_w:
+        return image
+    size = (max_w, max(1, round(h * max_w / w)))
+    return np.asarray(Image.fromarray(np.asarray(image)).resize(size, Image.Resampling.BOX))
+
+
 class HtmlReport:
     """Sections of text, figures and tables, written as one HTML file."""
 
@@ -62,8 +72,12 @@ class HtmlReport:
 
     def figures(self, images: Sequence[np.ndarray], captions: Sequence[str],
                 width: Optional[int] = None, extras: Optional[Sequence[str]] = None) -> None:
-        """A row of pictures with captions; ``extras``: HTML under each picture (e.g. a colour bar)."""
+        """A row of pictures with captions; ``extras``: HTML under each picture (e.g. a colour bar).
+        With ``width`` (CSS px) each picture is embedded at most twice that wide (sharp on high-density
+        screens): a report of 1024 px depth maps stays a few MB."""
         style = f' style="width:{width}px"' if width else ""
+        if width:
+            images = [fit_width(im, 2 * width) for im in images]
         extras = list(extras or []) + [""] * (len(images) - len(extras or []))
         items = [f'<figure class="fig"{style}><img src="{png_data_uri(im)}" alt="{html.escape(c)}">{x}'
                  f"<figcaption>{html.escape(c)}</figcaption></figure>"
