@@ -71,3 +71,11 @@ def test_a_malformed_declaration_names_the_file(weights, tmp_path):
     with pytest.raises(DMVSNetError, match="inference_size must be"):
         export_weights(weights / "last.ckpt", tmp_path / "x.pt", inference_size=(16, 96))
     assert not (tmp_path / "x.pt").exists()
+
+
+def test_the_photo_preset_predicts_larger_maps_than_the_weights_declare(weights):
+    # photos: 1024x768 measured better than the weights' size with SfM's cameras (docs/photos.md)
+    _, opts = build_model(weights / "w.pt", PredictOptions.photos(model=TINY), "cpu")
+    assert (opts.max_h, opts.max_w) == (768, 1024)
+    _, opts = build_model(weights / "w.pt", PredictOptions.photos(model=TINY, max_h=480), "cpu")
+    assert (opts.max_h, opts.max_w) == (480, 1024)  # a side the user sets; the other stays the preset's

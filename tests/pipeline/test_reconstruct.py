@@ -13,7 +13,8 @@ from dmvsnet.adaptation import AdaptOptions
 from dmvsnet.cli.main import main
 from dmvsnet.errors import DMVSNetError
 from dmvsnet.inference.manifest import LOCK, read_manifest
-from dmvsnet.io import read_ply
+from dmvsnet.io import read_pfm, read_ply
+from dmvsnet.io.images import read_image_uint8
 from dmvsnet.mesh.export import read_mesh
 from dmvsnet.pipeline.out_record import read_record
 
@@ -33,6 +34,9 @@ def test_photos_to_cloud_and_report(tmp_path, page):
         assert f"<h3>{name}</h3>" in html
     assert "SfM units (median depth 600)" in html and "sfm (s)" in html
     assert "kept in the cloud (share)" in html
+    scene_w = read_image_uint8(next((out / "scene" / "images").iterdir())).shape[1]
+    depth_w = read_pfm(out / "depths" / "scene" / "depth_est" / "00000000.pfm").shape[1]
+    assert depth_w == scene_w // 32 * 32 > 320  # the photo's own size, not the weights' 256x320
     assert "Spacing of the photos: neighbouring photos see the scene under a median angle of" in html
     assert "Cameras: no focal length in the photos" in html and "principal point" in html
     assert "as trained, on synthetic scenes only (--adapt 0)" in html

@@ -28,9 +28,9 @@ def register(sub) -> None:
                    help="stop at the fused cloud (by default its surface is meshed: report/scene_mesh.ply "
                         "and report/scene.glb, see docs/mesh.md)")
     p.add_argument("--checkpoint", help="weights (default: the shipped synthetic-trained weights)")
-    p.add_argument("--max-h", type=int, help="inference image height limit (default 864, or less where the "
-                                             "weights declare a smaller size they are meant for)")
-    p.add_argument("--max-w", type=int, help="inference image width limit (default 1152, or as --max-h)")
+    p.add_argument("--max-h", type=int, help="depth map height limit (default 768: maps of up to 1024x768, "
+                                             "measured best on photos in docs/photos.md)")
+    p.add_argument("--max-w", type=int, help="depth map width limit (default 1024)")
     p.add_argument("--num-views", type=int, default=5, help="views per prediction (default 5)")
     p.add_argument("--min-views", type=int, default=3,
                    help="consistent views a fused point needs (default 3: photo sets are smaller than DTU's "
@@ -54,8 +54,6 @@ def run(args: argparse.Namespace) -> int:
 
     resolve_device(args)
     sizes = {k: getattr(args, k) for k in ("max_h", "max_w") if getattr(args, k)}  # else the preset's
-    if sizes:  # a size the user sets is kept, whatever the weights declare
-        sizes["size_from_weights"] = False
     opts = ReconstructOptions(
         sfm=options_from_args(args),
         predict=PredictOptions.photos(num_views=args.num_views, device=args.device,

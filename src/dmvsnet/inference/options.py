@@ -10,6 +10,9 @@ from dmvsnet.model.options import ModelOptions
 from dmvsnet.options import Options
 
 
+PHOTO_SIZE = (768, 1024)  # (h, w): the largest depth maps ``reconstruct`` predicts by default
+
+
 @dataclass(frozen=True)
 class PredictOptions(Options):
     """num_views: reference + sources per prediction; max_h/max_w: the image is shrunk to fit, then
@@ -57,10 +60,14 @@ class PredictOptions(Options):
     @classmethod
     def photos(cls, **kw) -> "PredictOptions":
         """A user's photos (``reconstruct``): 5 views, the network adapted to the photos first
-        (:meth:`AdaptOptions.photos`). The size stays the weights'
-        declared one: with SfM's cameras, larger depth maps measured worse (benchmarks/photo_path.py,
-        docs/photos.md), where with the true cameras they measure better."""
+        (:meth:`AdaptOptions.photos`), depth maps of up to :data:`PHOTO_SIZE` (768x1024), four times
+        the pixels of the weights' declared 256x320: with the cameras SfM finds they measured more
+        accurate and made a denser, more complete cloud (benchmarks/photo_path.py, docs/photos.md),
+        at about 1.6 times the time. Smaller photos are predicted at their own size."""
         kw.setdefault("adapt", AdaptOptions.photos())
+        kw.setdefault("size_from_weights", False)  # (the size was measured on photos, with these weights)
+        kw.setdefault("max_h", PHOTO_SIZE[0])
+        kw.setdefault("max_w", PHOTO_SIZE[1])
         return cls(**kw)
 
     @classmethod
