@@ -2,7 +2,7 @@
 beside the same network and fusion given the true cameras, each scored against the exact truth.
 
     python benchmarks/photo_path.py [--scenes 3 --seed 5150] [--size 768 1024] [--views 8]
-        [--baseline 0.02 0.05] [--variant NAME ...] [--threads 2] [--keep DIR]
+        [--baseline 0.02 0.05] [--variant NAME ...] [--same-cameras] [--threads 2] [--keep DIR]
 
 Each scene is a photographic synthetic scene (``dmvsnet synth --preset photo``'s generator, the
 ``forward`` layout: a hand-held sweep, its camera centres in a disc of ``--baseline`` times the
@@ -15,12 +15,18 @@ cameras. Variants (``--variant``, default all):
   its pair file's first source, rectified with the true cameras, at the photos' full size
   (:func:`~dmvsnet.evaluation.rectified_sgbm.sgbm_view_depth`); depth columns only (it makes no cloud);
   ``sgbm+best`` takes for each view the source whose depth scores best against the truth;
-- names with ``@WxH`` predict at most that size instead of the weights' declared size; names with
+- names with ``@WxH`` predict at most that size instead of ``reconstruct``'s 1024x768
+  (``@320x256``: the size the shipped weights declare); names with
   ``+disp`` fuse with the depth check set from each pair's parallax (``FusionOptions.disparity_px``);
   ``+adapt`` keeps ``reconstruct``'s default adaptation, the others run without it (``--adapt 0``);
   ``+noflow`` skips the refinement of the cameras on dense correspondences (``SfmOptions.flow_refinement``);
   ``+exif`` gives the photos the EXIF tag a phone writes, the 35 mm equivalent focal length (the true
   one, rounded to a whole millimetre as cameras store it), which COLMAP takes as its prior.
+
+With ``--same-cameras`` every ``sfm`` variant of a scene after the first takes the first one's SfM
+cameras (SfM runs differ, COLMAP's threads), so that sizes or settings are compared on one set of
+cameras: ``--size 1200 1600 --same-cameras --variant sfm+disp+adapt sfm@320x256+disp+adapt ...``
+gives within 2 % against the depth maps' size.
 
 Per scene and variant: what the cameras allow (``cams<2%``: the true correspondences of the first view
 with each other view triangulated with the scene's cameras, within 2 % after median scaling, the mean
@@ -43,7 +49,7 @@ import shutil
 import tempfile
 import time
 from pathlib import Path
-from typing import Dict
+from typing import Dict, Optional
 
 import numpy as np
 import torch
@@ -56,6 +62,7 @@ from dmvsnet.evaluation.tanks import TanksOptions, evaluate_tanks
 from dmvsnet.fusion import FusionOptions, fuse_scene
 from dmvsnet.geometry.backproject import depth_to_world
 from dmvsnet.inference import PredictOptions, predict_scene
+from dmvsnet.inference.options import PHOTO_SIZE
 from dmvsnet.inference.model import build_estimator
 from dmvsnet.geometry.camera import resized_intrinsics
 from dmvsnet.evaluation.rectified_sgbm import sgbm_view_depth
@@ -68,7 +75,7 @@ from dmvsnet.sfm.mapping import SfmOptions
 from dmvsnet.synthetic.photo.dataset import scene_name, write_photo_dataset
 from dmvsnet.synthetic.photo.options import PhotoOptions
 
-VARIANTS = ("sgbm", "true", "sfm", "true@1024x768", "sfm@1024x768", "true@1024x768+disp", "sfm@1024x768+disp")
+VARIANTS = ("sgbm", "true", "sfm", "true@320x256", "sfm@320x256", "true+disp", "sfm+disp")
 TAU = 0.005  # of the median true depth
 
 
@@ -83,9 +90,9 @@ def parse_variant(name: str) -> dict:
 
 
 def options_for(variant: dict, disparity_px: float) -> ReconstructOptions:
-    h, w = variant["size"] or (864, 1152)
-    predict = PredictOptions.dtu(num_views=5, max_h=h, max_w=w, size_from_weights=variant["size"] is None,
-                                 adapt=AdaptOptions.photos() if variant["adapt"] else AdaptOptions.off())
+    h, w = variant["size"] or PHOTO_SIZE
+    predict = PredictOptions.photos(max_h=h, max_w=w,
+                                    adapt=AdaptOptions.photos() if variant["adapt"] else AdaptOptions.off())
     fusion = FusionOptions.dtu(min_views=3, **({"disparity_px": disparity_px} if variant["disp"] else {}))
     raw = {"principal_point_max_offset": 0.0, "distortion_min_gain": 0.0} if variant["raw"] else {}
     sfm = SfmOptions(camera_model="SIMPLE_PINHOLE" if variant["pinhole"] else SfmOptions.camera_model,
@@ -177,8 +184,13 @@ def run_sgbm(truth: Path, out: Path, best: bool) -> Dict[str, float]:
     return {"sgbm": time.perf_counter() - t}
 
 
-def run_sfm(photos: Path, out: Path, opts: ReconstructOptions) -> Dict[str, float]:
+def run_sfm(photos: Path, out: Path, opts: ReconstructOptions, cameras_of: Optional[Path] = None
+            ) -> Dict[str, float]:
+    """``reconstruct`` on the photos; with ``cameras_of`` (another variant's output), from that
+    variant's SfM scene, which ``reconstruct`` reuses as it is."""
     out.mkdir(parents=True)
+    if cameras_of is not None:
+        shutil.copytree(cameras_of / "scene", out / "scene")
     res = reconstruct(photos, out, opts, progress=False)
     shutil.copy(res.ply, out / "scene.ply")
     return res.seconds
@@ -277,6 +289,9 @@ def main() -> int:
     p.add_argument("--disparity-px", type=float, default=0.5)
     p.add_argument("--threads", type=int, default=2)
     p.add_argument("--keep", help="keep the rendered scenes and outputs here")
+    p.add_argument("--same-cameras", action="store_true",
+                   help="the sfm variants of a scene after the first predict with its SfM cameras (so "
+                        "that sizes or settings are compared on the same cameras)")
     args = p.parse_args()
     logging.basicConfig(level=logging.WARNING)
     torch.set_num_threads(args.threads)
@@ -288,6 +303,7 @@ def main() -> int:
     rows = []
     for i in range(args.scenes):
         truth = data / scene_name(i)
+        first_sfm = None
         for name, variant in variants:
             photos = work / ("photos+exif" if variant["exif"] else "photos") / scene_name(i)
             if not photos.is_dir():
@@ -305,7 +321,8 @@ def main() -> int:
                 elif variant["cameras"] == "true":
                     stages = run_true(truth, out, opts)
                 else:
-                    stages = run_sfm(photos, out, opts)
+                    stages = run_sfm(photos, out, opts, first_sfm)
+                    first_sfm = first_sfm or (out if args.same_cameras else None)
             except Exception as e:  # a failed SfM is a result of the photo path, not of the benchmark
                 print(f"{scene_name(i)} {name}: failed: {e}")
                 continue
