@@ -43,3 +43,12 @@ def test_a_scene_of_16_bit_images_loads_the_pixels_they_hold(tmp_path):
     want, got = (s.load(s.pairs[0]).images for s in scenes)
     assert want.std() > 0.05  # a picture, not a blank
     np.testing.assert_array_equal(got, want)
+
+
+def test_either_orientation_gives_a_portrait_scene_the_landscape_bound_turned(tmp_path):
+    folder = write_plane_scene(tmp_path / "tall", (128, 64), views=3)  # (h, w): portrait
+    assert MVSFolderScene(folder, 3, 64, 128).size == (64, 32)  # the bound as given: shrunk to half
+    turned = MVSFolderScene(folder, 3, 64, 128, either_orientation=True)
+    assert turned.size == (128, 64) and (turned.max_h, turned.max_w) == (128, 64)
+    wide = write_plane_scene(tmp_path / "wide", (64, 128), views=3)
+    assert MVSFolderScene(wide, 3, 64, 128, either_orientation=True).size == (64, 128)

@@ -44,8 +44,12 @@ class MVSFolderScene:
     """One scene folder; validates the pair file, cams and image sizes up front."""
 
     def __init__(self, scene_dir, num_views: int = 5, max_h: int = 864, max_w: int = 1152,
-                 num_depth: int = 192, interval_scale: float = 1.06, inverse_depth: bool = True):
+                 num_depth: int = 192, interval_scale: float = 1.06, inverse_depth: bool = True,
+                 either_orientation: bool = False):
+        """``either_orientation``: max_h x max_w bounds images of the same orientation, and max_w x max_h
+        the others (a portrait photo gets as many pixels as a landscape one)."""
         self.dir = Path(scene_dir)
+        self.either_orientation = either_orientation
         self.name = self.dir.name
         self.num_views, self.max_h, self.max_w = num_views, max_h, max_w
         self.num_depth, self.interval_scale, self.inverse_depth = num_depth, interval_scale, inverse_depth
@@ -89,6 +93,8 @@ class MVSFolderScene:
         for v in used:  # every cam file is read once up front so a bad one fails before any output
             read_cam(self.cam_path(v), require_depth_range=any(p.ref == v for p in self.pairs))
         self.original_size = first
+        if self.either_orientation and (first[0] > first[1]) != (self.max_h > self.max_w):
+            self.max_h, self.max_w = self.max_w, self.max_h
         self.size = inference_size(first[0], first[1], self.max_h, self.max_w)
         if self.size[0] < 32 or self.size[1] < 32:
             raise DMVSNetError(f"{self.dir}: images of {first[1]}x{first[0]} are too small for the network "

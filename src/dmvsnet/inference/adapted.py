@@ -32,7 +32,7 @@ def adapted_copy(model: torch.nn.Module, scene: MVSFolderScene, options: Predict
     if adapt.max_h is not None and (adapt.max_h < scene.max_h or adapt.max_w < scene.max_w):
         scene = MVSFolderScene(scene.dir, scene.num_views, min(adapt.max_h, scene.max_h),
                                min(adapt.max_w, scene.max_w), scene.num_depth, scene.interval_scale,
-                               scene.inverse_depth)
+                               scene.inverse_depth, scene.either_orientation)
     samples = [scene.load(pair) for pair in scene.pairs]
     own = copy.deepcopy(model).to(device)
     result = adapt_to_views(own, samples, options.adapt, device, progress=progress)

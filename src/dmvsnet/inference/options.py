@@ -25,7 +25,10 @@ class PredictOptions(Options):
     ones), max_h/max_w shrink to it when the model is built; off when the user sets a size.
 
     adapt: self-supervised fine-tuning of a copy of the network on each scene's own views before it is
-    predicted (:mod:`dmvsnet.adaptation`; off by default)."""
+    predicted (:mod:`dmvsnet.adaptation`; off by default).
+
+    either_orientation: max_h x max_w bounds images of its own orientation and max_w x max_h the others
+    (the photo preset: a portrait photo gets as many pixels as a landscape one)."""
 
     PREFIX = "predict"
 
@@ -40,6 +43,7 @@ class PredictOptions(Options):
     per_scene_size: bool = False  # look scene names up in the Tanks and Temples table
     size_from_weights: bool = True
     adapt: AdaptOptions = field(default_factory=AdaptOptions.off)
+    either_orientation: bool = False
     weights: str = ""  # SHA-256 of the weights used (set by build_model; recorded with the outputs)
 
     @classmethod
@@ -63,9 +67,11 @@ class PredictOptions(Options):
         (:meth:`AdaptOptions.photos`), depth maps of up to :data:`PHOTO_SIZE` (768x1024), four times
         the pixels of the weights' declared 256x320: with the cameras SfM finds they measured more
         accurate and made a denser, more complete cloud (benchmarks/photo_path.py, docs/photos.md),
-        at about 1.6 times the time. Smaller photos are predicted at their own size."""
+        at about 1.6 times the time. Portrait photos get 768x1024 (``either_orientation``); smaller
+        photos are predicted at their own size."""
         kw.setdefault("adapt", AdaptOptions.photos())
         kw.setdefault("size_from_weights", False)  # (the size was measured on photos, with these weights)
+        kw.setdefault("either_orientation", True)  # (phones take portrait photos as often as landscape)
         kw.setdefault("max_h", PHOTO_SIZE[0])
         kw.setdefault("max_w", PHOTO_SIZE[1])
         return cls(**kw)

@@ -74,7 +74,7 @@ def open_scene(scene_dir: PathLike, options: PredictOptions) -> MVSFolderScene:
     opts = options.for_scene(Path(scene_dir).name)
     mo = opts.model
     return MVSFolderScene(scene_dir, opts.num_views, opts.max_h, opts.max_w, mo.num_depth, mo.interval_scale,
-                          mo.inverse_depth)
+                          mo.inverse_depth, either_orientation=opts.either_orientation)
 
 
 def view_done(out_scene: Path, view: int) -> bool:
