@@ -64,10 +64,10 @@ class PredictOptions(Options):
     @classmethod
     def photos(cls, **kw) -> "PredictOptions":
         """A user's photos (``reconstruct``): 5 views, the network adapted to the photos first
-        (:meth:`AdaptOptions.photos`), depth maps of up to :data:`PHOTO_SIZE` (768x1024), four times
+        (:meth:`AdaptOptions.photos`), depth maps of up to 1024x768 (:data:`PHOTO_SIZE`), four times
         the pixels of the weights' declared 256x320: with the cameras SfM finds they measured more
         accurate and made a denser, more complete cloud (benchmarks/photo_path.py, docs/photos.md),
-        at about 1.6 times the time. Portrait photos get 768x1024 (``either_orientation``); smaller
+        at about 1.6 times the time. Portrait photos get up to 768x1024 (``either_orientation``); smaller
         photos are predicted at their own size."""
         kw.setdefault("adapt", AdaptOptions.photos())
         kw.setdefault("size_from_weights", False)  # (the size was measured on photos, with these weights)
