@@ -75,6 +75,7 @@ def test_a_stereo_pair_reconstructs_with_adaptation(tmp_path):
     assert sorted(p.name for p in (out / "report").iterdir()) == ["index.html", "scene.ply"]  # --no-mesh
     html = (out / "report" / "index.html").read_text()
     assert "2 of 2 photos registered" in html
+    assert "and two photos cannot determine it" in html and "1.2 times the longer side" in html
     assert "fine-tuned on these photos for 2 steps" in html
     assert read_manifest(out / "depths" / "scene")["adapt"]["steps"] == 2
 

@@ -41,6 +41,11 @@ from dmvsnet.sfm.scene_layout import SFM_SCENE
 log = logging.getLogger(__name__)
 
 SPARSE_DIR = "sparse"
+# Two photos do not determine the focal length; a guessed one bends the depth (the motorcycle pair as
+# two photos: 3.7 % within 2 % of the true depth, docs/photos.md)
+TWO_PHOTOS_GUESS = ("no focal length in the photos' EXIF, and two photos cannot determine it: it is COLMAP's "
+                    "guess (1.2 times the longer side), so depth may be stretched or bent; photos with EXIF "
+                    "(as phones and cameras write it) or 3 or more photos fix it")
 
 
 @dataclass
@@ -78,9 +83,13 @@ class SfmResult:
 
     def cameras_text(self) -> str:
         """A sentence for the report on how well the photos determine the cameras."""
-        focal = ("focal length from the photos' EXIF, refined" if self.exif_focal else
-                 "no focal length in the photos' EXIF: estimated from the photos alone (photos a small "
-                 "step apart determine it least)")
+        if len(self.photos) == 2:  # the two-view path keeps the prior focal length (sfm/two_view.py)
+            focal = ("focal length from the photos' EXIF, kept as it is (two photos)" if self.exif_focal
+                     else TWO_PHOTOS_GUESS)
+        else:
+            focal = ("focal length from the photos' EXIF, refined" if self.exif_focal else
+                     "no focal length in the photos' EXIF: estimated from the photos alone (photos a small "
+                     "step apart determine it least)")
         fit = f"; {self.mapping.describe()}" if self.mapping is not None else ""
         fit += f"; {self.intrinsics.describe()}" if self.intrinsics is not None else ""
         fit += f"; {self.flow.describe()}" if self.flow is not None else ""
@@ -359,11 +368,14 @@ def run_sfm(images_dir: PathLike, out_scene: PathLike, options: Optional[SfmOpti
         scene_import = write_scene(rec, photos, tmp, imp)
         shutil.rmtree(work)
     scene_import.scene, scene_import.world_scale = Path(out_scene), scale
+    exif_focal = all(cam.has_prior_focal_length for cam in rec.cameras.values())
+    if len(names) == 2 and not exif_focal:
+        log.warning("%s", TWO_PHOTOS_GUESS[0].upper() + TWO_PHOTOS_GUESS[1:])
     return SfmResult(scene=Path(out_scene), photos=names, unregistered=unregistered, matcher=matcher,
                      num_points=rec.num_points3D(),
                      mean_reprojection_error=rec.compute_mean_reprojection_error(),
                      scene_import=scene_import, skipped=list(listing.skipped), intrinsics=intrinsics,
-                     exif_focal=all(cam.has_prior_focal_length for cam in rec.cameras.values()), flow=flow,
+                     exif_focal=exif_focal, flow=flow,
                      mapping=choice)
 
 
