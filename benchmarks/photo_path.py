@@ -18,6 +18,8 @@ cameras. Variants (``--variant``, default all):
 - names with ``@WxH`` predict at most that size instead of ``reconstruct``'s 1024x768
   (``@320x256``: the size the shipped weights declare); names with
   ``+disp`` fuse with the depth check set from each pair's parallax (``FusionOptions.disparity_px``);
+  ``+dyn`` with the dynamic check (D2HC-RMVSNet's, as the release fuses Tanks and Temples) instead;
+  a variant that differs from one already run on the scene only in these two fuses that one's maps again;
   ``+adapt`` keeps ``reconstruct``'s default adaptation, the others run without it (``--adapt 0``);
   ``+noflow`` skips the refinement of the cameras on dense correspondences (``SfmOptions.flow_refinement``);
   ``+exif`` gives the photos the EXIF tag a phone writes, the 35 mm equivalent focal length (the true
@@ -25,7 +27,7 @@ cameras. Variants (``--variant``, default all):
 
 With ``--same-cameras`` every ``sfm`` variant of a scene after the first takes the first one's SfM
 cameras (SfM runs differ, COLMAP's threads), so that sizes or settings are compared on one set of
-cameras: ``--size 1200 1600 --same-cameras --variant sfm+disp+adapt sfm@320x256+disp+adapt ...``
+cameras: ``--size 1216 1600 --same-cameras --variant sfm+disp+adapt sfm@320x256+disp+adapt ...``
 gives within 2 % against the depth maps' size.
 
 Per scene and variant: what the cameras allow (``cams<2%``: the true correspondences of the first view
@@ -80,7 +82,7 @@ TAU = 0.005  # of the median true depth
 
 
 def parse_variant(name: str) -> dict:
-    flags = ("disp", "adapt", "pinhole", "pp", "raw", "noflow", "best", "exif")
+    flags = ("disp", "dyn", "adapt", "pinhole", "pp", "raw", "noflow", "best", "exif")
     m = re.fullmatch(r"(true|sfm|sgbm)(?:@(\d+)x(\d+))?((?:\+(?:" + "|".join(flags) + "))*)", name)
     if not m:
         raise SystemExit(f"unknown variant {name!r}: (true|sfm|sgbm)[@WxH]"
@@ -93,7 +95,10 @@ def options_for(variant: dict, disparity_px: float) -> ReconstructOptions:
     h, w = variant["size"] or PHOTO_SIZE
     predict = PredictOptions.photos(max_h=h, max_w=w,
                                     adapt=AdaptOptions.photos() if variant["adapt"] else AdaptOptions.off())
-    fusion = FusionOptions.dtu(min_views=3, **({"disparity_px": disparity_px} if variant["disp"] else {}))
+    if variant["dyn"] and variant["disp"]:
+        raise SystemExit("+dyn and +disp are two depth checks: give one")
+    fusion = (FusionOptions.dtu_dynamic(min_views=3) if variant["dyn"] else
+              FusionOptions.dtu(min_views=3, **({"disparity_px": disparity_px} if variant["disp"] else {})))
     raw = {"principal_point_max_offset": 0.0, "distortion_min_gain": 0.0} if variant["raw"] else {}
     sfm = SfmOptions(camera_model="SIMPLE_PINHOLE" if variant["pinhole"] else SfmOptions.camera_model,
                      refine_principal_point=variant["pp"], flow_refinement=not variant["noflow"], **raw)
@@ -133,6 +138,17 @@ def true_scene(truth: Path, folder: Path) -> Path:
     for jpg in sorted((truth / "blended_images").glob("*.jpg")):
         shutil.copy(jpg, folder / "images" / jpg.name)
     return folder
+
+
+def same_depth_maps(runs: Path, name: str) -> Optional[Path]:
+    """A finished run of another variant in ``runs`` whose depth maps ``name`` would make the same (the
+    two differ only in the fusion's depth check), or None."""
+    def maps(n: str) -> str:
+        return n.replace("+disp", "").replace("+dyn", "")
+
+    done = [d for d in sorted(runs.iterdir()) if d.name != name and maps(d.name) == maps(name)
+            and (d / "scene.ply").is_file()] if runs.is_dir() else []
+    return done[0] if done else None
 
 
 def refuse(done: Path, out: Path, opts: ReconstructOptions) -> Dict[str, float]:
@@ -311,10 +327,10 @@ def main() -> int:
             out = work / "runs" / scene_name(i) / name
             shutil.rmtree(out, ignore_errors=True)
             opts = options_for(variant, args.disparity_px)
-            same_maps = work / "runs" / scene_name(i) / name.replace("+disp", "")
+            same_maps = same_depth_maps(work / "runs" / scene_name(i), name)
             t = time.perf_counter()
             try:
-                if "+disp" in name and (same_maps / "scene.ply").is_file():  # only the fusion differs
+                if same_maps is not None:  # only the fusion differs
                     stages = refuse(same_maps, out, opts)
                 elif variant["cameras"] == "sgbm":
                     stages = run_sgbm(truth, out, variant["best"])
