@@ -22,7 +22,8 @@ class PredictOptions(Options):
 
     size_from_weights: where the weights declare the largest size they are meant to predict at
     (``inference_size`` in the file: networks trained on small images lose accuracy on much larger
-    ones), max_h/max_w shrink to it when the model is built; off when the user sets a size.
+    ones), max_h/max_w shrink to it when the model is built; off when the user sets a size, and in the
+    photo preset, whose size was measured on photos with the shipped weights.
 
     adapt: self-supervised fine-tuning of a copy of the network on each scene's own views before it is
     predicted (:mod:`dmvsnet.adaptation`; off by default).
@@ -70,7 +71,7 @@ class PredictOptions(Options):
         at about 1.6 times the time. Portrait photos get up to 768x1024 (``either_orientation``); smaller
         photos are predicted at their own size."""
         kw.setdefault("adapt", AdaptOptions.photos())
-        kw.setdefault("size_from_weights", False)  # (the size was measured on photos, with these weights)
+        kw.setdefault("size_from_weights", False)
         kw.setdefault("either_orientation", True)  # (phones take portrait photos as often as landscape)
         kw.setdefault("max_h", PHOTO_SIZE[0])
         kw.setdefault("max_w", PHOTO_SIZE[1])
