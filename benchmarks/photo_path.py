@@ -62,6 +62,7 @@ from dmvsnet.evaluation.camera_bound import camera_limited_depth
 from dmvsnet.evaluation.depth_metrics import depth_stats
 from dmvsnet.evaluation.tanks import TanksOptions, evaluate_tanks
 from dmvsnet.fusion import FusionOptions, fuse_scene
+from dmvsnet.fusion.options import PHOTO_DISPARITY_PX
 from dmvsnet.geometry.backproject import depth_to_world
 from dmvsnet.inference import PredictOptions, predict_scene
 from dmvsnet.inference.options import PHOTO_SIZE
@@ -302,7 +303,9 @@ def main() -> int:
     p.add_argument("--views", type=int, default=8)
     p.add_argument("--baseline", type=float, nargs=2, default=(0.02, 0.05))
     p.add_argument("--variant", nargs="+", default=list(VARIANTS))
-    p.add_argument("--disparity-px", type=float, default=0.5)
+    p.add_argument("--disparity-px", type=float, default=PHOTO_DISPARITY_PX,
+                   help=f"+disp's matching error in depth-map pixels (default {PHOTO_DISPARITY_PX:g}: "
+                        "reconstruct's)")
     p.add_argument("--threads", type=int, default=2)
     p.add_argument("--keep", help="keep the rendered scenes and outputs here")
     p.add_argument("--same-cameras", action="store_true",

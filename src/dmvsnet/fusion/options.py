@@ -8,7 +8,10 @@ from dmvsnet.data.tanks import tanks_scene
 from dmvsnet.options import Options
 
 METHODS = ("vanilla", "dynamic")
-PHOTO_DISPARITY_PX = 0.5  # FusionOptions.photos: the matching error the depth check allows, in pixels
+# FusionOptions.photos: the matching error the depth check allows, in depth-map pixels; measured with
+# reconstruct's 1024x768 maps, where 1 px kept a fifth more of the pixels than 0.5 px at the same
+# F-score (docs/photos.md), and 2 px no more than 1 px
+PHOTO_DISPARITY_PX = 1.0
 BACKENDS = ("auto", "torch", "compiled")
 VIEW_CACHE = 24  # FusionOptions.view_cache: two windows of a reference and 10 sources, plus slack
 
