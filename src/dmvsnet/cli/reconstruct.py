@@ -29,7 +29,8 @@ def register(sub) -> None:
                         "and report/scene.glb, see docs/mesh.md)")
     p.add_argument("--checkpoint", help="weights (default: the shipped synthetic-trained weights)")
     p.add_argument("--max-h", type=int, help="depth map height limit (default 768: maps of up to 1024x768, "
-                                             "measured best on photos in docs/photos.md)")
+                                             "measured best on photos in docs/photos.md); for portrait "
+                                             "photos the two limits are turned")
     p.add_argument("--max-w", type=int, help="depth map width limit (default 1024)")
     p.add_argument("--num-views", type=int, default=5, help="views per prediction (default 5)")
     p.add_argument("--min-views", type=int, default=3,
