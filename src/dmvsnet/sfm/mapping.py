@@ -42,7 +42,7 @@ log = logging.getLogger(__name__)
 
 SPARSE_DIR = "sparse"
 # Two photos do not determine the focal length; a guessed one bends the depth (the motorcycle pair as
-# two photos: 3.7 % within 2 % of the true depth, docs/photos.md)
+# two photos: 4.9 % within 2 % of the true depth, docs/photos.md)
 TWO_PHOTOS_GUESS = ("no focal length in the photos' EXIF, and two photos cannot determine it: it is COLMAP's "
                     "guess (1.2 times the longer side), so depth may be stretched or bent; photos with EXIF "
                     "(as phones and cameras write it) or 3 or more photos fix it")
@@ -334,13 +334,13 @@ def run_sfm(images_dir: PathLike, out_scene: PathLike, options: Optional[SfmOpti
         failure = registration_failure(names, registered, work / "database.db", options)
         if failure:
             raise DMVSNetError(f"{images_dir}: {failure}")
+        exif_focal = all(cam.has_prior_focal_length for cam in rec.cameras.values())
         wrong = implausible(rec)
         if wrong:  # (depth maps made with such cameras fail every check that follows)
-            exif = all(cam.has_prior_focal_length for cam in rec.cameras.values())
             raise DMVSNetError(f"{images_dir}: SfM placed {len(registered)} of {len(names)} photos, but with "
                                f"{wrong}: the photos do not determine the cameras. Take them further apart "
                                f"(a step sideways of a tenth of the distance or more between neighbours)"
-                               + ("" if exif else ", or photos that carry their focal length in EXIF"))
+                               + ("" if exif_focal else ", or photos that carry their focal length in EXIF"))
         unregistered = [n for n in names if n not in set(registered)]
         if unregistered:
             log.warning("%d photo(s) could not be placed and are left out: %s", len(unregistered),
@@ -368,7 +368,6 @@ def run_sfm(images_dir: PathLike, out_scene: PathLike, options: Optional[SfmOpti
         scene_import = write_scene(rec, photos, tmp, imp)
         shutil.rmtree(work)
     scene_import.scene, scene_import.world_scale = Path(out_scene), scale
-    exif_focal = all(cam.has_prior_focal_length for cam in rec.cameras.values())
     if len(names) == 2 and not exif_focal:
         log.warning("%s", TWO_PHOTOS_GUESS[0].upper() + TWO_PHOTOS_GUESS[1:])
     return SfmResult(scene=Path(out_scene), photos=names, unregistered=unregistered, matcher=matcher,
